@@ -1,0 +1,115 @@
+//! Scenario files: TOML in, typed and validated configuration out.
+//!
+//! A scenario is read in three stages, each with errors that name the file and the key:
+//! 1. parse the TOML document;
+//! 2. apply `--set key=value` overrides to the document;
+//! 3. for each table, lay the user's keys over the defaults for its kind (the paper's values) and
+//!    deserialize strictly: an unknown key, a wrong type or a value out of range is an error.
+//!
+//! [`Scenario::to_toml`] writes the resolved scenario back out with every default spelled, so a
+//! run folder records exactly what ran.
+
+mod error;
+mod overrides;
+mod task;
+
+use std::path::{Path, PathBuf};
+
+pub use error::ScenarioError;
+pub use overrides::Override;
+pub use task::{MountainCarConfig, Placement, SequentialReachConfig, TaskConfig};
+
+use serde::{Deserialize, Serialize};
+
+/// Descriptive metadata of a scenario (`[scenario]` table).
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Meta {
+    /// A short name, used in run-folder names.
+    #[serde(default)]
+    pub name: String,
+    #[serde(default)]
+    pub description: String,
+}
+
+/// A complete, validated scenario.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Scenario {
+    pub meta: Meta,
+    pub task: TaskConfig,
+}
+
+/// The top-level tables a scenario may have.
+const TOP_LEVEL: &[&str] = &["scenario", "task"];
+
+impl Scenario {
+    /// Read and validate a scenario file, applying overrides.
+    pub fn load(path: &Path, overrides: &[Override]) -> Result<Scenario, ScenarioError> {
+        let text = std::fs::read_to_string(path).map_err(|e| ScenarioError::Io { file: path.to_path_buf(), source: e })?;
+        Scenario::parse(&text, path, overrides)
+    }
+
+    /// Parse scenario text; `origin` names it in errors.
+    pub fn parse(text: &str, origin: &Path, overrides: &[Override]) -> Result<Scenario, ScenarioError> {
+        let file = origin.to_path_buf();
+        let mut document: toml::Table = text.parse().map_err(|e: toml::de::Error| ScenarioError::Syntax {
+            file: file.clone(),
+            message: e.to_string().trim_end().to_string(),
+        })?;
+        for o in overrides {
+            o.apply(&mut document).map_err(|message| ScenarioError::Key { file: file.clone(), key: o.key.clone(), message })?;
+        }
+        Scenario::from_table(document, &file)
+    }
+
+    fn from_table(mut document: toml::Table, file: &Path) -> Result<Scenario, ScenarioError> {
+        let key_error = |key: &str, message: String| ScenarioError::Key { file: file.to_path_buf(), key: key.to_string(), message };
+        if let Some(unknown) = document.keys().find(|k| !TOP_LEVEL.contains(&k.as_str())) {
+            return Err(key_error(unknown, format!("unknown table, expected one of: {}", TOP_LEVEL.join(", "))));
+        }
+        let meta = match document.remove("scenario") {
+            None => Meta::default(),
+            Some(value) => strict::<Meta>(value, "scenario").map_err(|(k, m)| key_error(&k, m))?,
+        };
+        let task_table = match document.remove("task") {
+            Some(toml::Value::Table(t)) => t,
+            Some(other) => return Err(key_error("task", format!("expected a table, found {}", other.type_str()))),
+            None => return Err(key_error("task", "missing: a scenario needs a [task] table with a `kind`".into())),
+        };
+        let task = TaskConfig::from_table(task_table).map_err(|(k, m)| key_error(&k, m))?;
+        Ok(Scenario { meta, task })
+    }
+
+    /// The resolved scenario as TOML, every key written out.
+    pub fn to_toml(&self) -> String {
+        let mut document = toml::Table::new();
+        document.insert("scenario".into(), toml::Value::try_from(&self.meta).expect("metadata serializes"));
+        document.insert("task".into(), toml::Value::Table(self.task.to_table()));
+        toml::to_string(&document).expect("a scenario serializes to TOML")
+    }
+
+    /// Where a scenario named on the command line is looked for: as given.
+    pub fn resolve_path(path: &str) -> PathBuf {
+        PathBuf::from(path)
+    }
+}
+
+/// Deserialize `value` into `T`, rejecting unknown keys; errors carry the dotted key under `prefix`.
+pub(crate) fn strict<T: serde::de::DeserializeOwned>(value: toml::Value, prefix: &str) -> Result<T, (String, String)> {
+    serde_path_to_error::deserialize::<_, T>(value).map_err(|e| {
+        let inner = e.path().to_string();
+        let key = if inner == "." || inner.is_empty() { prefix.to_string() } else { format!("{prefix}.{inner}") };
+        let message = e.into_inner().to_string();
+        // serde names an unknown field as the leaf; the path then stops at its parent.
+        let key = match unknown_field(&message) {
+            Some(field) if key == prefix || !key.ends_with(field) => format!("{key}.{field}"),
+            _ => key,
+        };
+        (key, message)
+    })
+}
+
+fn unknown_field(message: &str) -> Option<&str> {
+    let rest = message.strip_prefix("unknown field `")?;
+    rest.split('`').next()
+}

@@ -1,0 +1,293 @@
+//! The `[task]` table: one configuration type per task kind, defaults from TASKS.md.
+
+use serde::{Deserialize, Serialize};
+
+use crate::strict;
+
+/// Every constant of the (partially observed) continuous mountain car.
+///
+/// Defaults are Gymnasium 1.x `MountainCarContinuous-v0`; only the time limit differs between
+/// the fully observed task (999) and the paper's POMountainCarContinuous (200).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MountainCarConfig {
+    /// The start position is uniform on `[lo, hi]`; `lo == hi` fixes it. The start velocity is 0.
+    pub start_position: [f64; 2],
+    /// Steps after which the episode is truncated.
+    pub time_limit: u32,
+    pub min_position: f64,
+    pub max_position: f64,
+    /// The velocity is clipped to `±max_speed` after every update.
+    pub max_speed: f64,
+    /// Terminated when `x >= goal_position` and `v >= goal_velocity`.
+    pub goal_position: f64,
+    pub goal_velocity: f64,
+    /// `v += clip(a) * power - gravity * cos(hill_frequency * x)`.
+    pub power: f64,
+    pub gravity: f64,
+    pub hill_frequency: f64,
+    /// Actions are clipped to `[min_action, max_action]` before they act.
+    pub min_action: f64,
+    pub max_action: f64,
+    /// Reward on the terminating step.
+    pub goal_reward: f64,
+    /// Every step costs `action_cost * a²`, with the unclipped action.
+    pub action_cost: f64,
+}
+
+impl MountainCarConfig {
+    pub fn gymnasium(time_limit: u32) -> Self {
+        MountainCarConfig {
+            start_position: [-0.6, -0.4],
+            time_limit,
+            min_position: -1.2,
+            max_position: 0.6,
+            max_speed: 0.07,
+            goal_position: 0.45,
+            goal_velocity: 0.0,
+            power: 0.0015,
+            gravity: 0.0025,
+            hill_frequency: 3.0,
+            min_action: -1.0,
+            max_action: 1.0,
+            goal_reward: 100.0,
+            action_cost: 0.1,
+        }
+    }
+
+    fn validate(&self) -> Result<(), (String, String)> {
+        let [lo, hi] = self.start_position;
+        let finite = [
+            ("start_position", lo),
+            ("start_position", hi),
+            ("min_position", self.min_position),
+            ("max_position", self.max_position),
+            ("max_speed", self.max_speed),
+            ("goal_position", self.goal_position),
+            ("goal_velocity", self.goal_velocity),
+            ("power", self.power),
+            ("gravity", self.gravity),
+            ("hill_frequency", self.hill_frequency),
+            ("min_action", self.min_action),
+            ("max_action", self.max_action),
+            ("goal_reward", self.goal_reward),
+            ("action_cost", self.action_cost),
+        ];
+        for (key, value) in finite {
+            check(value.is_finite(), key, format!("expected a finite number, found {value}"))?;
+        }
+        check(self.min_position < self.max_position, "max_position", format!("expected more than min_position ({})", self.min_position))?;
+        check(
+            lo <= hi && lo >= self.min_position && hi <= self.max_position,
+            "start_position",
+            format!("expected [lo, hi] with {} <= lo <= hi <= {}, found [{lo}, {hi}]", self.min_position, self.max_position),
+        )?;
+        check(self.max_speed > 0.0, "max_speed", format!("expected a positive speed, found {}", self.max_speed))?;
+        check(self.min_action < self.max_action, "max_action", format!("expected more than min_action ({})", self.min_action))?;
+        check(self.time_limit >= 1, "time_limit", "expected at least 1 step".into())?;
+        check(self.action_cost >= 0.0, "action_cost", format!("expected a cost >= 0, found {}", self.action_cost))
+    }
+}
+
+/// How SequentialReach places its targets.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Placement {
+    /// The READER paper: each target `target_min_radius`..`target_max_radius` from the centre.
+    Paper,
+    /// ReMASTER's original: each target uniform in the square centre ± `target_half_width`.
+    Original,
+}
+
+/// Every constant of SequentialReach (TASKS.md section 2).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SequentialReachConfig {
+    /// Steps after which the episode is truncated.
+    pub time_limit: u32,
+    /// The field is the square `[0, field_size]²`.
+    pub field_size: f64,
+    /// Largest displacement per step along each axis; wheel speeds scale it.
+    pub speed: f64,
+    /// Half the distance between the wheels: the turn per step is `(a1 - a2) / 2 / half_wheelbase`.
+    pub half_wheelbase: f64,
+    /// The turn per step is clipped to `±max_turn` radians.
+    pub max_turn: f64,
+    /// A target is reached when the robot is closer than this.
+    pub reach_radius: f64,
+    /// Rewards for the first, second and third target in order.
+    pub rewards: [f64; 3],
+    /// Divide each target reward by `1 + distance` at the moment of reaching (ReMASTER).
+    pub divide_reward_by_distance: bool,
+    /// Leaving the field costs this much and the robot stays where it was.
+    pub wall_penalty: f64,
+    /// λ in the sensors `exp(-d/λ)`.
+    pub sensor_scale: f64,
+    /// The order in which the targets must be reached, as the letters R, G, B.
+    pub order: String,
+    /// `"paper"` (default) or `"original"`.
+    pub placement: Placement,
+    /// Paper placement: the distance of each target from the centre is in this range.
+    pub target_min_radius: f64,
+    pub target_max_radius: f64,
+    /// Original placement: each coordinate within centre ± this.
+    pub target_half_width: f64,
+    /// Every pair of targets is at least this far apart.
+    pub min_target_separation: f64,
+}
+
+impl Default for SequentialReachConfig {
+    fn default() -> Self {
+        SequentialReachConfig {
+            time_limit: 128,
+            field_size: 15.0,
+            speed: 0.8,
+            half_wheelbase: 0.5,
+            max_turn: std::f64::consts::PI,
+            reach_radius: 0.4,
+            rewards: [0.8, 2.0, 5.0],
+            divide_reward_by_distance: true,
+            wall_penalty: 0.1,
+            sensor_scale: 3.0,
+            order: "RGB".into(),
+            placement: Placement::Paper,
+            target_min_radius: 3.0,
+            target_max_radius: 7.0,
+            target_half_width: 2.0,
+            min_target_separation: std::f64::consts::SQRT_2,
+        }
+    }
+}
+
+impl SequentialReachConfig {
+    /// The order as target indices (0 red, 1 green, 2 blue).
+    pub fn order_indices(&self) -> [usize; 3] {
+        let mut out = [0; 3];
+        for (slot, c) in out.iter_mut().zip(self.order.chars()) {
+            *slot = match c {
+                'R' => 0,
+                'G' => 1,
+                _ => 2,
+            };
+        }
+        out
+    }
+
+    fn validate(&self) -> Result<(), (String, String)> {
+        let mut letters: Vec<char> = self.order.chars().collect();
+        letters.sort_unstable();
+        check(letters == ['B', 'G', 'R'], "order", format!("expected the letters R, G and B once each (such as \"RGB\"), found {:?}", self.order))?;
+        check(self.time_limit >= 1, "time_limit", "expected at least 1 step".into())?;
+        for (key, value) in [
+            ("field_size", self.field_size),
+            ("speed", self.speed),
+            ("half_wheelbase", self.half_wheelbase),
+            ("max_turn", self.max_turn),
+            ("reach_radius", self.reach_radius),
+            ("sensor_scale", self.sensor_scale),
+        ] {
+            check(value.is_finite() && value > 0.0, key, format!("expected a positive number, found {value}"))?;
+        }
+        for (key, value) in [("wall_penalty", self.wall_penalty), ("min_target_separation", self.min_target_separation), ("target_min_radius", self.target_min_radius)] {
+            check(value.is_finite() && value >= 0.0, key, format!("expected a number >= 0, found {value}"))?;
+        }
+        check(self.rewards.iter().all(|r| r.is_finite()), "rewards", "expected three finite numbers".into())?;
+        let half = self.field_size / 2.0;
+        match self.placement {
+            Placement::Paper => {
+                check(
+                    self.target_min_radius <= self.target_max_radius && self.target_max_radius <= half,
+                    "target_max_radius",
+                    format!("expected target_min_radius ({}) <= target_max_radius <= half the field ({half}), found {}", self.target_min_radius, self.target_max_radius),
+                )?;
+            }
+            Placement::Original => {
+                check(
+                    self.target_half_width > 0.0 && self.target_half_width <= half,
+                    "target_half_width",
+                    format!("expected 0 < target_half_width <= half the field ({half}), found {}", self.target_half_width),
+                )?;
+            }
+        }
+        Ok(())
+    }
+}
+
+/// The `[task]` table: which task, with all its constants.
+#[derive(Clone, Debug, PartialEq)]
+pub enum TaskConfig {
+    MountainCarContinuous(MountainCarConfig),
+    PoMountainCarContinuous(MountainCarConfig),
+    SequentialReach(SequentialReachConfig),
+}
+
+/// The task kinds a scenario may name.
+pub const KINDS: &[&str] = &["mountain-car-continuous", "po-mountain-car-continuous", "sequential-reach"];
+
+impl TaskConfig {
+    /// The kind as written in `[task] kind`.
+    pub fn kind(&self) -> &'static str {
+        match self {
+            TaskConfig::MountainCarContinuous(_) => "mountain-car-continuous",
+            TaskConfig::PoMountainCarContinuous(_) => "po-mountain-car-continuous",
+            TaskConfig::SequentialReach(_) => "sequential-reach",
+        }
+    }
+
+    /// The paper's configuration of a task kind.
+    pub fn default_for(kind: &str) -> Option<TaskConfig> {
+        Some(match kind {
+            "mountain-car-continuous" => TaskConfig::MountainCarContinuous(MountainCarConfig::gymnasium(999)),
+            "po-mountain-car-continuous" => TaskConfig::PoMountainCarContinuous(MountainCarConfig::gymnasium(200)),
+            "sequential-reach" => TaskConfig::SequentialReach(SequentialReachConfig::default()),
+            _ => return None,
+        })
+    }
+
+    /// Read `[task]`: its `kind`, then the user's keys over that kind's defaults.
+    pub(crate) fn from_table(mut table: toml::Table) -> Result<TaskConfig, (String, String)> {
+        let expected = format!("expected one of: {}", KINDS.join(", "));
+        let kind = match table.remove("kind") {
+            Some(toml::Value::String(s)) => s,
+            Some(other) => return Err(("task.kind".into(), format!("expected a string, found {}; {expected}", other.type_str()))),
+            None => return Err(("task.kind".into(), format!("missing; {expected}"))),
+        };
+        let defaults = TaskConfig::default_for(&kind).ok_or_else(|| ("task.kind".to_string(), format!("unknown task `{kind}`; {expected}")))?;
+        let mut merged = defaults.to_table();
+        merged.remove("kind");
+        merged.extend(table);
+        let merged = toml::Value::Table(merged);
+        let config = match defaults {
+            TaskConfig::MountainCarContinuous(_) => TaskConfig::MountainCarContinuous(strict(merged, "task")?),
+            TaskConfig::PoMountainCarContinuous(_) => TaskConfig::PoMountainCarContinuous(strict(merged, "task")?),
+            TaskConfig::SequentialReach(_) => TaskConfig::SequentialReach(strict(merged, "task")?),
+        };
+        config.validate().map_err(|(key, message)| (format!("task.{key}"), message))?;
+        Ok(config)
+    }
+
+    fn validate(&self) -> Result<(), (String, String)> {
+        match self {
+            TaskConfig::MountainCarContinuous(c) | TaskConfig::PoMountainCarContinuous(c) => c.validate(),
+            TaskConfig::SequentialReach(c) => c.validate(),
+        }
+    }
+
+    /// The table with `kind` first and every constant written out.
+    pub fn to_table(&self) -> toml::Table {
+        let body = match self {
+            TaskConfig::MountainCarContinuous(c) | TaskConfig::PoMountainCarContinuous(c) => toml::Value::try_from(c),
+            TaskConfig::SequentialReach(c) => toml::Value::try_from(c),
+        };
+        let mut table = toml::Table::new();
+        table.insert("kind".into(), toml::Value::String(self.kind().into()));
+        if let Ok(toml::Value::Table(body)) = body {
+            table.extend(body);
+        }
+        table
+    }
+}
+
+fn check(ok: bool, key: &str, message: String) -> Result<(), (String, String)> {
+    if ok { Ok(()) } else { Err((key.to_string(), message)) }
+}

@@ -1,0 +1,159 @@
+//! The Task API and readerlab's tasks.
+//!
+//! A [`Task`] follows Gymnasium's semantics: [`Task::reset`] starts an episode and returns the
+//! first observation; [`Task::step`] applies one action and returns the next observation, the
+//! reward, whether the episode *terminated* (the task reached an absorbing state: nothing may be
+//! bootstrapped after it) and whether it was *truncated* (the time limit ran out: the episode was
+//! cut, and the value of the final observation still counts). As in Gymnasium's `TimeLimit`
+//! wrapper, both flags are set when the goal is reached on the very last allowed step; a learner
+//! gives termination precedence.
+//!
+//! Observations are `f32` (Gymnasium's `Box` dtype), rewards `f64`. The allocation-free
+//! [`Task::reset_into`] / [`Task::step_into`] are what rollouts and vector environments use; the
+//! `Vec`-returning forms are conveniences over them.
+
+pub mod mountain_car;
+pub mod seeding;
+pub mod sequential_reach;
+mod spec;
+
+use std::any::Any;
+
+pub use readerlab_scenario::TaskConfig;
+pub use spec::{BoxSpec, TaskSpec};
+
+/// What a task says about a step beyond reward and the two end flags.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct StepInfo {
+    /// The episode's goal has been achieved (for the sequential tasks: the last target in order).
+    pub success: bool,
+    /// Targets reached so far, in order (0 for tasks without stages until success, then 1).
+    pub stage: u32,
+}
+
+/// The result of one step, without the observation (written into the caller's buffer).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct StepOutcome {
+    pub reward: f64,
+    pub terminated: bool,
+    pub truncated: bool,
+    pub info: StepInfo,
+}
+
+impl StepOutcome {
+    /// The episode is over, by either termination or truncation.
+    pub fn done(&self) -> bool {
+        self.terminated || self.truncated
+    }
+}
+
+/// The result of one step, with its observation.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Step {
+    pub observation: Vec<f32>,
+    pub reward: f64,
+    pub terminated: bool,
+    pub truncated: bool,
+    pub info: StepInfo,
+}
+
+/// Why an action was refused. The task's state is unchanged when a step fails.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum ActionError {
+    #[error("action has {got} values, but {task} takes {expected}")]
+    WrongLength { task: &'static str, expected: usize, got: usize },
+    #[error("action element {index} ({value}) is not a finite number")]
+    NotFinite { index: usize, value: f32 },
+    #[error("the episode is over (terminated or truncated): call reset before stepping again")]
+    EpisodeOver,
+}
+
+/// A reinforcement-learning task with Gymnasium semantics.
+///
+/// Implementors provide [`Task::reset_into`], [`Task::advance`] and the specs; the provided
+/// methods validate actions so that `advance` only ever sees a well-formed one.
+pub trait Task: Send {
+    /// Sizes, bounds and element names of observations and actions, and the time limit.
+    fn spec(&self) -> &TaskSpec;
+
+    /// Start a new episode. `Some(seed)` reseeds the task's generator first (the same seed
+    /// gives the same episode on every machine); `None` continues from the current generator,
+    /// as Gymnasium's `reset(seed=None)` does.
+    fn reset_into(&mut self, seed: Option<u64>, observation: &mut [f32]);
+
+    /// Apply an action that has already been checked for length and finiteness, while the
+    /// episode is running. Writes the next observation.
+    fn advance(&mut self, action: &[f32], observation: &mut [f32]) -> StepOutcome;
+
+    /// Whether the current episode has ended (or none was started); stepping then is an error.
+    fn episode_over(&self) -> bool;
+
+    /// Task-specific values for the step's info (positions, velocities, ...), by name.
+    fn extras(&self) -> Vec<(&'static str, f64)> {
+        Vec::new()
+    }
+
+    /// The concrete task, for code that needs the full state (scripted demonstrators, viewers).
+    fn as_any(&self) -> &dyn Any;
+
+    /// Validate an action and step. On error nothing changes.
+    fn step_into(&mut self, action: &[f32], observation: &mut [f32]) -> Result<StepOutcome, ActionError> {
+        validate_action(self.spec(), action)?;
+        if self.episode_over() {
+            return Err(ActionError::EpisodeOver);
+        }
+        Ok(self.advance(action, observation))
+    }
+
+    /// [`Task::reset_into`], returning a fresh observation vector.
+    fn reset(&mut self, seed: Option<u64>) -> Vec<f32> {
+        let mut observation = vec![0.0; self.spec().observation.size()];
+        self.reset_into(seed, &mut observation);
+        observation
+    }
+
+    /// [`Task::step_into`], returning a fresh observation vector.
+    fn step(&mut self, action: &[f32]) -> Result<Step, ActionError> {
+        let mut observation = vec![0.0; self.spec().observation.size()];
+        let outcome = self.step_into(action, &mut observation)?;
+        Ok(Step {
+            observation,
+            reward: outcome.reward,
+            terminated: outcome.terminated,
+            truncated: outcome.truncated,
+            info: outcome.info,
+        })
+    }
+}
+
+/// Check an action's length and that every element is finite.
+pub fn validate_action(spec: &TaskSpec, action: &[f32]) -> Result<(), ActionError> {
+    if action.len() != spec.action.size() {
+        return Err(ActionError::WrongLength { task: spec.name, expected: spec.action.size(), got: action.len() });
+    }
+    if let Some((index, &value)) = action.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+        return Err(ActionError::NotFinite { index, value });
+    }
+    Ok(())
+}
+
+/// Every task this crate provides: its name (the scenario's `[task] kind`) and a one-line summary.
+pub const TASK_KINDS: &[(&str, &str)] = &[
+    ("mountain-car-continuous", "Gymnasium's MountainCarContinuous-v0, fully observed [x, v], 999 steps"),
+    ("po-mountain-car-continuous", "the same car with the velocity hidden, observation [x], 200 steps"),
+    ("sequential-reach", "a two-wheeled robot reaching red, green, blue targets in order (2-D), 128 steps"),
+];
+
+/// Build the task a scenario describes.
+pub fn build(config: &TaskConfig) -> Box<dyn Task> {
+    match config {
+        TaskConfig::MountainCarContinuous(c) => Box::new(mountain_car::MountainCar::new(c.clone(), mountain_car::Observe::PositionAndVelocity)),
+        TaskConfig::PoMountainCarContinuous(c) => Box::new(mountain_car::MountainCar::new(c.clone(), mountain_car::Observe::PositionOnly)),
+        TaskConfig::SequentialReach(c) => Box::new(sequential_reach::SequentialReach::new(c.clone())),
+    }
+}
+
+/// The spec of a task kind with its default configuration (for listings).
+pub fn default_spec(kind: &str) -> Option<TaskSpec> {
+    TaskConfig::default_for(kind).map(|c| build(&c).spec().clone())
+}

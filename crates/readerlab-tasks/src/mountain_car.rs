@@ -1,0 +1,13 @@
+//! Placeholder: being implemented.
+use readerlab_scenario::MountainCarConfig;
+use crate::{Task, TaskSpec, StepOutcome};
+pub enum Observe { PositionAndVelocity, PositionOnly }
+pub struct MountainCar;
+impl MountainCar { pub fn new(_c: MountainCarConfig, _o: Observe) -> Self { todo!() } }
+impl Task for MountainCar {
+    fn spec(&self) -> &TaskSpec { todo!() }
+    fn reset_into(&mut self, _seed: Option<u64>, _o: &mut [f32]) { todo!() }
+    fn advance(&mut self, _a: &[f32], _o: &mut [f32]) -> StepOutcome { todo!() }
+    fn episode_over(&self) -> bool { todo!() }
+    fn as_any(&self) -> &dyn std::any::Any { self }
+}
