@@ -1,1 +1,173 @@
+//! The `readerlab` binary as a user meets it: output formats, exit codes, error messages.
 
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output, Stdio};
+
+fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
+}
+
+fn readerlab(args: &[&str], stdin: &str) -> Output {
+    let mut child = Command::new(env!("CARGO_BIN_EXE_readerlab"))
+        .args(args)
+        .current_dir(root())
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("the readerlab binary runs");
+    child.stdin.take().unwrap().write_all(stdin.as_bytes()).unwrap();
+    child.wait_with_output().unwrap()
+}
+
+fn stdout_lines(output: &Output) -> Vec<serde_json::Value> {
+    String::from_utf8_lossy(&output.stdout).lines().map(|l| serde_json::from_str(l).expect("each line is JSON")).collect()
+}
+
+fn stderr(output: &Output) -> String {
+    String::from_utf8_lossy(&output.stderr).into_owned()
+}
+
+/// A usage or input error: exit code 2, one line on stderr, no panic.
+fn assert_input_error(output: &Output, must_contain: &[&str]) {
+    let err = stderr(output);
+    assert_eq!(output.status.code(), Some(2), "stderr: {err}");
+    assert!(!err.contains("panicked") && !err.contains("RUST_BACKTRACE"), "{err}");
+    assert_eq!(err.trim_end().lines().count(), 1, "one line expected: {err}");
+    for needle in must_contain {
+        assert!(err.contains(needle), "`{needle}` missing from: {err}");
+    }
+}
+
+fn temp_file(name: &str, contents: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("readerlab-cli-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join(name);
+    std::fs::write(&path, contents).unwrap();
+    path
+}
+
+#[test]
+fn tasks_lists_every_task_with_names_and_sizes() {
+    let output = readerlab(&["tasks", "--json"], "");
+    assert!(output.status.success(), "{}", stderr(&output));
+    let tasks = stdout_lines(&output);
+    let kinds: Vec<&str> = tasks.iter().map(|t| t["kind"].as_str().unwrap()).collect();
+    assert_eq!(kinds, ["mountain-car-continuous", "po-mountain-car-continuous", "sequential-reach"]);
+    assert_eq!(tasks[1]["observation"], serde_json::json!(["position"]));
+    assert_eq!(tasks[2]["observation"].as_array().unwrap().len(), 12);
+    assert_eq!(tasks[2]["action"].as_array().unwrap().len(), 2);
+    let text = readerlab(&["tasks"], "");
+    let text = String::from_utf8_lossy(&text.stdout);
+    assert!(text.contains("observation (2): position, velocity"), "{text}");
+}
+
+#[test]
+fn rollout_prints_reset_then_one_line_per_step() {
+    let output = readerlab(&["rollout", "--scenario", "scenarios/po_mountain_car.toml", "--seed", "3", "--actions", "-"], "[1.0]\n\n[-0.5]\n[2]\n");
+    assert!(output.status.success(), "{}", stderr(&output));
+    let lines = stdout_lines(&output);
+    assert_eq!(lines.len(), 4);
+    assert_eq!(lines[0].as_object().unwrap().keys().collect::<Vec<_>>(), ["obs", "t"]);
+    assert_eq!(lines[0]["t"], 0);
+    for (k, line) in lines.iter().enumerate().skip(1) {
+        assert_eq!(line["t"], k);
+        assert_eq!(line["obs"].as_array().unwrap().len(), 1);
+        assert_eq!(line["terminated"], false);
+        assert_eq!(line["truncated"], false);
+        assert_eq!(line["info"]["success"], false);
+        assert_eq!(line["info"]["stage"], 0);
+    }
+    // The reward charges the unclipped action: -0.1 * 2^2.
+    assert!((lines[3]["reward"].as_f64().unwrap() + 0.4).abs() < 1e-9, "{}", lines[3]);
+
+    // The same seed gives the same start; another seed another.
+    let again = readerlab(&["rollout", "--scenario", "scenarios/po_mountain_car.toml", "--seed", "3", "--actions", "-"], "");
+    assert_eq!(stdout_lines(&again)[0], lines[0]);
+    let other = readerlab(&["rollout", "--scenario", "scenarios/po_mountain_car.toml", "--seed", "4", "--actions", "-"], "");
+    assert_ne!(stdout_lines(&other)[0], lines[0]);
+}
+
+#[test]
+fn rollout_stops_at_the_end_of_the_episode() {
+    let actions = "[0.0]\n".repeat(10);
+    let output = readerlab(
+        &["rollout", "--scenario", "scenarios/po_mountain_car.toml", "--actions", "-", "--set", "task.time_limit=4"],
+        &actions,
+    );
+    assert!(output.status.success(), "{}", stderr(&output));
+    let lines = stdout_lines(&output);
+    assert_eq!(lines.len(), 5);
+    assert_eq!(lines[4]["truncated"], true);
+    assert_eq!(lines[4]["terminated"], false);
+}
+
+#[test]
+fn rollout_reads_an_actions_file_for_sequential_reach() {
+    let actions = temp_file("reach.jsonl", "[1, 1]\n[0.5, -0.5]\n");
+    let output = readerlab(&["rollout", "--scenario", "scenarios/sequential_reach.toml", "--seed", "1", "--actions", actions.to_str().unwrap()], "");
+    assert!(output.status.success(), "{}", stderr(&output));
+    let lines = stdout_lines(&output);
+    assert_eq!(lines.len(), 3);
+    assert_eq!(lines[1]["obs"].as_array().unwrap().len(), 12);
+    assert!(lines[2]["info"].get("stage").is_some());
+}
+
+#[test]
+fn wrong_length_action_names_the_line() {
+    let output = readerlab(&["rollout", "--scenario", "scenarios/po_mountain_car.toml", "--actions", "-"], "[0.1]\n[0.1, 0.2]\n");
+    assert_input_error(&output, &["line 2", "2 values", "takes 1"]);
+    // What came before the bad line was written.
+    assert_eq!(stdout_lines(&output).len(), 2);
+}
+
+#[test]
+fn non_finite_or_malformed_actions_name_the_line() {
+    let output = readerlab(&["rollout", "--scenario", "scenarios/po_mountain_car.toml", "--actions", "-"], "[1e39]\n");
+    assert_input_error(&output, &["line 1", "not a finite"]);
+    let output = readerlab(&["rollout", "--scenario", "scenarios/po_mountain_car.toml", "--actions", "-"], "[0]\n[NaN]\n");
+    assert_input_error(&output, &["line 2", "not valid JSON"]);
+    let output = readerlab(&["rollout", "--scenario", "scenarios/po_mountain_car.toml", "--actions", "-"], "{\"a\": 1}\n");
+    assert_input_error(&output, &["line 1", "array"]);
+    let output = readerlab(&["rollout", "--scenario", "scenarios/po_mountain_car.toml", "--actions", "-"], "[\"x\"]\n");
+    assert_input_error(&output, &["line 1", "element 0"]);
+}
+
+#[test]
+fn bad_scenarios_name_the_file_and_the_key() {
+    let unknown = temp_file("unknown.toml", "[task]\nkind = \"po-mountain-car-continuous\"\ntime_limt = 3\n");
+    let output = readerlab(&["rollout", "--scenario", unknown.to_str().unwrap(), "--actions", "-"], "");
+    assert_input_error(&output, &["unknown.toml", "task.time_limt", "expected"]);
+
+    let malformed = temp_file("malformed.toml", "[task\nkind = 3\n");
+    let output = readerlab(&["rollout", "--scenario", malformed.to_str().unwrap(), "--actions", "-"], "");
+    assert_input_error(&output, &["malformed.toml", "not valid TOML"]);
+
+    let output = readerlab(&["rollout", "--scenario", "scenarios/po_mountain_car.toml", "--actions", "-", "--set", "task.time_limit=soon"], "");
+    assert_input_error(&output, &["task.time_limit", "expected"]);
+}
+
+#[test]
+fn missing_files_are_named() {
+    let output = readerlab(&["rollout", "--scenario", "scenarios/nope.toml", "--actions", "-"], "");
+    assert_input_error(&output, &["scenarios/nope.toml"]);
+    let output = readerlab(&["rollout", "--scenario", "scenarios/po_mountain_car.toml", "--actions", "no-such-actions.jsonl"], "");
+    assert_input_error(&output, &["no-such-actions.jsonl"]);
+}
+
+#[test]
+fn usage_errors_exit_2_and_help_explains() {
+    let output = readerlab(&["rollout", "--seed", "x"], "");
+    assert_eq!(output.status.code(), Some(2));
+    let output = readerlab(&["rollout", "--scenario", "scenarios/po_mountain_car.toml", "--actions", "-", "--set", "novalue"], "");
+    assert_eq!(output.status.code(), Some(2));
+    assert!(stderr(&output).contains("key=value"), "{}", stderr(&output));
+    for command in [vec!["--help"], vec!["rollout", "--help"], vec!["tasks", "--help"], vec!["bench", "--help"]] {
+        let output = readerlab(&command, "");
+        assert!(output.status.success());
+        assert!(String::from_utf8_lossy(&output.stdout).contains("Usage"));
+    }
+    let help = readerlab(&["rollout", "--help"], "");
+    assert!(String::from_utf8_lossy(&help.stdout).contains("JSON Lines"));
+}

@@ -1,0 +1,164 @@
+//! Scenario parsing: the bundled files, defaults, overrides and precise errors.
+
+use std::path::{Path, PathBuf};
+
+use readerlab_scenario::{Override, Scenario, ScenarioError, TaskConfig};
+
+fn bundled(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios").join(name)
+}
+
+fn parse(text: &str) -> Result<Scenario, ScenarioError> {
+    Scenario::parse(text, Path::new("test.toml"), &[])
+}
+
+fn key_error(text: &str) -> (String, String) {
+    match parse(text) {
+        Err(ScenarioError::Key { file, key, message }) => {
+            assert_eq!(file, Path::new("test.toml"));
+            (key, message)
+        }
+        other => panic!("expected a key error, got {other:?}"),
+    }
+}
+
+#[test]
+fn bundled_scenarios_spell_out_the_defaults() {
+    for (file, kind) in [
+        ("po_mountain_car.toml", "po-mountain-car-continuous"),
+        ("mountain_car_continuous.toml", "mountain-car-continuous"),
+        ("sequential_reach.toml", "sequential-reach"),
+    ] {
+        let path = bundled(file);
+        let scenario = Scenario::load(&path, &[]).unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(scenario.task, TaskConfig::default_for(kind).unwrap(), "{file}");
+        // Every key of the resolved task table is written in the file.
+        let text = std::fs::read_to_string(&path).unwrap();
+        let written: toml::Table = text.parse().unwrap();
+        let written = written["task"].as_table().unwrap();
+        for key in scenario.task.to_table().keys() {
+            assert!(written.contains_key(key), "{file} does not write out task.{key}");
+        }
+    }
+}
+
+#[test]
+fn minimal_task_table_takes_the_kinds_defaults() {
+    let s = parse("[task]\nkind = \"po-mountain-car-continuous\"\n").unwrap();
+    let TaskConfig::PoMountainCarContinuous(c) = &s.task else { panic!() };
+    assert_eq!(c.time_limit, 200);
+    assert_eq!(c.start_position, [-0.6, -0.4]);
+    let s = parse("[task]\nkind = \"mountain-car-continuous\"\n").unwrap();
+    let TaskConfig::MountainCarContinuous(c) = &s.task else { panic!() };
+    assert_eq!(c.time_limit, 999);
+}
+
+#[test]
+fn resolved_scenario_round_trips() {
+    let s = Scenario::load(&bundled("sequential_reach.toml"), &[]).unwrap();
+    let again = parse(&s.to_toml()).unwrap();
+    assert_eq!(s, again);
+    let text = s.to_toml();
+    assert!(text.contains("kind = \"sequential-reach\""), "{text}");
+}
+
+#[test]
+fn unknown_task_key_is_named() {
+    let (key, message) = key_error("[task]\nkind = \"po-mountain-car-continuous\"\ntime_limt = 5\n");
+    assert_eq!(key, "task.time_limt");
+    assert!(message.contains("unknown field") && message.contains("time_limit"), "{message}");
+}
+
+#[test]
+fn unknown_table_is_named() {
+    let (key, message) = key_error("[task]\nkind = \"sequential-reach\"\n[learnr]\nx = 1\n");
+    assert_eq!(key, "learnr");
+    assert!(message.contains("unknown table"), "{message}");
+}
+
+#[test]
+fn wrong_type_names_key_and_expectation() {
+    let (key, message) = key_error("[task]\nkind = \"po-mountain-car-continuous\"\ntime_limit = \"long\"\n");
+    assert_eq!(key, "task.time_limit");
+    assert!(message.contains("expected"), "{message}");
+    let (key, _) = key_error("[task]\nkind = \"po-mountain-car-continuous\"\nstart_position = [1.0]\n");
+    assert_eq!(key, "task.start_position");
+}
+
+#[test]
+fn missing_or_unknown_kind() {
+    let (key, message) = key_error("[task]\ntime_limit = 5\n");
+    assert_eq!(key, "task.kind");
+    assert!(message.contains("missing") && message.contains("sequential-reach"), "{message}");
+    let (key, message) = key_error("[task]\nkind = \"cartpole\"\n");
+    assert_eq!(key, "task.kind");
+    assert!(message.contains("cartpole") && message.contains("po-mountain-car-continuous"), "{message}");
+    let (key, _) = key_error("[scenario]\nname = \"x\"\n");
+    assert_eq!(key, "task");
+}
+
+#[test]
+fn out_of_range_values_are_refused() {
+    let (key, message) = key_error("[task]\nkind = \"po-mountain-car-continuous\"\nstart_position = [-0.4, -0.6]\n");
+    assert_eq!(key, "task.start_position");
+    assert!(message.contains("lo <= hi"), "{message}");
+    let (key, _) = key_error("[task]\nkind = \"po-mountain-car-continuous\"\ntime_limit = 0\n");
+    assert_eq!(key, "task.time_limit");
+    let (key, _) = key_error("[task]\nkind = \"sequential-reach\"\norder = \"RRB\"\n");
+    assert_eq!(key, "task.order");
+    let (key, _) = key_error("[task]\nkind = \"sequential-reach\"\nplacement = \"random\"\n");
+    assert_eq!(key, "task.placement");
+    let (key, _) = key_error("[task]\nkind = \"sequential-reach\"\ntarget_max_radius = 9.0\n");
+    assert_eq!(key, "task.target_max_radius");
+    let (key, _) = key_error("[task]\nkind = \"sequential-reach\"\nreach_radius = -1.0\n");
+    assert_eq!(key, "task.reach_radius");
+}
+
+#[test]
+fn syntax_errors_name_the_file() {
+    match parse("[task\nkind = 1") {
+        Err(e @ ScenarioError::Syntax { .. }) => assert!(e.to_string().starts_with("test.toml: not valid TOML"), "{e}"),
+        other => panic!("{other:?}"),
+    }
+}
+
+#[test]
+fn missing_file_is_named() {
+    let e = Scenario::load(Path::new("no/such/scenario.toml"), &[]).unwrap_err();
+    assert!(e.to_string().contains("no/such/scenario.toml"), "{e}");
+}
+
+#[test]
+fn overrides_set_any_key() {
+    let overrides: Vec<Override> =
+        ["task.time_limit=300", "task.start_position=[-0.5, -0.5]", "scenario.name=fixed start"].iter().map(|s| s.parse().unwrap()).collect();
+    let s = Scenario::load(&bundled("po_mountain_car.toml"), &overrides).unwrap();
+    let TaskConfig::PoMountainCarContinuous(c) = &s.task else { panic!() };
+    assert_eq!(c.time_limit, 300);
+    assert_eq!(c.start_position, [-0.5, -0.5]);
+    assert_eq!(s.meta.name, "fixed start");
+
+    let placement: Override = "task.placement=original".parse().unwrap();
+    let s = Scenario::load(&bundled("sequential_reach.toml"), &[placement]).unwrap();
+    let TaskConfig::SequentialReach(c) = &s.task else { panic!() };
+    assert_eq!(c.placement, readerlab_scenario::Placement::Original);
+}
+
+#[test]
+fn overrides_are_validated_like_the_file() {
+    let bad: Override = "task.no_such_key=1".parse().unwrap();
+    match Scenario::load(&bundled("po_mountain_car.toml"), &[bad]) {
+        Err(ScenarioError::Key { key, .. }) => assert_eq!(key, "task.no_such_key"),
+        other => panic!("{other:?}"),
+    }
+    let into_scalar: Override = "task.time_limit.x=1".parse().unwrap();
+    match Scenario::load(&bundled("po_mountain_car.toml"), &[into_scalar]) {
+        Err(ScenarioError::Key { key, message, .. }) => {
+            assert_eq!(key, "task.time_limit.x");
+            assert!(message.contains("not a table"), "{message}");
+        }
+        other => panic!("{other:?}"),
+    }
+    assert!("time_limit".parse::<Override>().is_err());
+    assert!("task..x=1".parse::<Override>().is_err());
+}

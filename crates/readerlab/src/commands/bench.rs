@@ -1,0 +1,84 @@
+//! `readerlab bench`: measured performance, in release builds, on one core.
+
+use std::time::Instant;
+
+use readerlab_scenario::TaskConfig;
+
+use crate::{CommandResult, failure::Failure};
+
+/// Time readerlab's hot paths. `tasks`: environment steps per second for every task.
+#[derive(clap::Args)]
+pub struct Args {
+    /// What to time.
+    #[arg(value_enum)]
+    what: What,
+    /// Seconds to spend on each measurement.
+    #[arg(long, default_value_t = 2.0)]
+    seconds: f64,
+    /// Print one JSON object per measurement instead of text.
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(Clone, Copy, clap::ValueEnum)]
+enum What {
+    /// Environment steps per second for each task (random actions, resets included).
+    Tasks,
+}
+
+pub fn run(args: Args) -> CommandResult {
+    if cfg!(debug_assertions) {
+        eprintln!("warning: this is a debug build; time a release build (cargo run --release)");
+    }
+    match args.what {
+        What::Tasks => {
+            for &(kind, _) in readerlab_tasks::TASK_KINDS {
+                let config = TaskConfig::default_for(kind).ok_or_else(|| Failure::internal(format!("no default for {kind}")))?;
+                let rate = steps_per_second(&config, args.seconds);
+                if args.json {
+                    println!("{}", serde_json::json!({"bench": "tasks", "task": kind, "steps_per_second": rate}));
+                } else {
+                    println!("{kind:<28} {:>8.2} M steps/s", rate / 1e6);
+                }
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Steps per second through the allocation-free API with pre-drawn actions in [-1, 1], resetting
+/// at episode ends, over at least `seconds`.
+fn steps_per_second(config: &TaskConfig, seconds: f64) -> f64 {
+    let mut task = readerlab_tasks::build(config);
+    let spec = task.spec().clone();
+    let dim = spec.action.size();
+    let mut rng = 0x2545_f491_4f6c_dd1du64;
+    let actions: Vec<f32> = (0..4096 * dim)
+        .map(|_| {
+            rng ^= rng << 13;
+            rng ^= rng >> 7;
+            rng ^= rng << 17;
+            (rng >> 40) as f32 / (1u64 << 24) as f32 * 2.0 - 1.0
+        })
+        .collect();
+    let mut observation = vec![0.0f32; spec.observation.size()];
+    task.reset_into(Some(0), &mut observation);
+    let mut steps = 0u64;
+    let mut episodes = 0u64;
+    let start = Instant::now();
+    loop {
+        for action in actions.chunks_exact(dim) {
+            let outcome = task.step_into(action, &mut observation).expect("a valid action");
+            if outcome.done() {
+                episodes += 1;
+                task.reset_into(None, &mut observation);
+            }
+        }
+        steps += (actions.len() / dim) as u64;
+        let elapsed = start.elapsed().as_secs_f64();
+        if elapsed >= seconds {
+            std::hint::black_box(&observation);
+            return steps as f64 / elapsed;
+        }
+    }
+}

@@ -1,0 +1,14 @@
+pub mod bench;
+pub mod rollout;
+pub mod tasks;
+
+use std::path::Path;
+
+use readerlab_scenario::{Override, Scenario};
+
+use crate::failure::Failure;
+
+/// Load a scenario named on the command line, with `--set` overrides, as an input failure.
+pub fn load_scenario(path: &Path, overrides: &[Override]) -> Result<Scenario, Failure> {
+    Scenario::load(path, overrides).map_err(Failure::input)
+}

@@ -1,0 +1,40 @@
+//! `readerlab tasks`: what can be simulated, and what it looks like to a learner.
+
+use std::io::Write;
+
+use crate::{CommandResult, failure::Failure};
+
+/// List the tasks with their observation element names and action sizes.
+#[derive(clap::Args)]
+pub struct Args {
+    /// Print JSON (one object per task) instead of text.
+    #[arg(long)]
+    json: bool,
+}
+
+pub fn run(args: Args) -> CommandResult {
+    let mut out = std::io::stdout().lock();
+    for &(kind, summary) in readerlab_tasks::TASK_KINDS {
+        let spec = readerlab_tasks::default_spec(kind).ok_or_else(|| Failure::internal(format!("task {kind} has no default configuration")))?;
+        if args.json {
+            let line = serde_json::json!({
+                "kind": kind,
+                "summary": summary,
+                "observation": spec.observation.names,
+                "observation_low": spec.observation.low,
+                "observation_high": spec.observation.high,
+                "action": spec.action.names,
+                "action_low": spec.action.low,
+                "action_high": spec.action.high,
+                "time_limit": spec.time_limit,
+            });
+            writeln!(out, "{line}").map_err(Failure::output)?;
+        } else {
+            writeln!(out, "{kind}\n  {summary}").map_err(Failure::output)?;
+            writeln!(out, "  observation ({}): {}", spec.observation.size(), spec.observation.names.join(", ")).map_err(Failure::output)?;
+            writeln!(out, "  action ({}): {}", spec.action.size(), spec.action.names.join(", ")).map_err(Failure::output)?;
+            writeln!(out, "  time limit: {} steps\n", spec.time_limit).map_err(Failure::output)?;
+        }
+    }
+    Ok(())
+}
