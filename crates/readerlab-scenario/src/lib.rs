@@ -10,6 +10,7 @@
 //! run folder records exactly what ran.
 
 mod error;
+mod learn;
 mod overrides;
 mod task;
 
@@ -17,6 +18,7 @@ use std::path::{Path, PathBuf};
 
 pub use error::ScenarioError;
 pub use overrides::Override;
+pub use learn::{Algorithm, DemoSource, DemosConfig, LearnerConfig, MeanBound, TraceRatio, TrainConfig};
 pub use task::{MountainCarConfig, Placement, SequentialReachConfig, TaskConfig};
 
 use serde::{Deserialize, Serialize};
@@ -37,10 +39,13 @@ pub struct Meta {
 pub struct Scenario {
     pub meta: Meta,
     pub task: TaskConfig,
+    pub demos: DemosConfig,
+    pub learner: LearnerConfig,
+    pub train: TrainConfig,
 }
 
 /// The top-level tables a scenario may have.
-const TOP_LEVEL: &[&str] = &["scenario", "task"];
+const TOP_LEVEL: &[&str] = &["scenario", "task", "demos", "learner", "train"];
 
 impl Scenario {
     /// Read and validate a scenario file, applying overrides.
@@ -77,7 +82,15 @@ impl Scenario {
             None => return Err(key_error("task", "missing: a scenario needs a [task] table with a `kind`".into())),
         };
         let task = TaskConfig::from_table(task_table).map_err(|(k, m)| key_error(&k, m))?;
-        Ok(Scenario { meta, task })
+        let kind = task.kind();
+        let demos_defaults = DemosConfig { count: 0, ..DemosConfig::default() };
+        let demos: DemosConfig = resolve(&demos_defaults, document.remove("demos"), "demos").map_err(|(k, m)| key_error(&k, m))?;
+        demos.validate().map_err(|(k, m)| key_error(&format!("demos.{k}"), m))?;
+        let learner: LearnerConfig = resolve(&LearnerConfig::paper_for(kind), document.remove("learner"), "learner").map_err(|(k, m)| key_error(&k, m))?;
+        learner.validate().map_err(|(k, m)| key_error(&format!("learner.{k}"), m))?;
+        let train: TrainConfig = resolve(&TrainConfig::paper_for(kind), document.remove("train"), "train").map_err(|(k, m)| key_error(&k, m))?;
+        train.validate().map_err(|(k, m)| key_error(&format!("train.{k}"), m))?;
+        Ok(Scenario { meta, task, demos, learner, train })
     }
 
     /// The resolved scenario as TOML, every key written out.
@@ -85,6 +98,9 @@ impl Scenario {
         let mut document = toml::Table::new();
         document.insert("scenario".into(), toml::Value::try_from(&self.meta).expect("metadata serializes"));
         document.insert("task".into(), toml::Value::Table(self.task.to_table()));
+        document.insert("demos".into(), toml::Value::try_from(&self.demos).expect("demos serialize"));
+        document.insert("learner".into(), toml::Value::try_from(&self.learner).expect("the learner serializes"));
+        document.insert("train".into(), toml::Value::try_from(&self.train).expect("train serializes"));
         toml::to_string(&document).expect("a scenario serializes to TOML")
     }
 
@@ -92,6 +108,20 @@ impl Scenario {
     pub fn resolve_path(path: &str) -> PathBuf {
         PathBuf::from(path)
     }
+}
+
+/// Lay the user's table (if any) over `defaults` and deserialize strictly under `prefix`.
+pub(crate) fn resolve<T: Serialize + serde::de::DeserializeOwned>(defaults: &T, user: Option<toml::Value>, prefix: &str) -> Result<T, (String, String)> {
+    let mut merged = match toml::Value::try_from(defaults) {
+        Ok(toml::Value::Table(t)) => t,
+        _ => unreachable!("configuration structs serialize to tables"),
+    };
+    match user {
+        None => {}
+        Some(toml::Value::Table(t)) => merged.extend(t),
+        Some(other) => return Err((prefix.to_string(), format!("expected a table, found {}", other.type_str()))),
+    }
+    strict(toml::Value::Table(merged), prefix)
 }
 
 /// Deserialize `value` into `T`, rejecting unknown keys; errors carry the dotted key under `prefix`.

@@ -2,7 +2,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::strict;
+use crate::resolve;
 
 /// Every constant of the (partially observed) continuous mountain car.
 ///
@@ -253,14 +253,11 @@ impl TaskConfig {
             None => return Err(("task.kind".into(), format!("missing; {expected}"))),
         };
         let defaults = TaskConfig::default_for(&kind).ok_or_else(|| ("task.kind".to_string(), format!("unknown task `{kind}`; {expected}")))?;
-        let mut merged = defaults.to_table();
-        merged.remove("kind");
-        merged.extend(table);
-        let merged = toml::Value::Table(merged);
+        let user = Some(toml::Value::Table(table));
         let config = match defaults {
-            TaskConfig::MountainCarContinuous(_) => TaskConfig::MountainCarContinuous(strict(merged, "task")?),
-            TaskConfig::PoMountainCarContinuous(_) => TaskConfig::PoMountainCarContinuous(strict(merged, "task")?),
-            TaskConfig::SequentialReach(_) => TaskConfig::SequentialReach(strict(merged, "task")?),
+            TaskConfig::MountainCarContinuous(c) => TaskConfig::MountainCarContinuous(resolve(&c, user, "task")?),
+            TaskConfig::PoMountainCarContinuous(c) => TaskConfig::PoMountainCarContinuous(resolve(&c, user, "task")?),
+            TaskConfig::SequentialReach(c) => TaskConfig::SequentialReach(resolve(&c, user, "task")?),
         };
         config.validate().map_err(|(key, message)| (format!("task.{key}"), message))?;
         Ok(config)

@@ -35,10 +35,14 @@ fn bundled_scenarios_spell_out_the_defaults() {
         // Every key of the resolved task table is written in the file.
         let text = std::fs::read_to_string(&path).unwrap();
         let written: toml::Table = text.parse().unwrap();
-        let written = written["task"].as_table().unwrap();
-        for key in scenario.task.to_table().keys() {
-            assert!(written.contains_key(key), "{file} does not write out task.{key}");
+        let resolved: toml::Table = scenario.to_toml().parse().unwrap();
+        for table in ["task", "demos", "learner", "train"] {
+            let written = written[table].as_table().unwrap_or_else(|| panic!("{file} has no [{table}]"));
+            for key in resolved[table].as_table().unwrap().keys() {
+                assert!(written.contains_key(key), "{file} does not write out {table}.{key}");
+            }
         }
+        assert_eq!(scenario.learner, readerlab_scenario::LearnerConfig::paper_for(kind), "{file}");
     }
 }
 

@@ -16,11 +16,13 @@ pub mod mountain_car;
 pub mod seeding;
 pub mod sequential_reach;
 mod spec;
+pub mod trajectory;
 
 use std::any::Any;
 
 pub use readerlab_scenario::TaskConfig;
 pub use spec::{BoxSpec, TaskSpec};
+pub use trajectory::{Trajectory, record};
 
 /// What a task says about a step beyond reward and the two end flags.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]

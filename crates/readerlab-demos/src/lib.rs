@@ -1,0 +1,121 @@
+//! Demonstrations: who produces them, and how many.
+//!
+//! A [`Demonstrator`] chooses actions for a task. Like the paper's human, who watched the
+//! rendered scene, a scripted demonstrator may read the task's full state (through
+//! [`readerlab_tasks::Task::as_any`]); the learner only ever sees the recorded observations.
+//!
+//! - [`mountain_car::Expert`]: energy pumping, push the way the car moves.
+//! - [`mountain_car::Suboptimal`]: circles around the start a few times before going up (the
+//!   paper's sub-optimal single demonstration).
+//! - [`sequential_reach::Expert`]: steers to the targets in order.
+//!
+//! Each can add Gaussian action noise and a reaction delay (it acts on what it saw some steps
+//! earlier), to make weaker demonstrators on purpose.
+
+pub mod mountain_car;
+pub mod sequential_reach;
+
+use rand::RngExt;
+use readerlab_scenario::{DemoSource, DemosConfig, TaskConfig};
+use readerlab_tasks::seeding::{self, Purpose, Rng};
+use readerlab_tasks::{Task, Trajectory};
+
+/// Chooses the next action, given the task (its full state) and the observation.
+pub trait Demonstrator: Send {
+    /// Called before each episode.
+    fn reset(&mut self) {}
+    /// The action for the current state.
+    fn act(&mut self, task: &dyn Task, observation: &[f32]) -> Vec<f32>;
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum DemoError {
+    #[error("there is no {source} demonstrator for task `{kind}` yet")]
+    NoDemonstrator { source: &'static str, kind: &'static str },
+    #[error("the demonstrator produced an action the task refused: {0}")]
+    BadAction(#[from] readerlab_tasks::ActionError),
+}
+
+/// The scripted demonstrator a scenario's `[demos] source` names for its task.
+pub fn demonstrator(task: &TaskConfig, demos: &DemosConfig) -> Result<Box<dyn Demonstrator>, DemoError> {
+    let noisy = |inner: Box<dyn Demonstrator>, salt: u64| -> Box<dyn Demonstrator> {
+        if demos.noise > 0.0 || demos.reaction_delay > 0 {
+            Box::new(Noisy::new(inner, demos.noise, demos.reaction_delay as usize, demos.seed ^ salt))
+        } else {
+            inner
+        }
+    };
+    let kind = task.kind();
+    match (demos.source, task) {
+        (DemoSource::None, _) => Err(DemoError::NoDemonstrator { source: "\"none\"", kind }),
+        (DemoSource::Scripted, TaskConfig::MountainCarContinuous(_) | TaskConfig::PoMountainCarContinuous(_)) => {
+            Ok(noisy(Box::new(mountain_car::Expert), 1))
+        }
+        (DemoSource::Suboptimal, TaskConfig::MountainCarContinuous(_) | TaskConfig::PoMountainCarContinuous(_)) => {
+            Ok(noisy(Box::new(mountain_car::Suboptimal::new(demos.suboptimal_circles)), 2))
+        }
+        (DemoSource::Scripted, TaskConfig::SequentialReach(_)) => Ok(noisy(Box::new(sequential_reach::Expert::default()), 3)),
+        (DemoSource::Suboptimal, TaskConfig::SequentialReach(_)) => {
+            // A hesitant expert: half speed, and it reacts late.
+            Ok(Box::new(Noisy::new(Box::new(sequential_reach::Expert { speed: 0.5 }), demos.noise.max(0.3), demos.reaction_delay.max(2) as usize, demos.seed ^ 4)))
+        }
+    }
+}
+
+/// Record `demos.count` episodes with the scenario's demonstrator. Episode `i` starts from
+/// `reset(demos.seed + i)`, so a set is reproducible and a longer set extends a shorter one.
+pub fn record_set(task_config: &TaskConfig, demos: &DemosConfig) -> Result<Vec<Trajectory>, DemoError> {
+    if demos.count == 0 {
+        return Ok(Vec::new());
+    }
+    let mut demonstrator = demonstrator(task_config, demos)?;
+    let mut task = readerlab_tasks::build(task_config);
+    (0..demos.count as u64)
+        .map(|i| {
+            demonstrator.reset();
+            readerlab_tasks::record(task.as_mut(), Some(demos.seed.wrapping_add(i)), |task, obs| demonstrator.act(task, obs)).map_err(DemoError::from)
+        })
+        .collect()
+}
+
+/// Wraps a demonstrator with Gaussian action noise and a reaction delay.
+struct Noisy {
+    inner: Box<dyn Demonstrator>,
+    noise: f64,
+    delay: usize,
+    rng: Rng,
+    pending: std::collections::VecDeque<Vec<f32>>,
+}
+
+impl Noisy {
+    fn new(inner: Box<dyn Demonstrator>, noise: f64, delay: usize, seed: u64) -> Self {
+        Noisy { inner, noise, delay, rng: seeding::stream(seed, Purpose::Demonstrations), pending: Default::default() }
+    }
+
+    fn gaussian(&mut self) -> f64 {
+        // Box–Muller on two uniforms in (0, 1].
+        let u1: f64 = 1.0 - self.rng.random::<f64>();
+        let u2: f64 = self.rng.random::<f64>();
+        (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
+    }
+}
+
+impl Demonstrator for Noisy {
+    fn reset(&mut self) {
+        self.inner.reset();
+        self.pending.clear();
+    }
+
+    fn act(&mut self, task: &dyn Task, observation: &[f32]) -> Vec<f32> {
+        let intended = self.inner.act(task, observation);
+        self.pending.push_back(intended);
+        // Until the first decision arrives, the delayed demonstrator keeps still.
+        let mut action = if self.pending.len() > self.delay { self.pending.pop_front().unwrap() } else { vec![0.0; self.pending[0].len()] };
+        let spec = task.spec();
+        for (i, a) in action.iter_mut().enumerate() {
+            let noisy = *a as f64 + self.noise * self.gaussian();
+            *a = noisy.clamp(spec.action.low[i] as f64, spec.action.high[i] as f64) as f32;
+        }
+        action
+    }
+}

@@ -1,0 +1,220 @@
+//! The `[demos]`, `[learner]` and `[train]` tables. Defaults are the paper's (Table I) for the
+//! scenario's task; ALGORITHM.md names the options the paper leaves open.
+
+use serde::{Deserialize, Serialize};
+
+/// Where demonstrations come from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum DemoSource {
+    /// No demonstrations.
+    None,
+    /// The task's scripted expert.
+    Scripted,
+    /// The task's deliberately sub-optimal demonstrator.
+    Suboptimal,
+}
+
+/// `[demos]`: the demonstration buffer's contents.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DemosConfig {
+    pub source: DemoSource,
+    /// How many demonstration episodes (`readerlab train --demos N` overrides it).
+    pub count: u32,
+    /// Episode `i` of the set starts from `reset(seed + i)`.
+    pub seed: u64,
+    /// Standard deviation of Gaussian noise added to every demonstrated action (0: none).
+    pub noise: f64,
+    /// The demonstrator acts on what it saw this many steps earlier (0: at once).
+    pub reaction_delay: u32,
+    /// Mountain car, sub-optimal demonstrator: full swings around the start before going up.
+    pub suboptimal_circles: u32,
+}
+
+impl Default for DemosConfig {
+    fn default() -> Self {
+        DemosConfig { source: DemoSource::Scripted, count: 1, seed: 1_000_000, noise: 0.0, reaction_delay: 0, suboptimal_circles: 2 }
+    }
+}
+
+/// Which learning algorithm.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Algorithm {
+    Reader,
+}
+
+/// How the Retrace trace uses the importance ratio (ALGORITHM.md, Targets).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum TraceRatio {
+    /// `ρ̄ = λ·min(1, ρ)` (the paper).
+    Plain,
+    /// `ρ̄ = λ·min(1, ρ^(1/d))`, as continuous ACER implementations do.
+    DthRoot,
+}
+
+/// How the policy's mean is produced (ALGORITHM.md, "Observed with an independent implementation").
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum MeanBound {
+    /// An unbounded linear mean (the paper).
+    None,
+    /// `tanh` of the linear output, scaled to the action bounds.
+    Tanh,
+}
+
+/// `[learner]`: every hyperparameter of Table I, and the options ALGORITHM.md names.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LearnerConfig {
+    pub algorithm: Algorithm,
+    /// Discount factor γ.
+    pub gamma: f64,
+    /// Variance σ² of the Gaussian policy, on every action dimension.
+    pub action_variance: f64,
+    /// Width of the fully connected layers.
+    pub hidden_size: usize,
+    /// Width of the LSTM.
+    pub lstm_size: usize,
+    /// n: actions sampled from π per step for the SRDN's advantage baseline.
+    pub advantage_samples: usize,
+    /// b: episodes per batch.
+    pub batch_size: usize,
+    pub policy_learning_rate: f64,
+    pub value_learning_rate: f64,
+    /// β: θ'_v ← β·θ'_v + (1 − β)·θ_v after every learning step.
+    pub target_update_ratio: f64,
+    /// Episodes collected before learning starts (e_start).
+    pub start_episodes: u32,
+    /// Learning steps after each episode.
+    pub learning_steps: u32,
+    /// λ in the Retrace trace.
+    pub retrace_lambda: f64,
+    /// c in the policy loss's truncated ratio `min(c, ρ)`.
+    pub truncation_c: f64,
+    pub trace_ratio: TraceRatio,
+    pub mean_bound: MeanBound,
+    /// Clip the global gradient norm of each network to this (0: no clipping).
+    pub max_grad_norm: f64,
+    /// α: sampling probability ∝ p^α.
+    pub priority_exponent: f64,
+    /// η: p = η·max δ + (1 − η)·mean δ.
+    pub priority_eta: f64,
+    /// ε added to every priority.
+    pub priority_epsilon: f64,
+    /// Prioritized replay (false: uniform, the paper's PER ablation).
+    pub prioritized: bool,
+    /// β in `w = (1/(N·P(i)))^β`.
+    pub is_exponent: f64,
+    /// Experience buffer capacity, in episodes.
+    pub experience_capacity: usize,
+    /// Behaviour-cloning pre-training epochs over the demonstrations (e_pretrain; 0: none).
+    pub pretrain_epochs: u32,
+    pub pretrain_learning_rate: f64,
+}
+
+impl LearnerConfig {
+    /// Table I for a task kind.
+    pub fn paper_for(kind: &str) -> Self {
+        let (gamma, learning_steps) = match kind {
+            "sequential-reach" => (0.995, 40),
+            "sequential-touch" => (0.99, 100),
+            _ => (0.99, 160),
+        };
+        LearnerConfig {
+            algorithm: Algorithm::Reader,
+            gamma,
+            action_variance: 0.1,
+            hidden_size: 64,
+            lstm_size: 64,
+            advantage_samples: 16,
+            batch_size: 32,
+            policy_learning_rate: 1e-4,
+            value_learning_rate: 1e-3,
+            target_update_ratio: 0.99,
+            start_episodes: 10,
+            learning_steps,
+            retrace_lambda: 1.0,
+            truncation_c: 1.0,
+            trace_ratio: TraceRatio::Plain,
+            mean_bound: MeanBound::None,
+            max_grad_norm: 0.0,
+            priority_exponent: 0.3,
+            priority_eta: 0.9,
+            priority_epsilon: 1e-6,
+            prioritized: true,
+            is_exponent: 1.0,
+            experience_capacity: 1000,
+            pretrain_epochs: 0,
+            pretrain_learning_rate: 1e-3,
+        }
+    }
+
+    pub(crate) fn validate(&self) -> Result<(), (String, String)> {
+        let unit = [("gamma", self.gamma), ("target_update_ratio", self.target_update_ratio), ("priority_eta", self.priority_eta), ("retrace_lambda", self.retrace_lambda)];
+        for (key, v) in unit {
+            check((0.0..=1.0).contains(&v), key, format!("expected a number in [0, 1], found {v}"))?;
+        }
+        let positive = [
+            ("action_variance", self.action_variance),
+            ("policy_learning_rate", self.policy_learning_rate),
+            ("value_learning_rate", self.value_learning_rate),
+            ("truncation_c", self.truncation_c),
+            ("priority_epsilon", self.priority_epsilon),
+            ("pretrain_learning_rate", self.pretrain_learning_rate),
+        ];
+        for (key, v) in positive {
+            check(v.is_finite() && v > 0.0, key, format!("expected a positive number, found {v}"))?;
+        }
+        for (key, v) in [("max_grad_norm", self.max_grad_norm), ("priority_exponent", self.priority_exponent), ("is_exponent", self.is_exponent)] {
+            check(v.is_finite() && v >= 0.0, key, format!("expected a number >= 0, found {v}"))?;
+        }
+        for (key, v) in [("hidden_size", self.hidden_size), ("lstm_size", self.lstm_size), ("batch_size", self.batch_size), ("experience_capacity", self.experience_capacity)] {
+            check(v >= 1, key, "expected at least 1".into())?;
+        }
+        Ok(())
+    }
+}
+
+/// `[train]`: the run around the learner.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TrainConfig {
+    /// Episode budget (training episodes, evaluation not counted).
+    pub episodes: u32,
+    /// Evaluate every this many episodes (0: never).
+    pub eval_every: u32,
+    /// Episodes per evaluation, acting with the policy's mean.
+    pub eval_episodes: u32,
+    /// Write a checkpoint every this many episodes (and at the end, and on Ctrl-C).
+    pub checkpoint_every: u32,
+}
+
+impl TrainConfig {
+    pub fn paper_for(kind: &str) -> Self {
+        let episodes = match kind {
+            "sequential-reach" => 400,
+            "sequential-touch" => 1000,
+            _ => 150,
+        };
+        TrainConfig { episodes, eval_every: 5, eval_episodes: 10, checkpoint_every: 10 }
+    }
+
+    pub(crate) fn validate(&self) -> Result<(), (String, String)> {
+        check(self.episodes >= 1, "episodes", "expected at least 1".into())?;
+        check(self.checkpoint_every >= 1, "checkpoint_every", "expected at least 1".into())?;
+        check(self.eval_every == 0 || self.eval_episodes >= 1, "eval_episodes", "expected at least 1 when eval_every > 0".into())
+    }
+}
+
+impl DemosConfig {
+    pub(crate) fn validate(&self) -> Result<(), (String, String)> {
+        check(self.noise.is_finite() && self.noise >= 0.0, "noise", format!("expected a standard deviation >= 0, found {}", self.noise))
+    }
+}
+
+pub(crate) fn check(ok: bool, key: &str, message: String) -> Result<(), (String, String)> {
+    if ok { Ok(()) } else { Err((key.to_string(), message)) }
+}
