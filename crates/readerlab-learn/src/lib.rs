@@ -1,0 +1,34 @@
+//! READER's learning core, independent of networks and tasks.
+//!
+//! The specification is `shared/reference/ALGORITHM.md` (the paper made precise); every function
+//! names the section it implements.
+//!
+//! - [`episode`]: [`Episode`], the unit of replay, stored contiguously (observations `L + 1`
+//!   including the final one, unclipped actions `L`, rewards `L`, behaviour log-densities `L` or
+//!   none for a demonstration, `terminated` / `truncated` / `is_demo`), validated on
+//!   construction and on deserialisation; [`EpisodeBuilder`] for rollouts.
+//! - [`targets`]: pure per-episode functions — Retrace `Q_ret` (with the `trace_ratio` option),
+//!   the demonstrations' one-step `Q0`, `V_target`, the truncated policy weights `min(c, ρ)`,
+//!   TD errors and the episode priority `η·max δ + (1 − η)·mean δ` — all with the termination /
+//!   truncation rule at the end of the episode; [`EpisodeTargets`] computes them all for one
+//!   episode into reused buffers.
+//! - [`sumtree`]: the `O(log n)` proportional sampler under the replay.
+//! - [`replay`]: [`JointReplay`], the demonstration buffer D (never evicted) and the FIFO
+//!   experience buffer E sampled as one prioritized buffer, with importance weights
+//!   `(1/(N·P(i)))^β` over `N` steps, stable handles, priority statistics and a bit-exact
+//!   checkpoint format.
+//!
+//! Numbers: observations and actions are `f32` (the tasks' and networks' type); rewards,
+//! log-densities, targets, priorities and weights are `f64`.
+
+pub mod episode;
+pub mod replay;
+pub mod sumtree;
+pub mod targets;
+
+pub use episode::{Episode, EpisodeBuilder, EpisodeError, EpisodeParts};
+pub use replay::{
+    EpisodeHandle, JointReplay, PriorityStats, Pushed, ReplayConfig, ReplayError, Sample,
+};
+pub use sumtree::SumTree;
+pub use targets::{EpisodeTargets, Source, TargetInputs, TargetParams, TraceRatio};
