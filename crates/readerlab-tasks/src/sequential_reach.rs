@@ -219,9 +219,10 @@ impl SequentialReach {
 
     /// Write the current observation.
     pub fn observe_into(&self, observation: &mut [f32]) {
+        let len = observation.len();
         let obs: &mut [f32; OBSERVATION_SIZE] = observation
             .try_into()
-            .unwrap_or_else(|_| panic!("sequential-reach writes {OBSERVATION_SIZE} observation values, the buffer holds {}", observation.len()));
+            .unwrap_or_else(|_| panic!("sequential-reach writes {OBSERVATION_SIZE} observation values, the buffer holds {len}"));
         let lambda = self.config.sensor_scale;
         let [x, y] = self.position;
         let (s, c) = self.heading.sin_cos();
