@@ -30,8 +30,8 @@ pub trait Demonstrator: Send {
 
 #[derive(Debug, thiserror::Error)]
 pub enum DemoError {
-    #[error("there is no {source} demonstrator for task `{kind}` yet")]
-    NoDemonstrator { source: &'static str, kind: &'static str },
+    #[error("there is no {which} demonstrator for task `{kind}` yet")]
+    NoDemonstrator { which: &'static str, kind: &'static str },
     #[error("the demonstrator produced an action the task refused: {0}")]
     BadAction(#[from] readerlab_tasks::ActionError),
 }
@@ -47,7 +47,7 @@ pub fn demonstrator(task: &TaskConfig, demos: &DemosConfig) -> Result<Box<dyn De
     };
     let kind = task.kind();
     match (demos.source, task) {
-        (DemoSource::None, _) => Err(DemoError::NoDemonstrator { source: "\"none\"", kind }),
+        (DemoSource::None, _) => Err(DemoError::NoDemonstrator { which: "\"none\"", kind }),
         (DemoSource::Scripted, TaskConfig::MountainCarContinuous(_) | TaskConfig::PoMountainCarContinuous(_)) => {
             Ok(noisy(Box::new(mountain_car::Expert), 1))
         }

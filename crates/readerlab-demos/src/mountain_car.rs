@@ -58,8 +58,8 @@ impl Demonstrator for Suboptimal {
         // Two reversals of the velocity per full circle.
         if self.reversals <= 2 * self.circles {
             let offset = x - origin;
-            // Push towards the start when too far out, otherwise gently along the motion.
-            let push = if offset.abs() > AMPLITUDE { -offset.signum() } else { 0.5 * sign };
+            // Push back towards the start when too far out, otherwise along the motion.
+            let push = if offset.abs() > AMPLITUDE { -offset.signum() } else { sign };
             vec![push as f32]
         } else {
             vec![sign as f32]

@@ -34,7 +34,7 @@ pub struct DemosConfig {
 
 impl Default for DemosConfig {
     fn default() -> Self {
-        DemosConfig { source: DemoSource::Scripted, count: 1, seed: 1_000_000, noise: 0.0, reaction_delay: 0, suboptimal_circles: 2 }
+        DemosConfig { source: DemoSource::Scripted, count: 1, seed: 1_000_000, noise: 0.0, reaction_delay: 0, suboptimal_circles: 3 }
     }
 }
 

@@ -33,6 +33,9 @@ pub struct MountainCarConfig {
     pub goal_reward: f64,
     /// Every step costs `action_cost * a²`, with the unclipped action.
     pub action_cost: f64,
+    /// Seconds per step when a human drives the car in real time (the car itself has no
+    /// physical time; Gymnasium renders it at 30 frames per second).
+    pub control_period: f64,
 }
 
 impl MountainCarConfig {
@@ -52,6 +55,7 @@ impl MountainCarConfig {
             max_action: 1.0,
             goal_reward: 100.0,
             action_cost: 0.1,
+            control_period: 1.0 / 30.0,
         }
     }
 
@@ -85,7 +89,8 @@ impl MountainCarConfig {
         check(self.max_speed > 0.0, "max_speed", format!("expected a positive speed, found {}", self.max_speed))?;
         check(self.min_action < self.max_action, "max_action", format!("expected more than min_action ({})", self.min_action))?;
         check(self.time_limit >= 1, "time_limit", "expected at least 1 step".into())?;
-        check(self.action_cost >= 0.0, "action_cost", format!("expected a cost >= 0, found {}", self.action_cost))
+        check(self.action_cost >= 0.0, "action_cost", format!("expected a cost >= 0, found {}", self.action_cost))?;
+        check(self.control_period.is_finite() && self.control_period > 0.0, "control_period", format!("expected seconds > 0, found {}", self.control_period))
     }
 }
 
@@ -134,6 +139,9 @@ pub struct SequentialReachConfig {
     pub target_half_width: f64,
     /// Every pair of targets is at least this far apart.
     pub min_target_separation: f64,
+    /// Seconds per step when a human drives the robot in real time (ReMASTER renders at 50
+    /// frames per second; 0.1 s keeps a 128-step episode under 13 s).
+    pub control_period: f64,
 }
 
 impl Default for SequentialReachConfig {
@@ -155,6 +163,7 @@ impl Default for SequentialReachConfig {
             target_max_radius: 7.0,
             target_half_width: 2.0,
             min_target_separation: std::f64::consts::SQRT_2,
+            control_period: 0.1,
         }
     }
 }
@@ -185,6 +194,7 @@ impl SequentialReachConfig {
             ("max_turn", self.max_turn),
             ("reach_radius", self.reach_radius),
             ("sensor_scale", self.sensor_scale),
+            ("control_period", self.control_period),
         ] {
             check(value.is_finite() && value > 0.0, key, format!("expected a positive number, found {value}"))?;
         }

@@ -32,7 +32,8 @@
 //! One visible consequence: a car at the float32 position `f32(0.45) = 0.44999998807907104`
 //! (below 0.45 in double) with `v >= 0` has reached the goal, except on an episode's first step.
 //!
-//! The task has no physical time: [`TaskSpec::control_period`] is a nominal 1.0 s per step.
+//! The task has no physical time: [`TaskSpec::control_period`] is the configured real-time pace
+//! for a human driver (`control_period`, 1/30 s by default).
 //!
 //! Seeding: a new task's generator is `stream(0, Purpose::Environment)`, so that `reset(None)`
 //! before any seeded reset is reproducible (as if seeded with 0). Every reset draws exactly one
@@ -127,7 +128,7 @@ impl MountainCar {
             ),
             Observe::PositionOnly => ("po-mountain-car-continuous", BoxSpec::new(&[position])),
         };
-        let spec = TaskSpec { name, observation, action, time_limit: config.time_limit, control_period: 1.0 };
+        let spec = TaskSpec { name, observation, action, time_limit: config.time_limit, control_period: config.control_period };
         let start = config.start_position[0];
         MountainCar {
             k: Float32Constants::new(&config),

@@ -91,10 +91,6 @@ pub const OBSERVATION_NAMES: [&str; OBSERVATION_SIZE] = [
     "previous_reward",
 ];
 
-/// Seconds of task time per step (for real-time teleoperation and timestamps). Neither the paper
-/// nor ReMASTER fixes one (ReMASTER renders at 50 frames/s); 0.1 s gives a 12.8 s episode at the
-/// default 128 steps, a pace a human demonstrator can follow.
-pub const CONTROL_PERIOD: f64 = 0.1;
 
 /// Attempts at placing one target before the whole layout is redrawn, and redraws of the
 /// layout before reset gives up on an unattainable separation.
@@ -137,7 +133,7 @@ impl SequentialReach {
             observation: BoxSpec::new(&elements),
             action: BoxSpec::new(&[("left_wheel", -1.0, 1.0), ("right_wheel", -1.0, 1.0)]),
             time_limit: config.time_limit,
-            control_period: CONTROL_PERIOD,
+            control_period: config.control_period,
         };
         let centre = config.field_size / 2.0;
         SequentialReach {

@@ -64,13 +64,11 @@ fn steps_per_second(config: &TaskConfig, seconds: f64) -> f64 {
     let mut observation = vec![0.0f32; spec.observation.size()];
     task.reset_into(Some(0), &mut observation);
     let mut steps = 0u64;
-    let mut episodes = 0u64;
     let start = Instant::now();
     loop {
         for action in actions.chunks_exact(dim) {
             let outcome = task.step_into(action, &mut observation).expect("a valid action");
             if outcome.done() {
-                episodes += 1;
                 task.reset_into(None, &mut observation);
             }
         }
