@@ -1,0 +1,126 @@
+//! Diagonal Gaussian with a fixed variance σ² on every dimension (READER's policy):
+//!
+//! ```text
+//! log π(a|μ) = −|a − μ|² / (2σ²) − (d/2)·log(2πσ²)
+//! ∂ log π / ∂μ = (a − μ) / σ²
+//! ```
+//!
+//! Functions work row by row on `[rows, d]` arrays (any leading layout, e.g. `[T, B, d]`).
+
+use crate::float::Float;
+
+/// A Gaussian of fixed variance `sigma2` on each of `d` independent dimensions.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FixedGaussian {
+    /// The variance σ² (READER: 0.1).
+    pub sigma2: f64,
+    /// The action dimension d.
+    pub dim: usize,
+}
+
+impl FixedGaussian {
+    /// # Panics
+    /// If `sigma2 <= 0` or `dim == 0`.
+    pub fn new(sigma2: f64, dim: usize) -> Self {
+        assert!(sigma2 > 0.0, "variance must be positive, got {sigma2}");
+        assert!(dim > 0, "dimension must be positive");
+        Self { sigma2, dim }
+    }
+
+    /// The constant `−(d/2)·log(2πσ²)`.
+    pub fn log_norm(&self) -> f64 {
+        -0.5 * self.dim as f64 * (2.0 * std::f64::consts::PI * self.sigma2).ln()
+    }
+
+    /// The largest density `(2πσ²)^(−d/2)` (at a = μ).
+    pub fn max_density(&self) -> f64 {
+        self.log_norm().exp()
+    }
+
+    /// `log π(a|μ)` for one `d`-vector.
+    pub fn log_prob<F: Float>(&self, a: &[F], mu: &[F]) -> F {
+        assert_eq!(a.len(), self.dim);
+        assert_eq!(mu.len(), self.dim);
+        let sq: F = a.iter().zip(mu).map(|(&x, &m)| (x - m) * (x - m)).sum();
+        F::from_f64(self.log_norm()) - sq / F::from_f64(2.0 * self.sigma2)
+    }
+
+    /// `out[r] = log π(a[r]|μ[r])` for every row.
+    pub fn log_prob_rows<F: Float>(&self, a: &[F], mu: &[F], out: &mut [F]) {
+        let d = self.dim;
+        assert_eq!(a.len(), mu.len());
+        assert_eq!(a.len(), out.len() * d);
+        let (c, s) = (F::from_f64(self.log_norm()), F::from_f64(2.0 * self.sigma2));
+        for ((o, ar), mr) in out
+            .iter_mut()
+            .zip(a.chunks_exact(d))
+            .zip(mu.chunks_exact(d))
+        {
+            let sq: F = ar.iter().zip(mr).map(|(&x, &m)| (x - m) * (x - m)).sum();
+            *o = c - sq / s;
+        }
+    }
+
+    /// `∂ log π(a|μ)/∂μ = (a − μ)/σ²` for one vector, written into `dmu`.
+    pub fn grad_mu<F: Float>(&self, a: &[F], mu: &[F], dmu: &mut [F]) {
+        let inv = F::from_f64(1.0 / self.sigma2);
+        for ((d, &x), &m) in dmu.iter_mut().zip(a).zip(mu) {
+            *d = (x - m) * inv;
+        }
+    }
+
+    /// Chain rule through the log-density for every row: `dmu[r] += g[r]·(a[r] − μ[r])/σ²`,
+    /// where `g[r] = ∂L/∂ log π(a[r]|μ[r])`. Accumulates, so several loss terms can share `dmu`.
+    pub fn backward_rows<F: Float>(&self, a: &[F], mu: &[F], g: &[F], dmu: &mut [F]) {
+        let d = self.dim;
+        assert_eq!(a.len(), mu.len());
+        assert_eq!(a.len(), g.len() * d);
+        assert_eq!(dmu.len(), a.len());
+        let inv = F::from_f64(1.0 / self.sigma2);
+        for (((dr, ar), mr), &gr) in dmu
+            .chunks_exact_mut(d)
+            .zip(a.chunks_exact(d))
+            .zip(mu.chunks_exact(d))
+            .zip(g)
+        {
+            let s = gr * inv;
+            for ((dv, &x), &m) in dr.iter_mut().zip(ar).zip(mr) {
+                *dv += s * (x - m);
+            }
+        }
+    }
+
+    /// Draws `out = μ + σ·ε`, ε standard normal ([`standard_normal_pair`], both outputs used),
+    /// for every element of `mu`.
+    pub fn sample<F: Float, R: rand::Rng + ?Sized>(&self, mu: &[F], rng: &mut R, out: &mut [F]) {
+        assert_eq!(mu.len(), out.len());
+        let sigma = self.sigma2.sqrt();
+        let mut it = out.iter_mut().zip(mu);
+        loop {
+            let (z0, z1) = standard_normal_pair(rng);
+            match it.next() {
+                Some((o, &m)) => *o = m + F::from_f64(sigma * z0),
+                None => break,
+            }
+            match it.next() {
+                Some((o, &m)) => *o = m + F::from_f64(sigma * z1),
+                None => break,
+            }
+        }
+    }
+}
+
+/// Two independent standard normal draws (Marsaglia's polar method: two uniforms in the unit
+/// disc, no trigonometry; on average 1.27 pairs of uniforms per call).
+pub fn standard_normal_pair<R: rand::Rng + ?Sized>(rng: &mut R) -> (f64, f64) {
+    use rand::RngExt;
+    loop {
+        let u: f64 = rng.random::<f64>() * 2.0 - 1.0;
+        let v: f64 = rng.random::<f64>() * 2.0 - 1.0;
+        let s = u * u + v * v;
+        if s > 0.0 && s < 1.0 {
+            let f = (-2.0 * s.ln() / s).sqrt();
+            return (u * f, v * f);
+        }
+    }
+}
