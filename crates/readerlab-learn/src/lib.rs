@@ -22,6 +22,7 @@
 //! log-densities, targets, priorities and weights are `f64`.
 
 pub mod episode;
+pub mod reader;
 pub mod replay;
 pub mod sumtree;
 pub mod targets;
