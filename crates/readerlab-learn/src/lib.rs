@@ -21,8 +21,12 @@
 //! Numbers: observations and actions are `f32` (the tasks' and networks' type); rewards,
 //! log-densities, targets, priorities and weights are `f64`.
 
+pub mod actor;
+pub mod checkpoint;
 pub mod episode;
+pub mod io;
 pub mod reader;
+pub mod train;
 pub mod replay;
 pub mod sumtree;
 pub mod targets;

@@ -23,6 +23,7 @@ use readerlab_nn::gaussian::standard_normal_pair;
 use readerlab_nn::{Adam, AdamConfig, Float, NetConfig, Policy, Srdn, Widths};
 use readerlab_scenario::{LearnerConfig, MeanBound};
 
+use crate::episode::Episode;
 use crate::replay::{EpisodeHandle, JointReplay, Sample};
 use crate::targets::{EpisodeTargets, Source, TargetInputs, TargetParams, TraceRatio};
 
@@ -237,10 +238,19 @@ impl<F: Float> Reader<F> {
     /// Gather the sampled episodes into padded time-major arrays (DESIGN.md: a batch is a gather
     /// plus padding).
     pub fn fill_batch(&mut self, replay: &JointReplay) {
+        let samples = std::mem::take(&mut self.batch.samples);
+        let episodes: Vec<&Episode> = samples.iter().map(|s| replay.get(s.handle).expect("a sampled episode is in the replay")).collect();
+        self.batch.weights.clear();
+        self.batch.weights.extend(samples.iter().map(|s| s.weight));
+        self.gather(&episodes);
+        self.batch.samples = samples;
+    }
+
+    /// Observations, taken actions and lengths of `episodes` into the batch arrays.
+    fn gather(&mut self, episodes: &[&Episode]) {
         let (obs_dim, act_dim) = (self.observation_size, self.action_size);
         let batch = &mut self.batch;
-        let b = batch.samples.len();
-        let episodes: Vec<_> = batch.samples.iter().map(|s| replay.get(s.handle).expect("a sampled episode is in the replay")).collect();
+        let b = episodes.len();
         let rows = episodes.iter().map(|e| e.len() + 1).max().unwrap_or(1);
         batch.rows = rows;
         batch.columns = b;
@@ -250,8 +260,6 @@ impl<F: Float> Reader<F> {
         batch.observation_steps.extend(episodes.iter().map(|e| e.len() + 1));
         batch.is_demo.clear();
         batch.is_demo.extend(episodes.iter().map(|e| e.is_demo()));
-        batch.weights.clear();
-        batch.weights.extend(batch.samples.iter().map(|s| s.weight));
         resize(&mut batch.observations, rows * b * obs_dim);
         resize(&mut batch.taken, rows * b * act_dim);
         for (j, episode) in episodes.iter().enumerate() {
@@ -268,6 +276,48 @@ impl<F: Float> Reader<F> {
                 }
             }
         }
+    }
+
+    /// One epoch of behaviour cloning over the demonstrations (ALGORITHM.md, Training loop,
+    /// step 1): minibatches of `batch_size` episodes in a shuffled order, the loss the mean
+    /// squared error `|μ(X_t) − a_t|²` over their steps, full BPTT, one `optimizer` step per
+    /// minibatch. Returns the epoch's mean loss.
+    pub fn behaviour_cloning_epoch<R: Rng + ?Sized>(&mut self, demos: &[Episode], optimizer: &mut Adam<F>, rng: &mut R) -> f64 {
+        let mut order: Vec<usize> = (0..demos.len()).collect();
+        for i in (1..order.len()).rev() {
+            let j = rand::RngExt::random_range(rng, 0..=i);
+            order.swap(i, j);
+        }
+        let act_dim = self.action_size;
+        let (mut total, mut batches) = (0.0, 0usize);
+        for chunk in order.chunks(self.config.batch_size.max(1)) {
+            let episodes: Vec<&Episode> = chunk.iter().map(|&i| &demos[i]).collect();
+            self.gather(&episodes);
+            resize(&mut self.batch.mu, self.batch.rows * self.batch.columns * act_dim);
+            self.run_policy();
+            let batch = &mut self.batch;
+            let b = batch.columns;
+            let count: usize = batch.steps.iter().sum::<usize>() * act_dim;
+            resize(&mut batch.d_mu, batch.rows * b * act_dim);
+            let mut loss = 0.0;
+            for j in 0..b {
+                for t in 0..batch.steps[j] {
+                    for i in 0..act_dim {
+                        let at = (t * b + j) * act_dim + i;
+                        let error = batch.mu[at].to_f64() - batch.taken[at].to_f64();
+                        loss += error * error / count as f64;
+                        batch.d_mu[at] = F::from_f64(2.0 * error / count as f64);
+                    }
+                }
+            }
+            self.mean_map.backward(&batch.mu, &mut batch.d_mu);
+            self.policy.params_mut().zero_grad();
+            self.policy.backward(&batch.d_mu);
+            optimizer.step(self.policy.params_mut());
+            total += loss;
+            batches += 1;
+        }
+        if batches == 0 { 0.0 } else { total / batches as f64 }
     }
 
     /// Networks forward over the batch (ALGORITHM.md, Networks): `μ` for every observation, the

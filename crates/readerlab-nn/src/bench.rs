@@ -4,10 +4,18 @@
 //! backward, one Adam step on each network and the soft target update. Episodes have the
 //! reference's lengths `T − (7b mod (T/2+1))` (+1 observation). The loss gradients are
 //! arbitrary constants: computing targets is the learner's job and costs little.
+//!
+//! With [`BenchConfig::threads`] > 1 the batch is split ([`BatchSplit::balanced`]) and each
+//! thread runs everything per sequence on its share with replicas of the networks
+//! ([`crate::split`]): policy forward, sampling (a generator per part), SRDN and target
+//! forwards, SRDN and policy backward; then the calling thread adds the replicas' gradients in
+//! part order and takes the Adam steps and the soft update. This is the pattern a learner would
+//! use.
 
 use crate::adam::{Adam, AdamConfig};
 use crate::gaussian::FixedGaussian;
-use crate::nets::{NetConfig, Policy, Srdn, Widths};
+use crate::nets::{NetConfig, Policy, PolicyReplica, Srdn, SrdnReplica, Widths};
+use crate::split::{BatchSplit, SubBatch};
 use rand::{RngExt, SeedableRng};
 use std::fmt;
 use std::time::Instant;
@@ -32,8 +40,8 @@ pub struct BenchConfig {
     /// Order the batch by non-increasing length (the networks pack the batch themselves, so
     /// this should make no difference).
     pub sort_by_length: bool,
-    /// 1, or 2 to run the SRDN and target forwards, then the SRDN and policy backward passes
-    /// (each with its Adam step), on two threads: the pattern a learner would use.
+    /// Threads: 1, or more to split the batch across that many threads (see the module
+    /// documentation).
     pub threads: usize,
 }
 
@@ -72,9 +80,9 @@ pub struct BenchReport {
     pub srdn_backward_ms: f64,
     /// Policy backward.
     pub policy_backward_ms: f64,
-    /// Both Adam steps and the soft update (with two threads: the soft update only; the Adam
-    /// steps are counted with the backward passes, and the two forwards and the two backwards
-    /// are reported under the SRDN's names).
+    /// Both Adam steps and the soft update (with several threads, also adding the replicas'
+    /// gradients; the phases before are those of part 0, on the calling thread, and the time
+    /// spent waiting for the other parts counts here too).
     pub optimiser_ms: f64,
     /// Median of the whole sequence.
     pub total_ms: f64,
@@ -112,8 +120,137 @@ fn median(v: &mut [f64]) -> f64 {
     v[v.len() / 2]
 }
 
-/// Runs the timing (single thread, `f32`).
+/// A batch (or one part of it) and the buffers its step fills.
+struct Work {
+    t: usize,
+    b: usize,
+    lengths: Vec<usize>,
+    obs: Vec<f32>,
+    taken: Vec<f32>,
+    d_v: Vec<f32>,
+    d_q: Vec<f32>,
+    acts: Vec<f32>,
+    noise: Vec<f32>,
+    zero_mu: Vec<f32>,
+    d_mu: Vec<f32>,
+    rng: rand_chacha::ChaCha8Rng,
+}
+
+impl Work {
+    #[allow(clippy::too_many_arguments)]
+    fn new(
+        c: &BenchConfig,
+        t: usize,
+        lengths: Vec<usize>,
+        obs: Vec<f32>,
+        taken: Vec<f32>,
+        d_v: Vec<f32>,
+        d_q: Vec<f32>,
+        seed: u64,
+    ) -> Self {
+        let (b, k, ad) = (lengths.len(), c.samples + 1, c.act_dim);
+        Self {
+            t,
+            b,
+            lengths,
+            obs,
+            taken,
+            d_v,
+            d_q,
+            acts: vec![0.0; t * b * k * ad],
+            noise: vec![0.0; t * b * c.samples * ad],
+            zero_mu: vec![0.0; t * b * c.samples * ad],
+            d_mu: vec![0.0; t * b * ad],
+            rng: rand_chacha::ChaCha8Rng::seed_from_u64(seed),
+        }
+    }
+
+    fn part(&self, c: &BenchConfig, sub: &SubBatch, seed: u64) -> Self {
+        let g = |x: &[f32], w: usize| {
+            let mut v = Vec::new();
+            sub.gather(x, w, &mut v);
+            v
+        };
+        Self::new(
+            c,
+            sub.steps(),
+            sub.lengths().to_vec(),
+            g(&self.obs, c.obs_dim),
+            g(&self.taken, c.act_dim),
+            g(&self.d_v, 1),
+            g(&self.d_q, 1),
+            seed,
+        )
+    }
+
+    /// Samples n actions per step around `mu`, fills `acts` (taken first) and an arbitrary
+    /// ∂L/∂μ.
+    fn sample(&mut self, c: &BenchConfig, gauss: &FixedGaussian, mu: &[f32]) {
+        let (k, ad) = (c.samples + 1, c.act_dim);
+        gauss.sample(&self.zero_mu, &mut self.rng, &mut self.noise);
+        for r in 0..self.t * self.b {
+            let m = &mu[r * ad..(r + 1) * ad];
+            self.acts[r * k * ad..(r * k + 1) * ad]
+                .copy_from_slice(&self.taken[r * ad..(r + 1) * ad]);
+            for s in 0..c.samples {
+                let dst = &mut self.acts[(r * k + 1 + s) * ad..(r * k + 2 + s) * ad];
+                let src = &self.noise[(r * c.samples + s) * ad..(r * c.samples + s + 1) * ad];
+                for ((d, &z), &mm) in dst.iter_mut().zip(src).zip(m) {
+                    *d = mm + z;
+                }
+            }
+        }
+        for (d, (&a, &m)) in self.d_mu.iter_mut().zip(self.taken.iter().zip(mu)) {
+            *d = 0.01 * (m - a);
+        }
+    }
+}
+
+/// One thread's share: replicas, its sub-batch, the time marks of its phases.
+struct Part {
+    work: Work,
+    pi: PolicyReplica<f32>,
+    q: SrdnReplica<f32>,
+    tq: SrdnReplica<f32>,
+    marks: [Instant; 7],
+}
+
+impl Part {
+    fn step(
+        &mut self,
+        c: &BenchConfig,
+        gauss: &FixedGaussian,
+        nets: (&Policy<f32>, &Srdn<f32>, &Srdn<f32>),
+    ) {
+        let (pi, q, tq) = nets;
+        let w = &mut self.work;
+        let (t, b, k) = (w.t, w.b, c.samples + 1);
+        let m = &mut self.marks;
+        m[0] = Instant::now();
+        let mu = self.pi.forward(pi, &w.obs, t, b, &w.lengths);
+        m[1] = Instant::now();
+        w.sample(c, gauss, mu);
+        m[2] = Instant::now();
+        self.q.forward(q, &w.obs, &w.acts, t, b, k, &w.lengths);
+        m[3] = Instant::now();
+        self.tq
+            .forward_no_grad(tq, &w.obs, &w.acts, t, b, k, &w.lengths);
+        m[4] = Instant::now();
+        self.q.zero_grad();
+        self.q.backward(q, &w.d_v, &w.d_q);
+        m[5] = Instant::now();
+        self.pi.zero_grad();
+        self.pi.backward(pi, &w.d_mu);
+        m[6] = Instant::now();
+    }
+}
+
+/// Runs the timing (`f32`, on `c.threads` threads).
+///
+/// # Panics
+/// If `c.threads` is 0.
 pub fn run(c: BenchConfig) -> BenchReport {
+    assert!(c.threads > 0, "bench: 0 threads");
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
     let cfg = NetConfig::new(c.obs_dim, c.act_dim).with_widths(c.widths);
     let mut pi = Policy::<f32>::new(cfg, &mut rng);
@@ -130,77 +267,71 @@ pub fn run(c: BenchConfig) -> BenchReport {
     if c.sort_by_length {
         lengths.sort_unstable_by(|x, y| y.cmp(x));
     }
-    let obs: Vec<f32> = (0..t * b * c.obs_dim)
-        .map(|_| rng.random_range(-1.0..1.0))
+    let mut randv =
+        |n: usize| -> Vec<f32> { (0..n).map(|_| rng.random_range(-1.0..1.0)).collect() };
+    let obs = randv(t * b * c.obs_dim);
+    let taken = randv(t * b * ad);
+    let d_v = randv(t * b);
+    let d_q = randv(t * b);
+    let mut whole = Work::new(&c, t, lengths, obs, taken, d_v, d_q, 8);
+    let split = BatchSplit::balanced(&whole.lengths, t, c.threads);
+    let mut parts: Vec<Part> = split
+        .parts()
+        .iter()
+        .enumerate()
+        .map(|(i, sub)| Part {
+            work: whole.part(&c, sub, 8 + i as u64),
+            pi: pi.replica(),
+            q: q.replica(),
+            tq: tq.replica(),
+            marks: [Instant::now(); 7],
+        })
         .collect();
-    let taken: Vec<f32> = (0..t * b * ad)
-        .map(|_| rng.random_range(-1.0..1.0))
-        .collect();
-    let d_v: Vec<f32> = (0..t * b).map(|_| rng.random_range(-1.0..1.0)).collect();
-    let d_q: Vec<f32> = (0..t * b).map(|_| rng.random_range(-1.0..1.0)).collect();
-    let mut acts = vec![0.0f32; t * b * k * ad];
-    let mut noise = vec![0.0f32; t * b * c.samples * ad];
-    let zero_mu = vec![0.0f32; noise.len()];
-    let mut d_mu = vec![0.0f32; t * b * ad];
 
     let mut ph: [Vec<f64>; 8] = Default::default();
     for it in 0..c.iters + 2 {
         let mut marks = [Instant::now(); 8];
-        let mu = pi.forward(&obs, t, b, &lengths);
-        marks[1] = Instant::now();
-        gauss.sample(&zero_mu, &mut rng, &mut noise);
-        for r in 0..t * b {
-            let m = &mu[r * ad..(r + 1) * ad];
-            acts[r * k * ad..(r * k + 1) * ad].copy_from_slice(&taken[r * ad..(r + 1) * ad]);
-            for s in 0..c.samples {
-                let dst = &mut acts[(r * k + 1 + s) * ad..(r * k + 2 + s) * ad];
-                let src = &noise[(r * c.samples + s) * ad..(r * c.samples + s + 1) * ad];
-                for ((d, &z), &mm) in dst.iter_mut().zip(src).zip(m) {
-                    *d = mm + z;
-                }
-            }
-        }
-        for (d, (&a, &m)) in d_mu.iter_mut().zip(taken.iter().zip(mu)) {
-            *d = 0.01 * (m - a);
-        }
-        marks[2] = Instant::now();
-        if c.threads >= 2 {
-            // SRDN forward on a second thread while this one runs the target forward.
-            std::thread::scope(|sc| {
-                sc.spawn(|| {
-                    q.forward(&obs, &acts, t, b, k, &lengths);
-                });
-                tq.forward_no_grad(&obs, &acts, t, b, k, &lengths);
-            });
+        if c.threads == 1 {
+            let w = &mut whole;
+            let mu = pi.forward(&w.obs, t, b, &w.lengths);
+            marks[1] = Instant::now();
+            w.sample(&c, &gauss, mu);
+            marks[2] = Instant::now();
+            q.forward(&w.obs, &w.acts, t, b, k, &w.lengths);
             marks[3] = Instant::now();
-            marks[4] = marks[3];
-            // Both backward passes and Adam steps in parallel.
-            std::thread::scope(|sc| {
-                sc.spawn(|| {
-                    q.params_mut().zero_grad();
-                    q.backward(&d_v, &d_q);
-                    opt_q.step(q.params_mut());
-                });
-                pi.params_mut().zero_grad();
-                pi.backward(&d_mu);
-                opt_p.step(pi.params_mut());
-            });
-            marks[5] = Instant::now();
-            marks[6] = marks[5];
-        } else {
-            q.forward(&obs, &acts, t, b, k, &lengths);
-            marks[3] = Instant::now();
-            tq.forward_no_grad(&obs, &acts, t, b, k, &lengths);
+            tq.forward_no_grad(&w.obs, &w.acts, t, b, k, &w.lengths);
             marks[4] = Instant::now();
             q.params_mut().zero_grad();
-            q.backward(&d_v, &d_q);
+            q.backward(&w.d_v, &w.d_q);
             marks[5] = Instant::now();
             pi.params_mut().zero_grad();
-            pi.backward(&d_mu);
+            pi.backward(&w.d_mu);
             marks[6] = Instant::now();
-            opt_q.step(q.params_mut());
-            opt_p.step(pi.params_mut());
+        } else {
+            let nets = (&pi, &q, &tq);
+            let gauss = &gauss;
+            let c = &c;
+            std::thread::scope(|sc| {
+                let (first, rest) = parts.split_first_mut().expect("threads > 0");
+                let others: Vec<_> = rest
+                    .iter_mut()
+                    .map(|p| sc.spawn(move || p.step(c, gauss, nets)))
+                    .collect();
+                first.step(c, gauss, nets);
+                for h in others {
+                    h.join().expect("bench part panicked");
+                }
+            });
+            marks[1..7].copy_from_slice(&parts[0].marks[1..7]);
+            pi.params_mut().zero_grad();
+            q.params_mut().zero_grad();
+            for p in &parts {
+                pi.add_grads_from(&p.pi);
+                q.add_grads_from(&p.q);
+            }
         }
+        opt_q.step(q.params_mut());
+        opt_p.step(pi.params_mut());
         tq.soft_update_from(&q, 0.99).expect("same layout");
         marks[7] = Instant::now();
         if it >= 2 {

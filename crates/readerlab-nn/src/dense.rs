@@ -5,6 +5,7 @@
 
 use crate::float::{Float, gemm, simd_kernel};
 use crate::params::{ParamLayout, init_uniform};
+use crate::recurrent::{PackedB, gemm_packed};
 use std::ops::Range;
 
 /// A linear layer: position of its weight (and optional bias) in a flat parameter buffer.
@@ -52,6 +53,30 @@ impl Dense {
     /// `y = relu(x·Wᵀ + b)` (bias and ReLU in one pass after the gemm).
     pub fn forward_relu<F: Float>(&self, params: &[F], x: &[F], n: usize, y: &mut [F]) {
         self.forward_act(params, x, n, y, true)
+    }
+
+    /// `y = x·Wᵀ + b` (with `relu`, `max(·, 0)` of it) through [`gemm_packed`], packing `W`
+    /// into `packed` first: no allocation once `packed` has room (for small products that
+    /// happen once, such as one step of acting, where a general gemm's packing buffers would
+    /// be allocated every call).
+    pub fn forward_packed<F: Float>(
+        &self,
+        params: &[F],
+        x: &[F],
+        n: usize,
+        y: &mut [F],
+        relu: bool,
+        packed: &mut PackedB<F>,
+    ) {
+        let (i, o) = (self.inp, self.out);
+        let y = &mut y[..n * o];
+        packed.pack(i, o, &params[self.w.clone()], true);
+        gemm_packed(n, &x[..n * i], packed, y, false);
+        match &self.b {
+            Some(b) => add_bias_inplace(y, &params[b.clone()], relu),
+            None if relu => relu_inplace(y),
+            None => {}
+        }
     }
 
     fn forward_act<F: Float>(&self, params: &[F], x: &[F], n: usize, y: &mut [F], relu: bool) {

@@ -41,7 +41,11 @@
 //!   that name the tensor.
 //! * [`nets`]: READER's [`Policy`] (obs → FC → LSTM → FC → μ) and [`Srdn`] (obs → FC → LSTM →
 //!   V and the advantage MLP over `[h, a]` for K = 1 + n actions per step, Q̃ = V + A(a₀) −
-//!   mean A(u)), with [`Widths`] (64 by default), soft update and clone for the target network.
+//!   mean A(u)), with [`Widths`] (64 by default), soft update and clone for the target network;
+//!   [`PolicyReplica`] and [`SrdnReplica`] (a share of a batch on another thread), and
+//!   [`Policy::step`] with a [`PolicyState`] (acting one step at a time in n environments).
+//! * [`split`]: [`split::BatchSplit`], a batch cut into sub-batches for threads, and the
+//!   pattern of a learning step on several threads.
 //! * [`bench`](mod@bench): a timing of the network part of one READER learning step at the reference sizes
 //!   ([`bench::run`]; `cargo run --release -p readerlab-nn --example nn_bench`).
 //!
@@ -49,9 +53,19 @@
 //! [`ParamStore::zero_grad`] before each backward pass (or after each optimiser step).
 //!
 //! **Threads.** A network's forward/backward borrow it mutably and touch nothing else, and the
-//! networks are `Send`: the policy and the SRDN (and the target SRDN's forward) can run on
-//! separate threads (`std::thread::scope`). Everything inside is single-threaded and
-//! deterministic for a given CPU (matrixmultiply picks its kernel by CPU features).
+//! networks are `Send + Sync`. To use two (or more) threads on one learning step, split the
+//! *batch*: each thread runs its sub-batch with a replica of each network ([`Policy::replica`],
+//! [`Srdn::replica`]: a workspace and a gradient buffer, the parameters borrowed from the shared
+//! network at each call), then [`Policy::add_grads_from`] / [`Srdn::add_grads_from`] sum the
+//! replicas' gradients in part order, so results never depend on timing. [`split`] has the
+//! pattern with `std::thread::scope`; the [`bench`](mod@bench) measures it. Everything inside
+//! a pass is single-threaded and deterministic for a given CPU (matrixmultiply picks its kernel
+//! by CPU features).
+//!
+//! **Acting.** [`Policy::step`] advances `n` environments by one step, the LSTM's h and c per
+//! environment kept in a [`PolicyState`] (`reset(i)` when environment `i` starts an episode);
+//! it reads the policy's parameters at every call and allocates nothing. Stepping through an
+//! episode gives the μ of [`Policy::forward`] over the whole episode.
 //!
 //! ```
 //! use rand::SeedableRng;
@@ -72,6 +86,12 @@
 //! pi.backward(&dmu);
 //! let mut opt = Adam::for_store(AdamConfig::new(1e-4), pi.params());
 //! opt.step(pi.params_mut());
+//!
+//! // Acting in 2 environments, one step at a time.
+//! let mut state = pi.new_state(2);
+//! let mut mu_now = [0.0f32; 2];
+//! pi.step(&mut state, &[0.1, 0.1], &mut mu_now);
+//! state.reset(1); // environment 1 starts a new episode
 //!
 //! let mut q = Srdn::<f32>::new(cfg, &mut rng);
 //! let k = 3; // the taken action and 2 samples per step
@@ -97,13 +117,16 @@ pub mod nets;
 pub mod pack;
 pub mod params;
 pub mod recurrent;
+pub mod split;
 
 pub use adam::{Adam, AdamConfig, AdamStep};
 pub use dense::{Dense, relu_backward_inplace, relu_inplace};
 pub use error::NnError;
 pub use float::{Float, gemm};
 pub use gaussian::FixedGaussian;
-pub use lstm::{Lstm, LstmState};
-pub use nets::{NetConfig, Policy, Srdn, SrdnOutput, Widths};
+pub use lstm::{Lstm, LstmCarry, LstmState};
+pub use nets::{
+    NetConfig, Policy, PolicyReplica, PolicyState, Srdn, SrdnOutput, SrdnReplica, Widths,
+};
 pub use pack::PackPlan;
 pub use params::{ParamLayout, ParamStore, TensorSpec, clip_grad_norm, soft_update};

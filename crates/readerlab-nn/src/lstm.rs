@@ -74,6 +74,68 @@ impl<F: Float> LstmState<F> {
     }
 }
 
+/// The carried state of an [`Lstm`] stepped one step at a time ([`Lstm::step`]) for `n`
+/// independent rows (environments): `h` and `c` per row, and the step's scratch. New rows start
+/// at h₋₁ = c₋₁ = 0.
+#[derive(Clone, Debug, Default)]
+pub struct LstmCarry<F> {
+    n: usize,
+    hs: usize,
+    h: Vec<F>,
+    c: Vec<F>,
+    c_next: Vec<F>,
+    tc: Vec<F>,
+    gates: Vec<F>,
+    bias: Vec<F>,
+}
+
+impl<F: Float> LstmCarry<F> {
+    /// `n` rows of hidden size `hidden`, all zero.
+    pub fn new(n: usize, hidden: usize) -> Self {
+        Self {
+            n,
+            hs: hidden,
+            h: vec![F::ZERO; n * hidden],
+            c: vec![F::ZERO; n * hidden],
+            c_next: vec![F::ZERO; n * hidden],
+            tc: vec![F::ZERO; n * hidden],
+            gates: vec![F::ZERO; n * 4 * hidden],
+            bias: vec![F::ZERO; 4 * hidden],
+        }
+    }
+    /// Rows.
+    pub fn rows(&self) -> usize {
+        self.n
+    }
+    /// Hidden states `[n, H]` after the last step.
+    pub fn h(&self) -> &[F] {
+        &self.h[..self.n * self.hs]
+    }
+    /// Cell states `[n, H]` after the last step.
+    pub fn c(&self) -> &[F] {
+        &self.c[..self.n * self.hs]
+    }
+    /// Hidden state of row `i`.
+    pub fn h_row(&self, i: usize) -> &[F] {
+        &self.h[i * self.hs..(i + 1) * self.hs]
+    }
+    /// Cell state of row `i`.
+    pub fn c_row(&self, i: usize) -> &[F] {
+        &self.c[i * self.hs..(i + 1) * self.hs]
+    }
+    /// Row `i` back to h₋₁ = c₋₁ = 0.
+    pub fn reset(&mut self, i: usize) {
+        let r = i * self.hs..(i + 1) * self.hs;
+        self.h[r.clone()].fill(F::ZERO);
+        self.c[r].fill(F::ZERO);
+    }
+    /// Every row back to zero.
+    pub fn reset_all(&mut self) {
+        self.h.fill(F::ZERO);
+        self.c.fill(F::ZERO);
+    }
+}
+
 /// Grows `v` to at least `n` elements (never shrinks, so steady-state calls do not allocate).
 pub(crate) fn ensure<F: Float>(v: &mut Vec<F>, n: usize) {
     if v.len() < n {
@@ -193,6 +255,58 @@ impl Lstm {
                 hp[on * hs..(on + pn) * hs].copy_from_slice(&h[o * hs..(o + pn) * hs]);
             }
         }
+    }
+
+    /// One step for each of `carry.rows()` independent rows: `x` `[rows, inp]` is the input,
+    /// `carry` holds h_{t−1}, c_{t−1} on entry and h_t, c_t on exit. The same products (through
+    /// [`gemm_packed`], `packed` the scratch for the packed weights) and the same cell as
+    /// [`Lstm::forward`]; allocates nothing once `packed` has room for `W_ih` and `W_hh`.
+    ///
+    /// # Panics
+    /// If `x` is too short or `carry` has another hidden size.
+    pub fn step<F: Float>(
+        &self,
+        params: &[F],
+        x: &[F],
+        carry: &mut LstmCarry<F>,
+        packed: &mut PackedB<F>,
+    ) {
+        let (hs, g4, n) = (self.hidden, 4 * self.hidden, carry.n);
+        assert_eq!(carry.hs, hs, "lstm step: carry of another hidden size");
+        assert!(
+            x.len() >= n * self.inp,
+            "lstm step: input has {} values, needs {}",
+            x.len(),
+            n * self.inp
+        );
+        let st = carry;
+        for ((s, &a), &c) in st.bias[..g4]
+            .iter_mut()
+            .zip(&params[self.b_ih.clone()])
+            .zip(&params[self.b_hh.clone()])
+        {
+            *s = a + c;
+        }
+        packed.pack(self.inp, g4, &params[self.w_ih.clone()], true);
+        gemm_packed(
+            n,
+            &x[..n * self.inp],
+            packed,
+            &mut st.gates[..n * g4],
+            false,
+        );
+        packed.pack(hs, g4, &params[self.w_hh.clone()], true);
+        gemm_packed(n, &st.h[..n * hs], packed, &mut st.gates[..n * g4], true);
+        cell_forward(
+            hs,
+            &st.bias[..g4],
+            &mut st.gates[..n * g4],
+            &st.c[..n * hs],
+            &mut st.c_next[..n * hs],
+            &mut st.tc[..n * hs],
+            &mut st.h[..n * hs],
+        );
+        std::mem::swap(&mut st.c, &mut st.c_next);
     }
 
     /// Backpropagation through time. `x` is the (packed) input of the forward pass, `dh`

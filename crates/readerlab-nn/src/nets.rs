@@ -17,15 +17,23 @@
 //!
 //! A network owns its parameters ([`ParamStore`]) and a workspace that its forward pass fills
 //! and its backward pass reads; the workspace only grows, so steady-state calls do not
-//! allocate. The two networks share nothing, are `Send`, and can be run on two threads.
+//! allocate. The two networks share nothing and are `Send + Sync`. A replica
+//! ([`PolicyReplica`], [`SrdnReplica`]) is a second workspace with its own gradient buffer that
+//! runs the same passes with the network's parameters, borrowed at each call: several replicas
+//! on several threads share one network and split a batch between them ([`crate::split`]).
+//!
+//! [`Policy::step`] runs the policy one step at a time for `n` environments, the LSTM state of
+//! each kept in a [`PolicyState`]: the same products and cell as the forward pass, so stepping
+//! through an episode reproduces [`Policy::forward`]'s μ.
 
 use crate::dense::{Dense, relu_backward_inplace};
 use crate::error::NnError;
 use crate::float::{Float, simd_kernel};
 use crate::io::read_file;
-use crate::lstm::{Lstm, LstmState, ensure};
+use crate::lstm::{Lstm, LstmCarry, LstmState, ensure};
 use crate::pack::PackPlan;
 use crate::params::{ParamLayout, ParamStore};
+use crate::recurrent::PackedB;
 use std::collections::HashMap;
 use std::path::Path;
 
@@ -118,66 +126,33 @@ struct PolicyWs<F> {
     da1: Vec<F>,
 }
 
-/// The policy network: obs → FC(relu) → LSTM → FC(relu) → linear mean μ.
+impl<F: Float> PolicyWs<F> {
+    fn mu(&self, act_dim: usize) -> &[F] {
+        &self.mu[..self.t * self.b * act_dim]
+    }
+}
+
+/// Where the policy's layers sit in its flat parameter buffer; the passes, on any parameters
+/// and any workspace (the network's own or a [`PolicyReplica`]'s).
 #[derive(Clone, Debug)]
-pub struct Policy<F> {
+struct PolicyLayers {
     config: NetConfig,
-    store: ParamStore<F>,
     fc1: Dense,
     lstm: Lstm,
     fc2: Dense,
     out: Dense,
-    ws: PolicyWs<F>,
 }
 
-impl<F: Float> Policy<F> {
-    /// A policy initialised like PyTorch (uniform ±1/√fan_in) from `rng`.
-    pub fn new<R: rand::Rng + ?Sized>(config: NetConfig, rng: &mut R) -> Self {
-        let mut p = Self::zeroed(config);
-        let v = p.store.values_mut();
-        p.fc1.init(v, rng);
-        p.lstm.init(v, rng);
-        p.fc2.init(v, rng);
-        p.out.init(v, rng);
-        p
-    }
-
-    /// A policy with all parameters zero (to be loaded).
-    pub fn zeroed(config: NetConfig) -> Self {
-        let w = config.widths;
-        let mut l = ParamLayout::new();
-        let fc1 = Dense::new(&mut l, "fc1", config.obs_dim, w.fc, true);
-        let lstm = Lstm::new(&mut l, "lstm", w.fc, w.lstm);
-        let fc2 = Dense::new(&mut l, "fc2", w.lstm, w.head, true);
-        let out = Dense::new(&mut l, "out", w.head, config.act_dim, true);
-        Self {
-            config,
-            store: ParamStore::zeros(l),
-            fc1,
-            lstm,
-            fc2,
-            out,
-            ws: PolicyWs::default(),
-        }
-    }
-
-    /// The sizes.
-    pub fn config(&self) -> &NetConfig {
-        &self.config
-    }
-    /// Parameters and gradients.
-    pub fn params(&self) -> &ParamStore<F> {
-        &self.store
-    }
-    /// Parameters and gradients, writable (for the optimiser).
-    pub fn params_mut(&mut self) -> &mut ParamStore<F> {
-        &mut self.store
-    }
-
-    /// Forward pass over `obs` `[t, b, obs_dim]`; `lengths[i]` is the number of valid steps of
-    /// sequence `i` (≤ t). Returns μ `[t, b, act_dim]` (zero at padded steps), also available
-    /// later as [`Policy::mu`].
-    pub fn forward(&mut self, obs: &[F], t: usize, b: usize, lengths: &[usize]) -> &[F] {
+impl PolicyLayers {
+    fn forward<F: Float>(
+        &self,
+        p: &[F],
+        ws: &mut PolicyWs<F>,
+        obs: &[F],
+        t: usize,
+        b: usize,
+        lengths: &[usize],
+    ) {
         let c = self.config;
         let w = c.widths;
         assert_eq!(
@@ -193,7 +168,6 @@ impl<F: Float> Policy<F> {
             "policy: {} lengths for a batch of {b}",
             lengths.len()
         );
-        let ws = &mut self.ws;
         ws.t = t;
         ws.b = b;
         ws.plan.plan(lengths, t);
@@ -204,30 +178,17 @@ impl<F: Float> Policy<F> {
         ensure(&mut ws.mu_packed, n * c.act_dim);
         ensure(&mut ws.mu, t * b * c.act_dim);
         ws.plan.gather(obs, c.obs_dim, &mut ws.obs);
-        let p = self.store.values();
         self.fc1.forward_relu(p, &ws.obs, n, &mut ws.a1);
         self.lstm.forward(p, &ws.a1, &ws.plan, &mut ws.lstm);
         self.fc2.forward_relu(p, ws.lstm.output(), n, &mut ws.a2);
         self.out.forward(p, &ws.a2, n, &mut ws.mu_packed);
         ws.plan.scatter(&ws.mu_packed, c.act_dim, &mut ws.mu);
         ws.ready = true;
-        &ws.mu[..t * b * c.act_dim]
     }
 
-    /// μ `[t, b, act_dim]` of the last forward pass.
-    pub fn mu(&self) -> &[F] {
-        &self.ws.mu[..self.ws.t * self.ws.b * self.config.act_dim]
-    }
-
-    /// Backward pass of the last forward: `d_mu` `[t, b, act_dim]` is ∂L/∂μ (its values at
-    /// padded steps are ignored). Adds ∂L/∂θ into the gradients (see [`ParamStore::zero_grad`]).
-    ///
-    /// # Panics
-    /// Without a preceding [`Policy::forward`], or if `d_mu` has the wrong length.
-    pub fn backward(&mut self, d_mu: &[F]) {
+    fn backward<F: Float>(&self, p: &[F], g: &mut [F], ws: &mut PolicyWs<F>, d_mu: &[F]) {
         let c = self.config;
         let w = c.widths;
-        let ws = &mut self.ws;
         assert!(ws.ready, "policy: backward without forward");
         let (t, b) = (ws.t, ws.b);
         assert_eq!(
@@ -243,8 +204,6 @@ impl<F: Float> Policy<F> {
         ensure(&mut ws.dh, n * w.lstm);
         ensure(&mut ws.da1, n * w.fc);
         ws.plan.gather(d_mu, c.act_dim, &mut ws.dmu);
-        let (p, g) = self.store.split_mut();
-        let p: &[F] = p;
         self.out
             .backward(p, g, &ws.a2, &ws.dmu, n, Some(&mut ws.da2), false);
         relu_backward_inplace(&mut ws.da2[..n * w.head], &ws.a2[..n * w.head]);
@@ -263,6 +222,159 @@ impl<F: Float> Policy<F> {
         relu_backward_inplace(&mut ws.da1[..n * w.fc], &ws.a1[..n * w.fc]);
         self.fc1.backward(p, g, &ws.obs, &ws.da1, n, None, false);
     }
+}
+
+/// The policy network: obs → FC(relu) → LSTM → FC(relu) → linear mean μ.
+#[derive(Clone, Debug)]
+pub struct Policy<F> {
+    store: ParamStore<F>,
+    net: PolicyLayers,
+    ws: PolicyWs<F>,
+}
+
+impl<F: Float> Policy<F> {
+    /// A policy initialised like PyTorch (uniform ±1/√fan_in) from `rng`.
+    pub fn new<R: rand::Rng + ?Sized>(config: NetConfig, rng: &mut R) -> Self {
+        let mut p = Self::zeroed(config);
+        let v = p.store.values_mut();
+        p.net.fc1.init(v, rng);
+        p.net.lstm.init(v, rng);
+        p.net.fc2.init(v, rng);
+        p.net.out.init(v, rng);
+        p
+    }
+
+    /// A policy with all parameters zero (to be loaded).
+    pub fn zeroed(config: NetConfig) -> Self {
+        let w = config.widths;
+        let mut l = ParamLayout::new();
+        let fc1 = Dense::new(&mut l, "fc1", config.obs_dim, w.fc, true);
+        let lstm = Lstm::new(&mut l, "lstm", w.fc, w.lstm);
+        let fc2 = Dense::new(&mut l, "fc2", w.lstm, w.head, true);
+        let out = Dense::new(&mut l, "out", w.head, config.act_dim, true);
+        Self {
+            store: ParamStore::zeros(l),
+            net: PolicyLayers {
+                config,
+                fc1,
+                lstm,
+                fc2,
+                out,
+            },
+            ws: PolicyWs::default(),
+        }
+    }
+
+    /// The sizes.
+    pub fn config(&self) -> &NetConfig {
+        &self.net.config
+    }
+    /// Parameters and gradients.
+    pub fn params(&self) -> &ParamStore<F> {
+        &self.store
+    }
+    /// Parameters and gradients, writable (for the optimiser).
+    pub fn params_mut(&mut self) -> &mut ParamStore<F> {
+        &mut self.store
+    }
+
+    /// Forward pass over `obs` `[t, b, obs_dim]`; `lengths[i]` is the number of valid steps of
+    /// sequence `i` (≤ t). Returns μ `[t, b, act_dim]` (zero at padded steps), also available
+    /// later as [`Policy::mu`].
+    pub fn forward(&mut self, obs: &[F], t: usize, b: usize, lengths: &[usize]) -> &[F] {
+        self.net
+            .forward(self.store.values(), &mut self.ws, obs, t, b, lengths);
+        self.ws.mu(self.net.config.act_dim)
+    }
+
+    /// μ `[t, b, act_dim]` of the last forward pass.
+    pub fn mu(&self) -> &[F] {
+        self.ws.mu(self.net.config.act_dim)
+    }
+
+    /// Backward pass of the last forward: `d_mu` `[t, b, act_dim]` is ∂L/∂μ (its values at
+    /// padded steps are ignored). Adds ∂L/∂θ into the gradients (see [`ParamStore::zero_grad`]).
+    ///
+    /// # Panics
+    /// Without a preceding [`Policy::forward`], or if `d_mu` has the wrong length.
+    pub fn backward(&mut self, d_mu: &[F]) {
+        let (p, g) = self.store.split_mut();
+        self.net.backward(p, g, &mut self.ws, d_mu);
+    }
+
+    /// A [`PolicyReplica`] of this policy: its own workspace and gradient buffer, for a share
+    /// of the batch on another thread (see [`crate::split`]).
+    pub fn replica(&self) -> PolicyReplica<F> {
+        PolicyReplica {
+            config: self.net.config,
+            ws: PolicyWs::default(),
+            grads: vec![F::ZERO; self.store.len()],
+        }
+    }
+
+    /// Adds a replica's gradients into this policy's ([`ParamStore::grads`]).
+    ///
+    /// # Panics
+    /// If the replica was made for a policy of other sizes.
+    pub fn add_grads_from(&mut self, replica: &PolicyReplica<F>) {
+        assert_eq!(
+            replica.config, self.net.config,
+            "policy: replica of a policy of other sizes"
+        );
+        self.store.add_grads(&replica.grads);
+    }
+
+    /// A recurrent state for acting in `n` environments with [`Policy::step`], every
+    /// environment at its start (h₋₁ = c₋₁ = 0).
+    pub fn new_state(&self, n: usize) -> PolicyState<F> {
+        PolicyState::new(self.net.config, n)
+    }
+
+    /// One step of acting in `state.envs()` environments at once: `obs` `[n, obs_dim]` is each
+    /// environment's current observation; writes μ `[n, act_dim]` into `mu` and advances each
+    /// environment's LSTM state. Uses the policy's parameters as they are now. Stepping through
+    /// an episode from a reset gives the μ that [`Policy::forward`] gives for the whole episode
+    /// (up to rounding). Allocates nothing.
+    ///
+    /// # Panics
+    /// If `state` was made for other sizes, or on wrong lengths.
+    pub fn step(&self, state: &mut PolicyState<F>, obs: &[F], mu: &mut [F]) {
+        let c = self.net.config;
+        let w = c.widths;
+        assert_eq!(
+            state.config, c,
+            "policy step: state made for a policy of other sizes"
+        );
+        let n = state.n;
+        assert_eq!(
+            obs.len(),
+            n * c.obs_dim,
+            "policy step: obs has {} values for [{n}, {}]",
+            obs.len(),
+            c.obs_dim
+        );
+        assert_eq!(
+            mu.len(),
+            n * c.act_dim,
+            "policy step: mu has {} values for [{n}, {}]",
+            mu.len(),
+            c.act_dim
+        );
+        let p = self.store.values();
+        let st = state;
+        self.net
+            .fc1
+            .forward_packed(p, obs, n, &mut st.a1, true, &mut st.packed);
+        self.net
+            .lstm
+            .step(p, &st.a1[..n * w.fc], &mut st.carry, &mut st.packed);
+        self.net
+            .fc2
+            .forward_packed(p, st.carry.h(), n, &mut st.a2, true, &mut st.packed);
+        self.net
+            .out
+            .forward_packed(p, &st.a2, n, mu, false, &mut st.packed);
+    }
 
     /// Soft target update `self ← β·self + (1−β)·online`.
     pub fn soft_update_from(&mut self, online: &Self, beta: F) -> Result<(), NnError> {
@@ -271,7 +383,8 @@ impl<F: Float> Policy<F> {
 
     /// Parameters as safetensors bytes (metadata: the sizes).
     pub fn to_safetensors(&self) -> Result<Vec<u8>, NnError> {
-        self.store.to_safetensors(self.config.metadata("policy"))
+        self.store
+            .to_safetensors(self.net.config.metadata("policy"))
     }
     /// Loads parameters from safetensors bytes (strict, see [`crate::io`]).
     pub fn load_safetensors(&mut self, bytes: &[u8]) -> Result<(), NnError> {
@@ -284,6 +397,136 @@ impl<F: Float> Policy<F> {
     /// Loads the parameters from a file.
     pub fn load_file(&mut self, path: impl AsRef<Path>) -> Result<(), NnError> {
         self.load_safetensors(&read_file(path.as_ref())?)
+    }
+}
+
+/// A policy's share of a learning step on another thread: a workspace and a gradient buffer of
+/// its own, the parameters borrowed from the [`Policy`] at every call (so it always uses the
+/// current weights). Made by [`Policy::replica`]; its gradients join the policy's with
+/// [`Policy::add_grads_from`]. See [`crate::split`] for how a learner splits a batch.
+///
+/// Sequences of a batch are independent, so passes over disjoint sub-batches whose gradients are
+/// then summed give the gradient of the whole batch (up to the order of the float sums, which is
+/// fixed by the split and the order of [`Policy::add_grads_from`]: the result does not depend on
+/// timing).
+#[derive(Clone, Debug)]
+pub struct PolicyReplica<F> {
+    config: NetConfig,
+    ws: PolicyWs<F>,
+    grads: Vec<F>,
+}
+
+impl<F: Float> PolicyReplica<F> {
+    fn check(&self, policy: &Policy<F>) {
+        assert_eq!(
+            self.config, policy.net.config,
+            "policy replica used with a policy of other sizes"
+        );
+    }
+
+    /// [`Policy::forward`] with `policy`'s parameters, into this replica's workspace.
+    pub fn forward(
+        &mut self,
+        policy: &Policy<F>,
+        obs: &[F],
+        t: usize,
+        b: usize,
+        lengths: &[usize],
+    ) -> &[F] {
+        self.check(policy);
+        policy
+            .net
+            .forward(policy.store.values(), &mut self.ws, obs, t, b, lengths);
+        self.ws.mu(self.config.act_dim)
+    }
+
+    /// μ of this replica's last forward pass.
+    pub fn mu(&self) -> &[F] {
+        self.ws.mu(self.config.act_dim)
+    }
+
+    /// [`Policy::backward`] of this replica's last forward, with `policy`'s parameters: adds
+    /// ∂L/∂θ into this replica's gradients ([`PolicyReplica::grads`]).
+    ///
+    /// # Panics
+    /// Without a preceding [`PolicyReplica::forward`], or if `d_mu` has the wrong length.
+    pub fn backward(&mut self, policy: &Policy<F>, d_mu: &[F]) {
+        self.check(policy);
+        policy
+            .net
+            .backward(policy.store.values(), &mut self.grads, &mut self.ws, d_mu);
+    }
+
+    /// Gradients accumulated by [`PolicyReplica::backward`], flat in the policy's layout.
+    pub fn grads(&self) -> &[F] {
+        &self.grads
+    }
+    /// Sets this replica's gradients to zero (before its backward pass).
+    pub fn zero_grad(&mut self) {
+        self.grads.fill(F::ZERO);
+    }
+}
+
+/// The recurrent state of a [`Policy`] acting in `n` environments, one step at a time
+/// ([`Policy::step`]): h and c per environment, and the scratch a step needs (allocated here,
+/// once). It holds no parameters; every step reads the policy's current ones.
+#[derive(Clone, Debug)]
+pub struct PolicyState<F> {
+    config: NetConfig,
+    n: usize,
+    carry: LstmCarry<F>,
+    a1: Vec<F>,
+    a2: Vec<F>,
+    packed: PackedB<F>,
+}
+
+impl<F: Float> PolicyState<F> {
+    /// A state for a policy of sizes `config` in `n` environments, all at their start.
+    pub fn new(config: NetConfig, n: usize) -> Self {
+        let w = config.widths;
+        let mut packed = PackedB::default();
+        for (k, m) in [
+            (config.obs_dim, w.fc),
+            (w.fc, 4 * w.lstm),
+            (w.lstm, 4 * w.lstm),
+            (w.lstm, w.head),
+            (w.head, config.act_dim),
+        ] {
+            packed.reserve(k, m);
+        }
+        Self {
+            config,
+            n,
+            carry: LstmCarry::new(n, w.lstm),
+            a1: vec![F::ZERO; n * w.fc],
+            a2: vec![F::ZERO; n * w.head],
+            packed,
+        }
+    }
+
+    /// Number of environments.
+    pub fn envs(&self) -> usize {
+        self.n
+    }
+    /// Puts environment `i` back at the start of an episode (h₋₁ = c₋₁ = 0).
+    ///
+    /// # Panics
+    /// If `i ≥ envs()`.
+    pub fn reset(&mut self, i: usize) {
+        assert!(i < self.n, "policy state: environment {i} of {}", self.n);
+        self.carry.reset(i);
+    }
+    /// Puts every environment back at the start.
+    pub fn reset_all(&mut self) {
+        self.carry.reset_all();
+    }
+    /// Hidden state h of environment `i` after its last step.
+    pub fn hidden(&self, i: usize) -> &[F] {
+        self.carry.h_row(i)
+    }
+    /// Cell state c of environment `i` after its last step.
+    pub fn cell(&self, i: usize) -> &[F] {
+        self.carry.c_row(i)
     }
 }
 
@@ -318,6 +561,17 @@ struct SrdnWs<F> {
     dwa_t: Vec<F>,
 }
 
+impl<F: Float> SrdnWs<F> {
+    fn output(&self) -> SrdnOutput<'_, F> {
+        let n = self.t * self.b;
+        SrdnOutput {
+            v: &self.v[..n],
+            q: &self.q[..n],
+            adv: &self.adv[..n * self.k],
+        }
+    }
+}
+
 /// What the SRDN computes for every step: `[t, b]` values and Q̃, `[t, b, k]` advantages.
 #[derive(Clone, Copy, Debug)]
 pub struct SrdnOutput<'a, F> {
@@ -329,115 +583,32 @@ pub struct SrdnOutput<'a, F> {
     pub adv: &'a [F],
 }
 
-/// The stochastic dueling network: value V and advantage A on a shared LSTM trunk.
+/// Where the SRDN's layers sit in its flat parameter buffer; the passes, on any parameters and
+/// any workspace (the network's own or an [`SrdnReplica`]'s).
 #[derive(Clone, Debug)]
-pub struct Srdn<F> {
+struct SrdnLayers {
     config: NetConfig,
-    store: ParamStore<F>,
     fc1: Dense,
     lstm: Lstm,
     v: Dense,
     adv_h: Dense,
     adv_a: Dense,
     adv_o: Dense,
-    ws: SrdnWs<F>,
 }
 
-impl<F: Float> Srdn<F> {
-    /// An SRDN initialised like PyTorch (uniform ±1/√fan_in) from `rng`.
-    pub fn new<R: rand::Rng + ?Sized>(config: NetConfig, rng: &mut R) -> Self {
-        let mut s = Self::zeroed(config);
-        let p = s.store.values_mut();
-        s.fc1.init(p, rng);
-        s.lstm.init(p, rng);
-        s.v.init(p, rng);
-        s.adv_h.init(p, rng);
-        s.adv_a.init(p, rng);
-        s.adv_o.init(p, rng);
-        s
-    }
-
-    /// An SRDN with all parameters zero (to be loaded).
-    pub fn zeroed(config: NetConfig) -> Self {
-        let w = config.widths;
-        let mut l = ParamLayout::new();
-        let fc1 = Dense::new(&mut l, "fc1", config.obs_dim, w.fc, true);
-        let lstm = Lstm::new(&mut l, "lstm", w.fc, w.lstm);
-        let v = Dense::new(&mut l, "v", w.lstm, 1, true);
-        let adv_h = Dense::new(&mut l, "adv_h", w.lstm, w.head, true);
-        let adv_a = Dense::new(&mut l, "adv_a", config.act_dim, w.head, false);
-        let adv_o = Dense::new(&mut l, "adv_o", w.head, 1, true);
-        Self {
-            config,
-            store: ParamStore::zeros(l),
-            fc1,
-            lstm,
-            v,
-            adv_h,
-            adv_a,
-            adv_o,
-            ws: SrdnWs::default(),
-        }
-    }
-
-    /// The sizes.
-    pub fn config(&self) -> &NetConfig {
-        &self.config
-    }
-    /// Parameters and gradients.
-    pub fn params(&self) -> &ParamStore<F> {
-        &self.store
-    }
-    /// Parameters and gradients, writable (for the optimiser).
-    pub fn params_mut(&mut self) -> &mut ParamStore<F> {
-        &mut self.store
-    }
-
-    /// Forward pass. `obs` `[t, b, obs_dim]`; `acts` `[t, b, k, act_dim]`: for every step, the
-    /// taken action first, then the `k − 1 ≥ 1` sampled ones; `lengths[i]` valid steps of
-    /// sequence `i`. Outputs are zero at padded steps. Keeps what [`Srdn::backward`] needs.
-    pub fn forward(
-        &mut self,
-        obs: &[F],
-        acts: &[F],
-        t: usize,
-        b: usize,
-        k: usize,
-        lengths: &[usize],
-    ) -> SrdnOutput<'_, F> {
-        self.run(obs, acts, t, b, k, lengths);
-        self.ws.ready = true;
-        self.output()
-    }
-
-    /// The same outputs as [`Srdn::forward`], for a network that will not be differentiated
-    /// (the target network): a later `backward` panics.
-    pub fn forward_no_grad(
-        &mut self,
-        obs: &[F],
-        acts: &[F],
-        t: usize,
-        b: usize,
-        k: usize,
-        lengths: &[usize],
-    ) -> SrdnOutput<'_, F> {
-        self.run(obs, acts, t, b, k, lengths);
-        self.output()
-    }
-
-    /// The outputs of the last forward pass.
-    pub fn output(&self) -> SrdnOutput<'_, F> {
-        let ws = &self.ws;
-        let n = ws.t * ws.b;
-        SrdnOutput {
-            v: &ws.v[..n],
-            q: &ws.q[..n],
-            adv: &ws.adv[..n * ws.k],
-        }
-    }
-
+impl SrdnLayers {
     #[allow(clippy::too_many_arguments)]
-    fn run(&mut self, obs: &[F], acts: &[F], t: usize, b: usize, k: usize, lengths: &[usize]) {
+    fn run<F: Float>(
+        &self,
+        p: &[F],
+        ws: &mut SrdnWs<F>,
+        obs: &[F],
+        acts: &[F],
+        t: usize,
+        b: usize,
+        k: usize,
+        lengths: &[usize],
+    ) {
         let c = self.config;
         let w = c.widths;
         let (ad, hd) = (c.act_dim, w.head);
@@ -464,7 +635,6 @@ impl<F: Float> Srdn<F> {
             "srdn: {} lengths for a batch of {b}",
             lengths.len()
         );
-        let ws = &mut self.ws;
         ws.t = t;
         ws.b = b;
         ws.k = k;
@@ -485,7 +655,6 @@ impl<F: Float> Srdn<F> {
         ensure(&mut ws.pre, k * hd);
         ws.plan.gather(obs, c.obs_dim, &mut ws.obs);
         ws.plan.gather(acts, k * ad, &mut ws.acts);
-        let p = self.store.values();
         self.fc1.forward_relu(p, &ws.obs, n, &mut ws.a1);
         self.lstm.forward(p, &ws.a1, &ws.plan, &mut ws.lstm);
         let h = ws.lstm.output();
@@ -529,17 +698,9 @@ impl<F: Float> Srdn<F> {
         ws.plan.scatter(&ws.advp, k, &mut ws.adv);
     }
 
-    /// Backward pass of the last [`Srdn::forward`]: `d_v` and `d_q` `[t, b]` are ∂L/∂V and
-    /// ∂L/∂Q̃ (values at padded steps are ignored). The actions get no gradient. Adds ∂L/∂θ_v
-    /// into the gradients (see [`ParamStore::zero_grad`]).
-    ///
-    /// # Panics
-    /// Without a preceding [`Srdn::forward`] (a [`Srdn::forward_no_grad`] does not count), or on
-    /// wrong lengths.
-    pub fn backward(&mut self, d_v: &[F], d_q: &[F]) {
+    fn backward<F: Float>(&self, p: &[F], g: &mut [F], ws: &mut SrdnWs<F>, d_v: &[F], d_q: &[F]) {
         let c = self.config;
         let w = c.widths;
-        let ws = &mut self.ws;
         assert!(
             ws.ready,
             "srdn: backward without forward (forward_no_grad keeps nothing)"
@@ -571,8 +732,6 @@ impl<F: Float> Srdn<F> {
         for (dv, &dq) in ws.dv[..n].iter_mut().zip(&ws.dq[..n]) {
             *dv += dq;
         }
-        let (p, g) = self.store.split_mut();
-        let p: &[F] = p;
 
         // Advantage head: from ∂L/∂A_k (k = 0: d_q, k ≥ 1: −d_q/(k−1)) to ∂L/∂(W_h·h + b_h).
         ws.dwa_t[..ad * hd].fill(F::ZERO);
@@ -619,6 +778,158 @@ impl<F: Float> Srdn<F> {
         relu_backward_inplace(&mut ws.da1[..n * w.fc], &ws.a1[..n * w.fc]);
         self.fc1.backward(p, g, &ws.obs, &ws.da1, n, None, false);
     }
+}
+
+/// The stochastic dueling network: value V and advantage A on a shared LSTM trunk.
+#[derive(Clone, Debug)]
+pub struct Srdn<F> {
+    store: ParamStore<F>,
+    net: SrdnLayers,
+    ws: SrdnWs<F>,
+}
+
+impl<F: Float> Srdn<F> {
+    /// An SRDN initialised like PyTorch (uniform ±1/√fan_in) from `rng`.
+    pub fn new<R: rand::Rng + ?Sized>(config: NetConfig, rng: &mut R) -> Self {
+        let mut s = Self::zeroed(config);
+        let p = s.store.values_mut();
+        let n = &s.net;
+        n.fc1.init(p, rng);
+        n.lstm.init(p, rng);
+        n.v.init(p, rng);
+        n.adv_h.init(p, rng);
+        n.adv_a.init(p, rng);
+        n.adv_o.init(p, rng);
+        s
+    }
+
+    /// An SRDN with all parameters zero (to be loaded).
+    pub fn zeroed(config: NetConfig) -> Self {
+        let w = config.widths;
+        let mut l = ParamLayout::new();
+        let fc1 = Dense::new(&mut l, "fc1", config.obs_dim, w.fc, true);
+        let lstm = Lstm::new(&mut l, "lstm", w.fc, w.lstm);
+        let v = Dense::new(&mut l, "v", w.lstm, 1, true);
+        let adv_h = Dense::new(&mut l, "adv_h", w.lstm, w.head, true);
+        let adv_a = Dense::new(&mut l, "adv_a", config.act_dim, w.head, false);
+        let adv_o = Dense::new(&mut l, "adv_o", w.head, 1, true);
+        Self {
+            store: ParamStore::zeros(l),
+            net: SrdnLayers {
+                config,
+                fc1,
+                lstm,
+                v,
+                adv_h,
+                adv_a,
+                adv_o,
+            },
+            ws: SrdnWs::default(),
+        }
+    }
+
+    /// The sizes.
+    pub fn config(&self) -> &NetConfig {
+        &self.net.config
+    }
+    /// Parameters and gradients.
+    pub fn params(&self) -> &ParamStore<F> {
+        &self.store
+    }
+    /// Parameters and gradients, writable (for the optimiser).
+    pub fn params_mut(&mut self) -> &mut ParamStore<F> {
+        &mut self.store
+    }
+
+    /// Forward pass. `obs` `[t, b, obs_dim]`; `acts` `[t, b, k, act_dim]`: for every step, the
+    /// taken action first, then the `k − 1 ≥ 1` sampled ones; `lengths[i]` valid steps of
+    /// sequence `i`. Outputs are zero at padded steps. Keeps what [`Srdn::backward`] needs.
+    pub fn forward(
+        &mut self,
+        obs: &[F],
+        acts: &[F],
+        t: usize,
+        b: usize,
+        k: usize,
+        lengths: &[usize],
+    ) -> SrdnOutput<'_, F> {
+        self.net.run(
+            self.store.values(),
+            &mut self.ws,
+            obs,
+            acts,
+            t,
+            b,
+            k,
+            lengths,
+        );
+        self.ws.ready = true;
+        self.ws.output()
+    }
+
+    /// The same outputs as [`Srdn::forward`], for a network that will not be differentiated
+    /// (the target network): a later `backward` panics.
+    pub fn forward_no_grad(
+        &mut self,
+        obs: &[F],
+        acts: &[F],
+        t: usize,
+        b: usize,
+        k: usize,
+        lengths: &[usize],
+    ) -> SrdnOutput<'_, F> {
+        self.net.run(
+            self.store.values(),
+            &mut self.ws,
+            obs,
+            acts,
+            t,
+            b,
+            k,
+            lengths,
+        );
+        self.ws.output()
+    }
+
+    /// The outputs of the last forward pass.
+    pub fn output(&self) -> SrdnOutput<'_, F> {
+        self.ws.output()
+    }
+
+    /// Backward pass of the last [`Srdn::forward`]: `d_v` and `d_q` `[t, b]` are ∂L/∂V and
+    /// ∂L/∂Q̃ (values at padded steps are ignored). The actions get no gradient. Adds ∂L/∂θ_v
+    /// into the gradients (see [`ParamStore::zero_grad`]).
+    ///
+    /// # Panics
+    /// Without a preceding [`Srdn::forward`] (a [`Srdn::forward_no_grad`] does not count), or on
+    /// wrong lengths.
+    pub fn backward(&mut self, d_v: &[F], d_q: &[F]) {
+        let (p, g) = self.store.split_mut();
+        self.net.backward(p, g, &mut self.ws, d_v, d_q);
+    }
+
+    /// An [`SrdnReplica`] of this network (or of any SRDN of the same sizes, such as its target
+    /// network): its own workspace and gradient buffer, for a share of the batch on another
+    /// thread (see [`crate::split`]).
+    pub fn replica(&self) -> SrdnReplica<F> {
+        SrdnReplica {
+            config: self.net.config,
+            ws: SrdnWs::default(),
+            grads: vec![F::ZERO; self.store.len()],
+        }
+    }
+
+    /// Adds a replica's gradients into this network's ([`ParamStore::grads`]).
+    ///
+    /// # Panics
+    /// If the replica was made for a network of other sizes.
+    pub fn add_grads_from(&mut self, replica: &SrdnReplica<F>) {
+        assert_eq!(
+            replica.config, self.net.config,
+            "srdn: replica of a network of other sizes"
+        );
+        self.store.add_grads(&replica.grads);
+    }
 
     /// Soft target update `self ← β·self + (1−β)·online`.
     pub fn soft_update_from(&mut self, online: &Self, beta: F) -> Result<(), NnError> {
@@ -627,7 +938,7 @@ impl<F: Float> Srdn<F> {
 
     /// Parameters as safetensors bytes (metadata: the sizes).
     pub fn to_safetensors(&self) -> Result<Vec<u8>, NnError> {
-        self.store.to_safetensors(self.config.metadata("srdn"))
+        self.store.to_safetensors(self.net.config.metadata("srdn"))
     }
     /// Loads parameters from safetensors bytes (strict, see [`crate::io`]).
     pub fn load_safetensors(&mut self, bytes: &[u8]) -> Result<(), NnError> {
@@ -640,6 +951,107 @@ impl<F: Float> Srdn<F> {
     /// Loads the parameters from a file.
     pub fn load_file(&mut self, path: impl AsRef<Path>) -> Result<(), NnError> {
         self.load_safetensors(&read_file(path.as_ref())?)
+    }
+}
+
+/// An SRDN's share of a learning step on another thread: a workspace and a gradient buffer of
+/// its own, the parameters borrowed from the [`Srdn`] at every call. Made by [`Srdn::replica`];
+/// one replica can serve the online network ([`SrdnReplica::forward`] then
+/// [`SrdnReplica::backward`]) and another the target network
+/// ([`SrdnReplica::forward_no_grad`]). Gradients join the network's with
+/// [`Srdn::add_grads_from`]; see [`PolicyReplica`] on exactness and determinism, and
+/// [`crate::split`] for the pattern.
+#[derive(Clone, Debug)]
+pub struct SrdnReplica<F> {
+    config: NetConfig,
+    ws: SrdnWs<F>,
+    grads: Vec<F>,
+}
+
+impl<F: Float> SrdnReplica<F> {
+    fn check(&self, net: &Srdn<F>) {
+        assert_eq!(
+            self.config, net.net.config,
+            "srdn replica used with a network of other sizes"
+        );
+    }
+
+    /// [`Srdn::forward`] with `net`'s parameters, into this replica's workspace.
+    #[allow(clippy::too_many_arguments)]
+    pub fn forward(
+        &mut self,
+        net: &Srdn<F>,
+        obs: &[F],
+        acts: &[F],
+        t: usize,
+        b: usize,
+        k: usize,
+        lengths: &[usize],
+    ) -> SrdnOutput<'_, F> {
+        self.check(net);
+        net.net.run(
+            net.store.values(),
+            &mut self.ws,
+            obs,
+            acts,
+            t,
+            b,
+            k,
+            lengths,
+        );
+        self.ws.ready = true;
+        self.ws.output()
+    }
+
+    /// [`Srdn::forward_no_grad`] with `net`'s parameters (a later backward panics).
+    #[allow(clippy::too_many_arguments)]
+    pub fn forward_no_grad(
+        &mut self,
+        net: &Srdn<F>,
+        obs: &[F],
+        acts: &[F],
+        t: usize,
+        b: usize,
+        k: usize,
+        lengths: &[usize],
+    ) -> SrdnOutput<'_, F> {
+        self.check(net);
+        net.net.run(
+            net.store.values(),
+            &mut self.ws,
+            obs,
+            acts,
+            t,
+            b,
+            k,
+            lengths,
+        );
+        self.ws.output()
+    }
+
+    /// The outputs of this replica's last forward pass.
+    pub fn output(&self) -> SrdnOutput<'_, F> {
+        self.ws.output()
+    }
+
+    /// [`Srdn::backward`] of this replica's last [`SrdnReplica::forward`], with `net`'s
+    /// parameters: adds ∂L/∂θ_v into this replica's gradients ([`SrdnReplica::grads`]).
+    ///
+    /// # Panics
+    /// Without a preceding [`SrdnReplica::forward`], or on wrong lengths.
+    pub fn backward(&mut self, net: &Srdn<F>, d_v: &[F], d_q: &[F]) {
+        self.check(net);
+        net.net
+            .backward(net.store.values(), &mut self.grads, &mut self.ws, d_v, d_q);
+    }
+
+    /// Gradients accumulated by [`SrdnReplica::backward`], flat in the network's layout.
+    pub fn grads(&self) -> &[F] {
+        &self.grads
+    }
+    /// Sets this replica's gradients to zero (before its backward pass).
+    pub fn zero_grad(&mut self) {
+        self.grads.fill(F::ZERO);
     }
 }
 

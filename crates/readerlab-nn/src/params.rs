@@ -156,6 +156,23 @@ impl<F: Float> ParamStore<F> {
     pub fn tensor_grad(&self, name: &str) -> Option<&[F]> {
         self.layout.get(name).map(|t| &self.grads[t.range()])
     }
+    /// Adds `g` (flat, in this store's layout) into the gradients: how the gradients of
+    /// replicas that each ran a share of a batch join the network's (see [`crate::split`]).
+    ///
+    /// # Panics
+    /// If `g` does not have [`ParamStore::len`] values.
+    pub fn add_grads(&mut self, g: &[F]) {
+        assert_eq!(
+            g.len(),
+            self.grads.len(),
+            "add_grads: {} values for a store of {}",
+            g.len(),
+            self.grads.len()
+        );
+        for (a, &b) in self.grads.iter_mut().zip(g) {
+            *a += b;
+        }
+    }
     /// Sets every gradient to zero.
     pub fn zero_grad(&mut self) {
         self.grads.fill(F::ZERO);

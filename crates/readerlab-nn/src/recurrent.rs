@@ -30,6 +30,13 @@ fn blocking<F: Float>() -> (usize, usize) {
 }
 
 impl<F: Float> PackedB<F> {
+    /// Makes room for packing a `[k, n]` right-hand side without allocating.
+    pub fn reserve(&mut self, k: usize, n: usize) {
+        let (_, nr) = blocking::<F>();
+        let want = n.div_ceil(nr) * k * nr;
+        self.data.reserve(want.saturating_sub(self.data.len()));
+    }
+
     /// Packs `B` `[k, n]`, given as `b` row-major `[k, n]`, or with `trans` as `b` row-major
     /// `[n, k]` (i.e. `B = bᵀ`).
     pub fn pack(&mut self, k: usize, n: usize, b: &[F], trans: bool) {

@@ -20,6 +20,8 @@ struct Cli {
 enum Command {
     Tasks(commands::tasks::Args),
     Rollout(commands::rollout::Args),
+    Train(commands::train::Args),
+    Eval(commands::eval::Args),
     Bench(commands::bench::Args),
 }
 
@@ -28,6 +30,8 @@ fn main() {
     let result = match cli.command {
         Command::Tasks(args) => commands::tasks::run(args),
         Command::Rollout(args) => commands::rollout::run(args),
+        Command::Train(args) => commands::train::run(args),
+        Command::Eval(args) => commands::eval::run(args),
         Command::Bench(args) => commands::bench::run(args),
     };
     if let Err(failure) = result {

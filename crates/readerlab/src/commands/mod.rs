@@ -1,6 +1,8 @@
 pub mod bench;
+pub mod eval;
 pub mod rollout;
 pub mod tasks;
+pub mod train;
 
 use std::path::Path;
 

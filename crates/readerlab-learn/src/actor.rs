@@ -1,0 +1,73 @@
+//! Acting in a task with the current policy, one step at a time, the LSTM state carried.
+//!
+//! Exploration samples `a ~ N(μ, σ²)` and stores the *unclipped* sample with its behaviour
+//! log-density `log μ(a|X)` (ALGORITHM.md, Networks); the task clips it to its bounds.
+//! Evaluation acts with the mean `μ`.
+
+use rand::Rng;
+use readerlab_nn::PolicyState;
+use readerlab_nn::gaussian::standard_normal_pair;
+use readerlab_tasks::{Task, Trajectory};
+
+use crate::episode::Episode;
+use crate::reader::{Reader, gaussian_log_density};
+use crate::train::experience_episode;
+
+/// Buffers for acting in one environment.
+pub struct Actor {
+    state: PolicyState<f32>,
+    raw: Vec<f32>,
+    mu: Vec<f32>,
+    mu64: Vec<f64>,
+    action: Vec<f32>,
+}
+
+impl Actor {
+    pub fn new(reader: &Reader<f32>) -> Self {
+        let d = reader.action_size();
+        Actor { state: reader.policy.new_state(1), raw: vec![0.0; d], mu: vec![0.0; d], mu64: vec![0.0; d], action: vec![0.0; d] }
+    }
+
+    /// μ for the current observation, advancing the LSTM state.
+    fn mean(&mut self, reader: &Reader<f32>, observation: &[f32]) -> &[f32] {
+        reader.policy.step(&mut self.state, observation, &mut self.raw);
+        reader.mean_map.apply(&self.raw, &mut self.mu);
+        &self.mu
+    }
+
+    /// One exploring episode from `reset(seed)`: the trajectory and the replay episode with its
+    /// behaviour log-densities.
+    pub fn explore<R: Rng + ?Sized>(&mut self, reader: &Reader<f32>, task: &mut dyn Task, seed: u64, rng: &mut R) -> (Trajectory, Episode) {
+        self.state.reset_all();
+        let sigma = reader.config.action_variance.sqrt();
+        let variance = reader.config.action_variance;
+        let mut log_mu = Vec::new();
+        let trajectory = readerlab_tasks::record(task, Some(seed), |_, observation| {
+            self.mean(reader, observation);
+            let mut spare = None;
+            for (i, a) in self.action.iter_mut().enumerate() {
+                let z = match spare.take() {
+                    Some(z) => z,
+                    None => {
+                        let (z0, z1) = standard_normal_pair(rng);
+                        spare = Some(z1);
+                        z0
+                    }
+                };
+                *a = (self.mu[i] as f64 + sigma * z) as f32;
+                self.mu64[i] = self.mu[i] as f64;
+            }
+            log_mu.push(gaussian_log_density(&self.action, &self.mu64, variance));
+            self.action.clone()
+        })
+        .expect("the policy's actions are finite and of the task's size");
+        let episode = experience_episode(trajectory.clone(), log_mu);
+        (trajectory, episode)
+    }
+
+    /// One episode acting with the mean action.
+    pub fn greedy(&mut self, reader: &Reader<f32>, task: &mut dyn Task, seed: u64) -> Trajectory {
+        self.state.reset_all();
+        readerlab_tasks::record(task, Some(seed), |_, observation| self.mean(reader, observation).to_vec()).expect("the policy's actions are finite and of the task's size")
+    }
+}

@@ -1,0 +1,530 @@
+//! The training loop (ALGORITHM.md, "Training loop (Algorithm 1)"), evaluation, metrics and
+//! resumable checkpoints.
+//!
+//! ```text
+//! load demonstrations into D; optionally pre-train the policy by behaviour cloning
+//! for each episode k = 1..budget:
+//!     roll out the current policy (sampling), append the episode to E
+//!     if k > e_start: run `learning_steps` READER updates
+//!     every K episodes: evaluate M episodes with the policy's mean action
+//!     record the episode's row in metrics.csv; every few episodes write a checkpoint
+//! ```
+//!
+//! Every random draw comes from its own ChaCha8 stream under the run's seed (environment resets,
+//! exploration noise, replay sampling with the advantage samples, network initialisation,
+//! evaluation resets), and a checkpoint stores each stream's position, so `--resume` continues
+//! bit for bit as if the run had never stopped.
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Instant;
+
+use rand_chacha::ChaCha8Rng;
+use readerlab_nn::{Adam, AdamConfig};
+use readerlab_scenario::Scenario;
+use readerlab_tasks::seeding::{Purpose, stream};
+use readerlab_tasks::{Task, Trajectory};
+
+use crate::actor::Actor;
+use crate::episode::{Episode, EpisodeParts};
+use crate::reader::{LearnError, Reader, StepStats};
+use crate::replay::{JointReplay, ReplayConfig};
+
+/// Everything that can stop a run, with what the user can do about it.
+#[derive(Debug, thiserror::Error)]
+pub enum TrainError {
+    #[error("demonstration {index} has observations of size {got} and actions of size {got_action}, but task {task} has observations of size {expected} and actions of size {expected_action}")]
+    DemoShape { index: usize, task: &'static str, got: usize, expected: usize, got_action: usize, expected_action: usize },
+    #[error("demonstration {index} is not a valid episode: {message}")]
+    BadDemo { index: usize, message: String },
+    #[error("episode {episode}, learning step {step}: {source}; the last good checkpoint is kept in {checkpoint}")]
+    Learning { episode: u32, step: u64, checkpoint: String, source: LearnError },
+    #[error("{0}")]
+    Config(String),
+    #[error("{path}: {message}")]
+    Io { path: PathBuf, message: String },
+    #[error("cannot resume from {path}: {message}")]
+    Resume { path: PathBuf, message: String },
+}
+
+fn io_error(path: &Path, e: impl std::fmt::Display) -> TrainError {
+    TrainError::Io { path: path.to_path_buf(), message: e.to_string() }
+}
+
+/// One row of `metrics.csv`: an episode and the learning that followed it.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct EpisodeRow {
+    pub episode: u32,
+    pub env_steps: u64,
+    pub episode_return: f64,
+    pub discounted_return: f64,
+    pub success: bool,
+    pub length: usize,
+    /// Present when this episode was followed by an evaluation.
+    pub eval_return: Option<f64>,
+    pub eval_success: Option<f64>,
+    /// Cumulative learning steps after this episode.
+    pub learning_steps: u64,
+    /// Means over this episode's learning steps (absent before learning starts).
+    pub learning: Option<StepStats>,
+    /// Mean priority of demonstration and of experience episodes after this episode's learning.
+    pub demo_priority: Option<f64>,
+    pub experience_priority: Option<f64>,
+    pub wall_time: f64,
+}
+
+pub const METRICS_HEADER: &str = "episode,env_steps,return,discounted_return,success,length,eval_return,eval_success,learning_steps,critic_loss,policy_loss,mean_abs_td,mean_rho_experience,mean_rho_demonstration,policy_grad_norm,value_grad_norm,demo_priority,experience_priority,wall_time_s";
+
+impl EpisodeRow {
+    pub fn to_csv(&self) -> String {
+        let opt = |v: Option<f64>| v.map(|x| format!("{x}")).unwrap_or_default();
+        let l = self.learning;
+        format!(
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{:.3}",
+            self.episode,
+            self.env_steps,
+            self.episode_return,
+            self.discounted_return,
+            u8::from(self.success),
+            self.length,
+            opt(self.eval_return),
+            opt(self.eval_success),
+            self.learning_steps,
+            opt(l.map(|s| s.critic_loss)),
+            opt(l.map(|s| s.policy_loss)),
+            opt(l.map(|s| s.mean_abs_td)),
+            opt(l.map(|s| s.mean_rho_experience).filter(|x| x.is_finite())),
+            opt(l.map(|s| s.mean_rho_demonstration).filter(|x| x.is_finite())),
+            opt(l.map(|s| s.policy_grad_norm)),
+            opt(l.map(|s| s.value_grad_norm)),
+            opt(self.demo_priority),
+            opt(self.experience_priority),
+            self.wall_time,
+        )
+    }
+}
+
+/// What a run reports as it goes (progress bars, Rerun): the learner does not know who listens.
+pub trait Observer {
+    fn on_start(&mut self, _run: &RunInfo) {}
+    fn on_pretrain_epoch(&mut self, _epoch: u32, _loss: f64) {}
+    fn on_learning_step(&mut self, _step: u64, _stats: &StepStats) {}
+    fn on_episode(&mut self, _row: &EpisodeRow, _trajectory: &Trajectory) {}
+    fn on_checkpoint(&mut self, _episode: u32) {}
+}
+
+/// An observer that ignores everything.
+pub struct Silent;
+impl Observer for Silent {}
+
+/// Static facts about a run, for observers.
+#[derive(Clone, Debug)]
+pub struct RunInfo {
+    pub dir: PathBuf,
+    pub seed: u64,
+    pub episodes: u32,
+    pub start_episode: u32,
+    pub learning_steps_per_episode: u32,
+    pub demonstrations: usize,
+}
+
+/// The run's random streams (DESIGN.md, Determinism).
+#[derive(Clone, Debug)]
+pub struct Streams {
+    pub environment: ChaCha8Rng,
+    pub exploration: ChaCha8Rng,
+    pub replay: ChaCha8Rng,
+    pub evaluation: ChaCha8Rng,
+}
+
+impl Streams {
+    pub fn new(seed: u64) -> Self {
+        Streams {
+            environment: stream(seed, Purpose::Environment),
+            exploration: stream(seed, Purpose::Exploration),
+            replay: stream(seed, Purpose::Replay),
+            evaluation: stream(seed, Purpose::Evaluation),
+        }
+    }
+
+    fn positions(&self) -> [u128; 4] {
+        [self.environment.get_word_pos(), self.exploration.get_word_pos(), self.replay.get_word_pos(), self.evaluation.get_word_pos()]
+    }
+
+    fn restore(seed: u64, positions: [u128; 4]) -> Self {
+        let mut s = Streams::new(seed);
+        s.environment.set_word_pos(positions[0]);
+        s.exploration.set_word_pos(positions[1]);
+        s.replay.set_word_pos(positions[2]);
+        s.evaluation.set_word_pos(positions[3]);
+        s
+    }
+}
+
+/// A demonstration trajectory as a replay episode (behaviour policy unknown).
+pub fn demo_episode(trajectory: &Trajectory) -> Result<Episode, String> {
+    Episode::new(EpisodeParts {
+        obs_dim: trajectory.observation_size,
+        act_dim: trajectory.action_size,
+        observations: trajectory.observations.clone(),
+        actions: trajectory.actions.clone(),
+        rewards: trajectory.rewards.clone(),
+        behaviour_log_probs: None,
+        terminated: trajectory.terminated,
+        truncated: !trajectory.terminated,
+        is_demo: true,
+    })
+    .map_err(|e| e.to_string())
+}
+
+/// Check that demonstrations fit the task, naming both sizes when they do not.
+pub fn check_demonstrations(task: &dyn Task, demos: &[Trajectory]) -> Result<(), TrainError> {
+    let spec = task.spec();
+    for (index, d) in demos.iter().enumerate() {
+        if d.observation_size != spec.observation.size() || d.action_size != spec.action.size() {
+            return Err(TrainError::DemoShape {
+                index,
+                task: spec.name,
+                got: d.observation_size,
+                expected: spec.observation.size(),
+                got_action: d.action_size,
+                expected_action: spec.action.size(),
+            });
+        }
+    }
+    Ok(())
+}
+
+/// A training run: the scenario, its seed, its folder and all mutable state.
+pub struct Trainer {
+    pub scenario: Scenario,
+    pub seed: u64,
+    pub dir: PathBuf,
+    pub reader: Reader<f32>,
+    pub replay: JointReplay,
+    pub streams: Streams,
+    task: Box<dyn Task>,
+    eval_task: Box<dyn Task>,
+    actor: Actor,
+    /// Episodes completed.
+    pub episode: u32,
+    pub learning_steps: u64,
+    pub env_steps: u64,
+    /// Metrics rows written so far (the CSV is cut back to this on resume).
+    rows: u64,
+    wall_offset: f64,
+    started: Instant,
+    demo_count: usize,
+}
+
+/// The version written into every output, with the scenario and the seed.
+pub const VERSION: &str = env!("CARGO_PKG_VERSION");
+
+impl Trainer {
+    /// A new run in `dir` (created; must not already hold a run).
+    pub fn create(scenario: Scenario, seed: u64, dir: &Path, demos: &[Trajectory]) -> Result<Trainer, TrainError> {
+        if dir.join("scenario.toml").exists() {
+            return Err(TrainError::Config(format!("{} already holds a run; use --resume {} to continue it, or another --out", dir.display(), dir.display())));
+        }
+        std::fs::create_dir_all(dir).map_err(|e| io_error(dir, e))?;
+        let task = readerlab_tasks::build(&scenario.task);
+        check_demonstrations(task.as_ref(), demos)?;
+        let spec = task.spec().clone();
+        let mut init = stream(seed, Purpose::NetworkInit);
+        let reader = Reader::new(scenario.learner.clone(), spec.observation.size(), spec.action.size(), &spec.action.low, &spec.action.high, &mut init);
+        let mut replay = JointReplay::new(replay_config(&scenario)).map_err(|e| TrainError::Config(format!("learner: {e}")))?;
+        for (index, d) in demos.iter().enumerate() {
+            let episode = demo_episode(d).map_err(|message| TrainError::BadDemo { index, message })?;
+            replay.push(episode).map_err(|e| TrainError::BadDemo { index, message: e.to_string() })?;
+        }
+        let header = format!(
+            "# readerlab {VERSION}; seed {seed}; resolved scenario of this run (every default written out)\n{}",
+            scenario.to_toml()
+        );
+        crate::io::write_atomic(&dir.join("scenario.toml"), header.as_bytes()).map_err(|e| io_error(&dir.join("scenario.toml"), e))?;
+        crate::io::write_atomic(&dir.join("metrics.csv"), format!("{METRICS_HEADER}\n").as_bytes()).map_err(|e| io_error(&dir.join("metrics.csv"), e))?;
+        let actor = Actor::new(&reader);
+        let eval_task = readerlab_tasks::build(&scenario.task);
+        Ok(Trainer {
+            scenario,
+            seed,
+            dir: dir.to_path_buf(),
+            reader,
+            replay,
+            streams: Streams::new(seed),
+            task,
+            eval_task,
+            actor,
+            episode: 0,
+            learning_steps: 0,
+            env_steps: 0,
+            rows: 0,
+            wall_offset: 0.0,
+            started: Instant::now(),
+            demo_count: demos.len(),
+        })
+    }
+
+    /// Continue the run in `dir` from its checkpoint.
+    pub fn resume(dir: &Path) -> Result<Trainer, TrainError> {
+        let resume_error = |message: String| TrainError::Resume { path: dir.to_path_buf(), message };
+        let scenario_path = dir.join("scenario.toml");
+        let scenario = Scenario::load(&scenario_path, &[]).map_err(|e| resume_error(e.to_string()))?;
+        let checkpoint = crate::checkpoint::Checkpoint::read(dir).map_err(resume_error)?;
+        let task = readerlab_tasks::build(&scenario.task);
+        let spec = task.spec().clone();
+        let mut init = stream(checkpoint.state.seed, Purpose::NetworkInit);
+        let mut reader = Reader::new(scenario.learner.clone(), spec.observation.size(), spec.action.size(), &spec.action.low, &spec.action.high, &mut init);
+        checkpoint.restore(&mut reader).map_err(resume_error)?;
+        let replay = JointReplay::from_bytes(&checkpoint.replay).map_err(|e| resume_error(format!("replay: {e}")))?;
+        let state = checkpoint.state;
+        truncate_metrics(&dir.join("metrics.csv"), state.rows).map_err(resume_error)?;
+        let actor = Actor::new(&reader);
+        let eval_task = readerlab_tasks::build(&scenario.task);
+        Ok(Trainer {
+            seed: state.seed,
+            dir: dir.to_path_buf(),
+            reader,
+            replay,
+            streams: Streams::restore(state.seed, state.streams),
+            task,
+            eval_task,
+            actor,
+            episode: state.episode,
+            learning_steps: state.learning_steps,
+            env_steps: state.env_steps,
+            rows: state.rows,
+            wall_offset: state.wall_time,
+            started: Instant::now(),
+            demo_count: state.demonstrations,
+            scenario,
+        })
+    }
+
+    fn wall_time(&self) -> f64 {
+        self.wall_offset + self.started.elapsed().as_secs_f64()
+    }
+
+    /// Behaviour-cloning pre-training of the policy on the demonstrations (ALGORITHM.md,
+    /// Training loop step 1), before the first episode of a new run.
+    pub fn pretrain(&mut self, observer: &mut dyn Observer) -> Result<(), TrainError> {
+        let epochs = self.scenario.learner.pretrain_epochs;
+        if epochs == 0 || self.episode > 0 || self.demo_count == 0 {
+            return Ok(());
+        }
+        let mut optimizer = Adam::for_store(AdamConfig::new(self.scenario.learner.pretrain_learning_rate), self.reader.policy.params());
+        let demos: Vec<Episode> = self.replay.demonstrations().map(|(_, e)| e.clone()).collect();
+        for epoch in 1..=epochs {
+            let loss = self.reader.behaviour_cloning_epoch(&demos, &mut optimizer, &mut self.streams.replay);
+            if !loss.is_finite() {
+                return Err(TrainError::Learning {
+                    episode: 0,
+                    step: 0,
+                    checkpoint: "none (pre-training)".into(),
+                    source: LearnError::NonFinite { which: "behaviour-cloning loss", value: loss },
+                });
+            }
+            observer.on_pretrain_epoch(epoch, loss);
+        }
+        Ok(())
+    }
+
+    /// Train until the episode budget is spent or `stop` is raised (then a checkpoint is
+    /// written and the run can be resumed).
+    pub fn run(&mut self, observer: &mut dyn Observer, stop: &Arc<AtomicBool>) -> Result<(), TrainError> {
+        let budget = self.scenario.train.episodes;
+        observer.on_start(&RunInfo {
+            dir: self.dir.clone(),
+            seed: self.seed,
+            episodes: budget,
+            start_episode: self.episode,
+            learning_steps_per_episode: self.scenario.learner.learning_steps,
+            demonstrations: self.demo_count,
+        });
+        self.pretrain(observer)?;
+        let mut metrics = std::fs::OpenOptions::new().append(true).open(self.dir.join("metrics.csv")).map_err(|e| io_error(&self.dir.join("metrics.csv"), e))?;
+        while self.episode < budget {
+            if stop.load(Ordering::SeqCst) {
+                break;
+            }
+            let row = self.train_episode(observer)?;
+            writeln!(metrics, "{}", row.to_csv()).map_err(|e| io_error(&self.dir.join("metrics.csv"), e))?;
+            metrics.flush().map_err(|e| io_error(&self.dir.join("metrics.csv"), e))?;
+            self.rows += 1;
+            if self.episode % self.scenario.train.checkpoint_every == 0 || self.episode == budget {
+                self.checkpoint()?;
+                observer.on_checkpoint(self.episode);
+            }
+        }
+        if self.episode % self.scenario.train.checkpoint_every != 0 && self.episode != budget {
+            self.checkpoint()?;
+            observer.on_checkpoint(self.episode);
+        }
+        Ok(())
+    }
+
+    /// One iteration of Algorithm 1's outer loop.
+    fn train_episode(&mut self, observer: &mut dyn Observer) -> Result<EpisodeRow, TrainError> {
+        let reset_seed = rand::Rng::next_u64(&mut self.streams.environment);
+        let (trajectory, episode) = self.actor.explore(&self.reader, self.task.as_mut(), reset_seed, &mut self.streams.exploration);
+        self.episode += 1;
+        self.env_steps += trajectory.len() as u64;
+        self.replay.push(episode).map_err(|e| TrainError::Config(format!("replay: {e}")))?;
+
+        let mut learning = None;
+        if self.episode > self.scenario.learner.start_episodes {
+            let mut sum = StepStats::default();
+            let steps = self.scenario.learner.learning_steps;
+            for _ in 0..steps {
+                let stats = self.reader.learning_step(&mut self.replay, &mut self.streams.replay).map_err(|source| TrainError::Learning {
+                    episode: self.episode,
+                    step: self.learning_steps + 1,
+                    checkpoint: self.dir.join("checkpoint").display().to_string(),
+                    source,
+                })?;
+                self.learning_steps += 1;
+                observer.on_learning_step(self.learning_steps, &stats);
+                accumulate(&mut sum, &stats);
+            }
+            if steps > 0 {
+                learning = Some(scale(sum, steps as f64));
+            }
+        }
+
+        let (eval_return, eval_success) = if self.scenario.train.eval_every > 0 && self.episode % self.scenario.train.eval_every == 0 {
+            let (r, s) = self.evaluate(self.scenario.train.eval_episodes);
+            (Some(r), Some(s))
+        } else {
+            (None, None)
+        };
+        let stats = self.replay.stats();
+        let row = EpisodeRow {
+            episode: self.episode,
+            env_steps: self.env_steps,
+            episode_return: trajectory.episode_return(),
+            discounted_return: trajectory.discounted_return(self.scenario.learner.gamma),
+            success: trajectory.success(),
+            length: trajectory.len(),
+            eval_return,
+            eval_success,
+            learning_steps: self.learning_steps,
+            learning,
+            demo_priority: stats.mean_demonstration_priority,
+            experience_priority: stats.mean_experience_priority,
+            wall_time: self.wall_time(),
+        };
+        observer.on_episode(&row, &trajectory);
+        Ok(row)
+    }
+
+    /// Mean return and success rate of `episodes` episodes acting with the policy's mean.
+    pub fn evaluate(&mut self, episodes: u32) -> (f64, f64) {
+        let (mut total, mut successes) = (0.0, 0u32);
+        for _ in 0..episodes {
+            let seed = rand::Rng::next_u64(&mut self.streams.evaluation);
+            let t = self.actor.greedy(&self.reader, self.eval_task.as_mut(), seed);
+            total += t.episode_return();
+            successes += u32::from(t.success());
+        }
+        (total / episodes as f64, successes as f64 / episodes as f64)
+    }
+
+    /// Write the checkpoint atomically (DESIGN.md: write, then rename).
+    pub fn checkpoint(&mut self) -> Result<(), TrainError> {
+        let state = crate::checkpoint::State {
+            version: VERSION.to_string(),
+            seed: self.seed,
+            episode: self.episode,
+            learning_steps: self.learning_steps,
+            env_steps: self.env_steps,
+            rows: self.rows,
+            wall_time: self.wall_time(),
+            streams: self.streams.positions(),
+            demonstrations: self.demo_count,
+        };
+        crate::checkpoint::Checkpoint::write(&self.dir, &state, &self.reader, &self.replay).map_err(|e| io_error(&self.dir.join("checkpoint"), e))
+    }
+}
+
+fn replay_config(scenario: &Scenario) -> ReplayConfig {
+    let l = &scenario.learner;
+    ReplayConfig {
+        experience_capacity: l.experience_capacity,
+        prioritized: l.prioritized,
+        alpha: l.priority_exponent,
+        is_exponent: l.is_exponent,
+        epsilon: l.priority_epsilon,
+        ..ReplayConfig::default()
+    }
+}
+
+fn accumulate(sum: &mut StepStats, s: &StepStats) {
+    sum.critic_loss += s.critic_loss;
+    sum.policy_loss += s.policy_loss;
+    sum.mean_abs_td += s.mean_abs_td;
+    sum.mean_rho_experience += if s.mean_rho_experience.is_finite() { s.mean_rho_experience } else { 0.0 };
+    sum.mean_rho_demonstration += if s.mean_rho_demonstration.is_finite() { s.mean_rho_demonstration } else { 0.0 };
+    sum.policy_grad_norm += s.policy_grad_norm;
+    sum.value_grad_norm += s.value_grad_norm;
+    sum.demonstrations += s.demonstrations;
+}
+
+fn scale(s: StepStats, n: f64) -> StepStats {
+    StepStats {
+        critic_loss: s.critic_loss / n,
+        policy_loss: s.policy_loss / n,
+        mean_abs_td: s.mean_abs_td / n,
+        mean_rho_experience: s.mean_rho_experience / n,
+        mean_rho_demonstration: s.mean_rho_demonstration / n,
+        policy_grad_norm: s.policy_grad_norm / n,
+        value_grad_norm: s.value_grad_norm / n,
+        demonstrations: s.demonstrations,
+    }
+}
+
+/// Keep the header and the first `rows` rows of metrics.csv (rows after the checkpoint are
+/// recomputed by the resumed run).
+fn truncate_metrics(path: &Path, rows: u64) -> Result<(), String> {
+    let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    let kept: Vec<&str> = text.lines().take(rows as usize + 1).collect();
+    if kept.len() != rows as usize + 1 {
+        return Err(format!("{} has {} rows but the checkpoint recorded {rows}", path.display(), kept.len().saturating_sub(1)));
+    }
+    crate::io::write_atomic(path, format!("{}\n", kept.join("\n")).as_bytes()).map_err(|e| format!("{}: {e}", path.display()))
+}
+
+/// A rollout as a replay episode with its behaviour log-densities (experience).
+pub(crate) fn experience_episode(trajectory: Trajectory, log_mu: Vec<f64>) -> Episode {
+    Episode::new(EpisodeParts {
+        obs_dim: trajectory.observation_size,
+        act_dim: trajectory.action_size,
+        observations: trajectory.observations,
+        actions: trajectory.actions,
+        rewards: trajectory.rewards,
+        behaviour_log_probs: Some(log_mu),
+        terminated: trajectory.terminated,
+        truncated: !trajectory.terminated,
+        is_demo: false,
+    })
+    .expect("a rollout of a validated task is a valid episode")
+}
+
+/// Evaluate the policy saved in a run folder (or its `checkpoint/` folder) with the mean
+/// action: `episodes` episodes from resets drawn from the evaluation stream of `seed`.
+pub fn evaluate_saved(path: &Path, episodes: u32, seed: u64) -> Result<(Scenario, u32, Vec<Trajectory>), TrainError> {
+    let run = if path.join("state.json").exists() { path.parent().unwrap_or(Path::new(".")).to_path_buf() } else { path.to_path_buf() };
+    let resume_error = |message: String| TrainError::Resume { path: run.clone(), message };
+    let scenario = Scenario::load(&run.join("scenario.toml"), &[]).map_err(|e| resume_error(e.to_string()))?;
+    let checkpoint = crate::checkpoint::Checkpoint::read(&run).map_err(resume_error)?;
+    let mut task = readerlab_tasks::build(&scenario.task);
+    let spec = task.spec().clone();
+    let mut init = stream(0, Purpose::NetworkInit);
+    let mut reader: Reader<f32> = Reader::new(scenario.learner.clone(), spec.observation.size(), spec.action.size(), &spec.action.low, &spec.action.high, &mut init);
+    reader.policy.load_safetensors(checkpoint.policy_bytes()).map_err(|e| resume_error(format!("checkpoint/policy.safetensors: {e}")))?;
+    let mut actor = Actor::new(&reader);
+    let mut seeds = stream(seed, Purpose::Evaluation);
+    let trajectories = (0..episodes).map(|_| actor.greedy(&reader, task.as_mut(), rand::Rng::next_u64(&mut seeds))).collect();
+    Ok((scenario, checkpoint.state.episode, trajectories))
+}

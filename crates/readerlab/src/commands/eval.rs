@@ -1,0 +1,41 @@
+//! `readerlab eval`: how good is a trained policy?
+
+use std::path::PathBuf;
+
+use serde_json::json;
+
+use crate::{CommandResult, failure::Failure};
+
+/// Evaluate a run's policy (its last checkpoint) acting with the mean action. Prints one JSON
+/// line per episode, then a summary line with the mean return and the success rate.
+#[derive(clap::Args)]
+pub struct Args {
+    /// A run folder, or its checkpoint folder.
+    run: PathBuf,
+    /// Episodes to evaluate.
+    #[arg(long, default_value_t = 100)]
+    episodes: u32,
+    /// Seed of the evaluation resets.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+}
+
+pub fn run(args: Args) -> CommandResult {
+    if args.episodes == 0 {
+        return Err(Failure::input("--episodes must be at least 1"));
+    }
+    let (scenario, trained, trajectories) = readerlab_learn::train::evaluate_saved(&args.run, args.episodes, args.seed).map_err(Failure::input)?;
+    let mut total = 0.0;
+    let mut successes = 0;
+    for (i, t) in trajectories.iter().enumerate() {
+        total += t.episode_return();
+        successes += usize::from(t.success());
+        println!("{}", json!({"episode": i, "return": t.episode_return(), "success": t.success(), "length": t.len(), "stage": t.final_info.stage}));
+    }
+    let n = trajectories.len() as f64;
+    println!(
+        "{}",
+        json!({"summary": true, "task": scenario.task.kind(), "trained_episodes": trained, "episodes": trajectories.len(), "mean_return": total / n, "success_rate": successes as f64 / n, "seed": args.seed})
+    );
+    Ok(())
+}

@@ -1,0 +1,173 @@
+//! `readerlab train`: a READER run from a scenario, into a run folder, resumable.
+
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Instant;
+
+use indicatif::{ProgressBar, ProgressStyle};
+use readerlab_learn::train::{EpisodeRow, Observer, RunInfo, Trainer};
+use readerlab_scenario::{DemoSource, Override};
+use readerlab_tasks::Trajectory;
+
+use crate::{CommandResult, commands::load_scenario, failure::Failure};
+
+/// Train READER on a scenario. Writes a run folder: the resolved scenario, metrics.csv (one row
+/// per episode) and a checkpoint that `--resume` continues bit for bit. Ctrl-C writes a
+/// checkpoint and exits cleanly.
+#[derive(clap::Args)]
+pub struct Args {
+    /// The scenario file (TOML). Not needed with --resume.
+    #[arg(required_unless_present = "resume")]
+    scenario: Option<PathBuf>,
+    /// Seed of the run: the same scenario and seed give the same run.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Number of demonstration episodes (overrides `demos.count`).
+    #[arg(long, value_name = "N")]
+    demos: Option<u32>,
+    /// Override a scenario key, e.g. `--set learner.batch_size=16` (repeatable).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    overrides: Vec<Override>,
+    /// The run folder (default: runs/<scenario>-<seed>-<timestamp>).
+    #[arg(long, value_name = "DIR")]
+    out: Option<PathBuf>,
+    /// Continue the run in this folder from its last checkpoint.
+    #[arg(long, value_name = "RUN_DIR", conflicts_with_all = ["scenario", "out", "demos", "overrides"])]
+    resume: Option<PathBuf>,
+    /// No progress bar; one line per evaluation instead.
+    #[arg(long)]
+    quiet: bool,
+}
+
+pub fn run(args: Args) -> CommandResult {
+    let mut trainer = match &args.resume {
+        Some(dir) => Trainer::resume(dir).map_err(Failure::input)?,
+        None => create(&args)?,
+    };
+    let stop = Arc::new(AtomicBool::new(false));
+    {
+        let stop = stop.clone();
+        // A second Ctrl-C falls through to the default behaviour only after this one is seen.
+        let _ = ctrlc::set_handler(move || stop.store(true, Ordering::SeqCst));
+    }
+    let mut observer = Progress::new(args.quiet);
+    let result = trainer.run(&mut observer, &stop);
+    observer.finish();
+    result.map_err(|e| match e {
+        readerlab_learn::train::TrainError::Io { .. } => Failure::internal(e),
+        _ => Failure::input(e),
+    })?;
+    let interrupted = stop.load(Ordering::SeqCst);
+    eprintln!(
+        "{} after episode {} of {}: {} (resume with `readerlab train --resume {}`)",
+        if interrupted { "stopped" } else { "finished" },
+        trainer.episode,
+        trainer.scenario.train.episodes,
+        trainer.dir.display(),
+        trainer.dir.display()
+    );
+    Ok(())
+}
+
+fn create(args: &Args) -> Result<Trainer, Failure> {
+    let path = args.scenario.as_ref().expect("clap requires a scenario without --resume");
+    let mut scenario = load_scenario(path, &args.overrides)?;
+    if let Some(n) = args.demos {
+        scenario.demos.count = n;
+    }
+    if scenario.demos.count > 0 && scenario.demos.source == DemoSource::None {
+        return Err(Failure::input(format!("{}: demos.count is {} but demos.source is \"none\"; set demos.source = \"scripted\" or use --demos 0", path.display(), scenario.demos.count)));
+    }
+    let demos: Vec<Trajectory> = readerlab_demos::record_set(&scenario.task, &scenario.demos).map_err(Failure::input)?;
+    let name = if scenario.meta.name.is_empty() { path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "run".into()) } else { scenario.meta.name.clone() };
+    let dir = args.out.clone().unwrap_or_else(|| PathBuf::from("runs").join(format!("{name}-{}-{}", args.seed, timestamp())));
+    Trainer::create(scenario, args.seed, &dir, &demos).map_err(Failure::input)
+}
+
+/// UTC time as YYYYMMDD-HHMMSS, for run-folder names.
+fn timestamp() -> String {
+    let secs = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_secs()).unwrap_or(0);
+    let (days, rest) = (secs / 86_400, secs % 86_400);
+    // Civil date from days since 1970-01-01 (Howard Hinnant's algorithm).
+    let z = days as i64 + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z - era * 146_097;
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let day = doy - (153 * mp + 2) / 5 + 1;
+    let month = if mp < 10 { mp + 3 } else { mp - 9 };
+    let year = yoe + era * 400 + i64::from(month <= 2);
+    format!("{year:04}{month:02}{day:02}-{:02}{:02}{:02}", rest / 3600, rest / 60 % 60, rest % 60)
+}
+
+/// The progress bar: episode, return, success rate, learning steps per second, ETA.
+struct Progress {
+    bar: Option<ProgressBar>,
+    quiet: bool,
+    recent: std::collections::VecDeque<bool>,
+    last_eval: Option<f64>,
+    started: Instant,
+    steps_at_start: u64,
+    steps: u64,
+}
+
+impl Progress {
+    fn new(quiet: bool) -> Self {
+        Progress { bar: None, quiet, recent: Default::default(), last_eval: None, started: Instant::now(), steps_at_start: 0, steps: 0 }
+    }
+
+    fn finish(&self) {
+        if let Some(bar) = &self.bar {
+            bar.finish();
+        }
+    }
+}
+
+impl Observer for Progress {
+    fn on_start(&mut self, run: &RunInfo) {
+        eprintln!("run folder: {} (seed {}, {} demonstrations)", run.dir.display(), run.seed, run.demonstrations);
+        if !self.quiet {
+            let bar = ProgressBar::new(run.episodes as u64).with_position(run.start_episode as u64);
+            bar.set_style(ProgressStyle::with_template("{bar:30} episode {pos}/{len} {msg} ETA {eta}").expect("a valid template"));
+            self.bar = Some(bar);
+        }
+    }
+
+    fn on_pretrain_epoch(&mut self, epoch: u32, loss: f64) {
+        if let Some(bar) = &self.bar {
+            bar.set_message(format!("pre-training epoch {epoch}: loss {loss:.4}"));
+        }
+    }
+
+    fn on_learning_step(&mut self, step: u64, _stats: &readerlab_learn::reader::StepStats) {
+        if self.steps == 0 {
+            self.steps_at_start = step.saturating_sub(1);
+            self.started = Instant::now();
+        }
+        self.steps = step;
+    }
+
+    fn on_episode(&mut self, row: &EpisodeRow, _trajectory: &Trajectory) {
+        self.recent.push_back(row.success);
+        if self.recent.len() > 20 {
+            self.recent.pop_front();
+        }
+        if row.eval_success.is_some() {
+            self.last_eval = row.eval_success;
+        }
+        let rate = self.recent.iter().filter(|&&s| s).count() as f64 / self.recent.len() as f64;
+        let per_second = (self.steps - self.steps_at_start) as f64 / self.started.elapsed().as_secs_f64().max(1e-9);
+        let eval = self.last_eval.map(|e| format!(" eval {:.0}%", e * 100.0)).unwrap_or_default();
+        let message = format!("return {:8.2} success {:3.0}% (last 20){eval} {per_second:.0} learning steps/s", row.episode_return, rate * 100.0);
+        match &self.bar {
+            Some(bar) => {
+                bar.set_position(row.episode as u64);
+                bar.set_message(message);
+            }
+            None if row.eval_success.is_some() => eprintln!("episode {}: {message}", row.episode),
+            None => {}
+        }
+    }
+}
