@@ -74,7 +74,33 @@ pub(crate) fn encode<F: Float>(
     } else {
         Some(metadata)
     };
-    Ok(safetensors::serialize(views, meta)?)
+    let mut bytes = safetensors::serialize(views, meta)?;
+    canonical_header(&mut bytes);
+    Ok(bytes)
+}
+
+/// Rewrite the JSON header with its keys sorted, so that the same parameters always give the
+/// same bytes (the metadata is a `HashMap`, whose order differs from one process to the next).
+/// Sorting keeps the header's length and the data offsets, so the file stays valid.
+fn canonical_header(bytes: &mut [u8]) {
+    fn sorted(value: serde_json::Value) -> serde_json::Value {
+        match value {
+            serde_json::Value::Object(map) => {
+                let mut entries: Vec<(String, serde_json::Value)> = map.into_iter().collect();
+                entries.sort_by(|a, b| a.0.cmp(&b.0));
+                serde_json::Value::Object(entries.into_iter().map(|(k, v)| (k, sorted(v))).collect())
+            }
+            other => other,
+        }
+    }
+    let Some(length) = bytes.get(..8).map(|b| u64::from_le_bytes(b.try_into().expect("eight bytes")) as usize) else { return };
+    let Some(header) = bytes.get(8..8 + length) else { return };
+    let Ok(value) = serde_json::from_slice::<serde_json::Value>(header) else { return };
+    let Ok(mut canonical) = serde_json::to_vec(&sorted(value)) else { return };
+    if canonical.len() <= length {
+        canonical.resize(length, b' ');
+        bytes[8..8 + length].copy_from_slice(&canonical);
+    }
 }
 
 /// Checks `bytes` against the groups (strictly) and, only if all is well, decodes the tensors

@@ -1,0 +1,205 @@
+//! The training loop end to end on a tiny configuration: the run folder, resume bit for bit,
+//! refusal of mismatched demonstrations, and a non-finite update that stops the run and keeps
+//! the last good checkpoint.
+
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+
+use readerlab_learn::train::{EpisodeRow, METRICS_HEADER, Observer, TrainError, Trainer};
+use readerlab_scenario::{Override, Scenario};
+use readerlab_tasks::Trajectory;
+
+fn tiny_scenario() -> Scenario {
+    let overrides: Vec<Override> = [
+        "task.time_limit=40",
+        "learner.hidden_size=8",
+        "learner.lstm_size=8",
+        "learner.batch_size=4",
+        "learner.advantage_samples=3",
+        "learner.learning_steps=3",
+        "learner.start_episodes=2",
+        "train.episodes=12",
+        "train.eval_every=4",
+        "train.eval_episodes=2",
+        "train.checkpoint_every=5",
+        "demos.count=2",
+    ]
+    .iter()
+    .map(|s| s.parse().unwrap())
+    .collect();
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/po_mountain_car.toml");
+    Scenario::load(&path, &overrides).unwrap()
+}
+
+fn demos(scenario: &Scenario) -> Vec<Trajectory> {
+    let mut task = readerlab_tasks::build(&scenario.task);
+    (0..scenario.demos.count as u64)
+        .map(|i| {
+            readerlab_tasks::record(task.as_mut(), Some(100 + i), |task, _| {
+                let car = task.as_any().downcast_ref::<readerlab_tasks::mountain_car::MountainCar>().unwrap();
+                vec![if car.velocity() >= 0.0 { 1.0 } else { -1.0 }]
+            })
+            .unwrap()
+        })
+        .collect()
+}
+
+fn fresh_dir(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("readerlab-train-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    dir
+}
+
+/// Stops the run after a given episode.
+struct StopAfter(u32, Arc<AtomicBool>);
+impl Observer for StopAfter {
+    fn on_episode(&mut self, row: &EpisodeRow, _: &Trajectory) {
+        if row.episode == self.0 {
+            self.1.store(true, Ordering::SeqCst);
+        }
+    }
+}
+
+/// metrics.csv without the wall-time column.
+fn metrics_without_time(dir: &Path) -> Vec<String> {
+    std::fs::read_to_string(dir.join("metrics.csv")).unwrap().lines().map(|l| l.rsplit_once(',').unwrap().0.to_string()).collect()
+}
+
+/// The checkpoint's files (all but state.json, which records wall time) with a digest of each.
+fn checkpoint_bytes(dir: &Path) -> Vec<(&'static str, usize, u64)> {
+    ["policy.safetensors", "srdn.safetensors", "target_srdn.safetensors", "policy_adam.safetensors", "value_adam.safetensors", "replay.bin"]
+        .iter()
+        .map(|&f| {
+            let bytes = std::fs::read(dir.join("checkpoint").join(f)).unwrap();
+            let digest = bytes.iter().fold(0xcbf2_9ce4_8422_2325u64, |h, &b| (h ^ b as u64).wrapping_mul(0x100_0000_01b3));
+            (f, bytes.len(), digest)
+        })
+        .collect()
+}
+
+#[test]
+fn a_run_writes_its_folder_and_resumes_bit_for_bit() {
+    let scenario = tiny_scenario();
+    let demos = demos(&scenario);
+
+    let straight = fresh_dir("straight");
+    let mut trainer = Trainer::create(scenario.clone(), 7, &straight, &demos).unwrap();
+    trainer.run(&mut readerlab_learn::train::Silent, &Arc::new(AtomicBool::new(false))).unwrap();
+    assert_eq!(trainer.episode, 12);
+    assert_eq!(trainer.learning_steps, 10 * 3);
+
+    let resolved = std::fs::read_to_string(straight.join("scenario.toml")).unwrap();
+    assert!(resolved.contains("seed 7") && resolved.contains("readerlab "), "the resolved scenario records version and seed");
+    let reread = Scenario::load(&straight.join("scenario.toml"), &[]).unwrap();
+    assert_eq!(reread, scenario);
+    let metrics = std::fs::read_to_string(straight.join("metrics.csv")).unwrap();
+    let lines: Vec<&str> = metrics.lines().collect();
+    assert_eq!(lines[0], METRICS_HEADER);
+    assert_eq!(lines.len(), 13);
+    let eval_column = METRICS_HEADER.split(',').position(|c| c == "eval_success").unwrap();
+    for (i, line) in lines[1..].iter().enumerate() {
+        let evaluated = !line.split(',').nth(eval_column).unwrap().is_empty();
+        assert_eq!(evaluated, (i + 1) % 4 == 0, "row {}: {line}", i + 1);
+    }
+
+    // Interrupted after episode 7, then resumed: the same metrics and the same final state.
+    let interrupted = fresh_dir("interrupted");
+    let stop = Arc::new(AtomicBool::new(false));
+    let mut first = Trainer::create(scenario.clone(), 7, &interrupted, &demos).unwrap();
+    first.run(&mut StopAfter(7, stop.clone()), &stop).unwrap();
+    assert_eq!(first.episode, 7);
+    drop(first);
+    // Rows written after the checkpoint are recomputed on resume.
+    let mut resumed = Trainer::resume(&interrupted).unwrap();
+    assert_eq!(resumed.episode, 7);
+    resumed.run(&mut readerlab_learn::train::Silent, &Arc::new(AtomicBool::new(false))).unwrap();
+    assert_eq!(metrics_without_time(&interrupted), metrics_without_time(&straight));
+    assert_eq!(checkpoint_bytes(&interrupted), checkpoint_bytes(&straight));
+
+    // A folder that already holds a run is not overwritten.
+    let again = Trainer::create(scenario, 7, &straight, &demos);
+    assert!(matches!(again, Err(TrainError::Config(m)) if m.contains("--resume")));
+    let _ = std::fs::remove_dir_all(&straight);
+    let _ = std::fs::remove_dir_all(&interrupted);
+}
+
+#[test]
+fn resuming_after_a_crash_recomputes_rows_written_after_the_checkpoint() {
+    let scenario = tiny_scenario();
+    let demos = demos(&scenario);
+    let straight = fresh_dir("crash-straight");
+    Trainer::create(scenario.clone(), 3, &straight, &demos).unwrap().run(&mut readerlab_learn::train::Silent, &Arc::new(AtomicBool::new(false))).unwrap();
+
+    // Simulate a crash at episode 8: the checkpoint of episode 5 and 8 rows of metrics.
+    let crashed = fresh_dir("crashed");
+    let stop = Arc::new(AtomicBool::new(false));
+    let mut t = Trainer::create(scenario, 3, &crashed, &demos).unwrap();
+    struct Snapshot(PathBuf, Arc<AtomicBool>);
+    impl Observer for Snapshot {
+        fn on_checkpoint(&mut self, episode: u32) {
+            if episode == 5 {
+                copy_dir(&self.0.join("checkpoint"), &self.0.join("saved-checkpoint"));
+            }
+        }
+        fn on_episode(&mut self, row: &EpisodeRow, _: &Trajectory) {
+            if row.episode == 8 {
+                self.1.store(true, Ordering::SeqCst);
+            }
+        }
+    }
+    t.run(&mut Snapshot(crashed.clone(), stop.clone()), &stop).unwrap();
+    std::fs::remove_dir_all(crashed.join("checkpoint")).unwrap();
+    std::fs::rename(crashed.join("saved-checkpoint"), crashed.join("checkpoint")).unwrap();
+    let mut resumed = Trainer::resume(&crashed).unwrap();
+    assert_eq!(resumed.episode, 5);
+    resumed.run(&mut readerlab_learn::train::Silent, &Arc::new(AtomicBool::new(false))).unwrap();
+    assert_eq!(metrics_without_time(&crashed), metrics_without_time(&straight));
+    assert_eq!(checkpoint_bytes(&crashed), checkpoint_bytes(&straight));
+    let _ = std::fs::remove_dir_all(&straight);
+    let _ = std::fs::remove_dir_all(&crashed);
+}
+
+fn copy_dir(from: &Path, to: &Path) {
+    std::fs::create_dir_all(to).unwrap();
+    for entry in std::fs::read_dir(from).unwrap() {
+        let entry = entry.unwrap();
+        std::fs::copy(entry.path(), to.join(entry.file_name())).unwrap();
+    }
+}
+
+#[test]
+fn demonstrations_of_another_size_are_refused_with_both_sizes() {
+    let scenario = tiny_scenario();
+    let reach = readerlab_scenario::TaskConfig::default_for("sequential-reach").unwrap();
+    let mut task = readerlab_tasks::build(&reach);
+    let wrong = vec![readerlab_tasks::record(task.as_mut(), Some(1), |_, _| vec![0.0, 0.0]).unwrap()];
+    let dir = fresh_dir("wrong-demos");
+    match Trainer::create(scenario, 0, &dir, &wrong) {
+        Err(e @ TrainError::DemoShape { .. }) => {
+            let message = e.to_string();
+            assert!(message.contains("size 12") && message.contains("size 1") && message.contains("size 2"), "{message}");
+        }
+        Err(e) => panic!("unexpected error {e}"),
+        Ok(_) => panic!("mismatched demonstrations were accepted"),
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn a_non_finite_update_stops_the_run_and_keeps_the_last_good_checkpoint() {
+    let scenario = tiny_scenario();
+    let demos = demos(&scenario);
+    let dir = fresh_dir("non-finite");
+    let stop = Arc::new(AtomicBool::new(false));
+    let mut trainer = Trainer::create(scenario, 1, &dir, &demos).unwrap();
+    trainer.run(&mut StopAfter(5, stop.clone()), &stop).unwrap();
+    let good = checkpoint_bytes(&dir);
+    // Poison the value network: the next learning step's loss is not finite.
+    trainer.reader.srdn.params_mut().tensor_mut("v.weight").unwrap()[0] = f32::NAN;
+    let error = trainer.run(&mut readerlab_learn::train::Silent, &Arc::new(AtomicBool::new(false))).unwrap_err();
+    let message = error.to_string();
+    assert!(message.contains("episode 6") && message.contains("learning step 10") && message.contains("not finite"), "{message}");
+    assert_eq!(checkpoint_bytes(&dir), good, "the last good checkpoint is kept");
+    let _ = std::fs::remove_dir_all(&dir);
+}
