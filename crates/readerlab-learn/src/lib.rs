@@ -22,6 +22,7 @@
 //! log-densities, targets, priorities and weights are `f64`.
 
 pub mod actor;
+pub mod bench;
 pub mod checkpoint;
 pub mod episode;
 pub mod io;

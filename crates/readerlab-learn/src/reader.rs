@@ -15,17 +15,36 @@
 //! 6. the sampled episodes' priorities are updated (ALGORITHM.md, Prioritized episodic joint
 //!    replay: "recorded when the episode is replayed (only then)").
 //!
+//! **Parts and threads.** The episodes of a batch are independent until their gradients are
+//! summed, so every sampled batch is cut into [`PARTS`] parts of nearly equal work
+//! ([`BatchSplit::balanced`], which depends only on the episodes' lengths). Each part has a
+//! workspace of its own ([`PartWorkspace`]: its padded arrays, targets, output gradients, and
+//! replicas of the networks that hold its activations and parameter gradients) and its own
+//! generator for the `u_i`, seeded at every step from the caller's generator in part order.
+//! Steps 2–5 up to the parameter gradients run per part; then the parts' gradients are added
+//! into the networks in part order and the Adam steps and the soft update run once.
+//! [`Reader::threads`] only decides whether the parts run one after the other or concurrently:
+//! the results are the same, bit for bit, for any number of threads.
+//!
 //! Networks run in `F` (f32 for training, f64 for the gradient check of the complete loss);
 //! targets, losses and priorities are computed in f64.
 
-use rand::Rng;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
 use readerlab_nn::gaussian::standard_normal_pair;
-use readerlab_nn::{Adam, AdamConfig, Float, NetConfig, Policy, Srdn, Widths};
+use readerlab_nn::split::BatchSplit;
+use readerlab_nn::{Adam, AdamConfig, Float, NetConfig, Policy, PolicyReplica, Srdn, SrdnReplica, Widths};
 use readerlab_scenario::{LearnerConfig, MeanBound};
 
 use crate::episode::Episode;
 use crate::replay::{EpisodeHandle, JointReplay, Sample};
 use crate::targets::{EpisodeTargets, Source, TargetInputs, TargetParams, TraceRatio};
+
+/// The number of parts every sampled batch is split into (see the module documentation). It is
+/// fixed, not the number of threads, so that a learning step's result does not depend on how
+/// many threads run it: the split, the generators of the `u_i` and the order of the gradient
+/// sums are those of the parts. Two parts keep two cores busy, which is what the learner has.
+pub const PARTS: usize = 2;
 
 /// What went wrong in a learning step. Nothing is applied to the networks when a step fails.
 #[derive(Debug, thiserror::Error)]
@@ -103,12 +122,31 @@ pub fn gaussian_log_density(action: &[f32], mu: &[f64], variance: f64) -> f64 {
     -squared / (2.0 * variance) - 0.5 * action.len() as f64 * (std::f64::consts::TAU * variance).ln()
 }
 
-/// The padded, time-major batch of one learning step and everything derived from it.
-#[derive(Clone, Debug, Default)]
+/// The sampled batch of one learning step: the samples, their split into [`PARTS`] parts, and
+/// the new priorities.
+#[derive(Clone, Debug)]
 pub struct BatchWorkspace<F> {
-    /// Rows `T + 1` (the longest episode's length plus its final observation) and columns `b`.
+    /// The sampled episodes, in sampled order.
+    pub samples: Vec<Sample>,
+    /// The parts, in part order; together they hold every sampled episode once.
+    pub parts: Vec<PartWorkspace<F>>,
+    /// New priorities of the sampled episodes, in sampled order (as the parts computed them).
+    pub priorities: Vec<(EpisodeHandle, f64)>,
+    /// `L + 1` of every sampled episode (what the split balances).
+    lengths: Vec<usize>,
+}
+
+/// One part of a batch: its episodes as a padded, time-major batch of their own, and
+/// everything derived from them. Column `j` is the batch's episode `seqs[j]`.
+#[derive(Clone, Debug)]
+pub struct PartWorkspace<F> {
+    /// Indices of its episodes in [`BatchWorkspace::samples`], increasing.
+    pub seqs: Vec<usize>,
+    /// Rows `T + 1` (its longest episode's length plus its final observation; 0 for a part
+    /// without episodes) and columns `b` (its episodes).
     pub rows: usize,
     pub columns: usize,
+    /// Its samples (`samples[j]` is the batch's sample `seqs[j]`).
     pub samples: Vec<Sample>,
     /// Per episode: its length `L`, `L + 1` observation steps for the networks, whether it is a
     /// demonstration, its importance weight.
@@ -121,7 +159,8 @@ pub struct BatchWorkspace<F> {
     pub taken: Vec<F>,
     /// The policy's mean `μ` after the mean map, `[T+1, b, act]`.
     pub mu: Vec<F>,
-    /// The SRDN's action inputs `[T+1, b, K, act]`: the taken action, then the `n` samples.
+    /// The SRDN's action inputs `[T+1, b, K, act]`: the taken action, then the `n` samples
+    /// (zero past an episode's observation steps).
     pub actions: Vec<F>,
     /// Network outputs `[T+1, b]` as f64: online V, Q̃; target V', Q̃'.
     pub v: Vec<f64>,
@@ -134,13 +173,22 @@ pub struct BatchWorkspace<F> {
     pub v_target: Vec<f64>,
     pub rho_bar: Vec<f64>,
     pub baseline: Vec<f64>,
-    /// New priorities of the sampled episodes.
+    /// New priorities of its episodes.
     pub priorities: Vec<(EpisodeHandle, f64)>,
     /// Gradients of the loss with respect to the outputs.
     pub d_mu: Vec<F>,
     pub d_v: Vec<F>,
     pub d_q: Vec<F>,
+    /// Seed of its generator of the `u_i` for this step (see [`Reader::forward`]).
+    pub seed: u64,
+    /// Its critic and policy losses, from the last [`Reader::batch_loss`] or learning step.
+    pub critic_loss: f64,
+    pub policy_loss: f64,
     series: Series,
+    /// Activations and parameter gradients of its passes through the networks.
+    policy_replica: PolicyReplica<F>,
+    srdn_replica: SrdnReplica<F>,
+    target_replica: SrdnReplica<F>,
 }
 
 /// One episode's columns pulled out of the time-major arrays, for the target functions.
@@ -154,6 +202,24 @@ struct Series {
     targets: EpisodeTargets,
 }
 
+/// What the parts of a step read and share: the networks' parameters and the constants.
+struct Shared<'a, F> {
+    policy: &'a Policy<F>,
+    srdn: &'a Srdn<F>,
+    target: &'a Srdn<F>,
+    mean_map: &'a MeanMap,
+    config: &'a LearnerConfig,
+    obs_dim: usize,
+    act_dim: usize,
+}
+
+impl<F> Shared<'_, F> {
+    /// Actions per step fed to the SRDN: the taken one and `n` samples.
+    fn actions_per_step(&self) -> usize {
+        1 + self.config.advantage_samples.max(1)
+    }
+}
+
 /// READER's networks, optimisers and the learning step.
 #[derive(Clone, Debug)]
 pub struct Reader<F> {
@@ -164,9 +230,15 @@ pub struct Reader<F> {
     pub policy_optimizer: Adam<F>,
     pub value_optimizer: Adam<F>,
     pub mean_map: MeanMap,
+    /// Threads the [`PARTS`] parts of a learning step run on: 1 (the default) runs them one
+    /// after the other on the calling thread, 2 or more runs them concurrently. It changes the
+    /// speed only, never the results; it is not part of the learned state (the caller sets it).
+    pub threads: usize,
     observation_size: usize,
     action_size: usize,
     pub batch: BatchWorkspace<F>,
+    /// The minibatch of behaviour cloning.
+    cloning: PartWorkspace<F>,
 }
 
 /// Target parameters of [`crate::targets`] from the scenario's `[learner]`.
@@ -195,7 +267,14 @@ impl<F: Float> Reader<F> {
         let policy_optimizer = Adam::for_store(clip(AdamConfig::new(config.policy_learning_rate)), policy.params());
         let value_optimizer = Adam::for_store(clip(AdamConfig::new(config.value_learning_rate)), srdn.params());
         let mean_map = MeanMap::new(config.mean_bound, action_low, action_high);
-        Reader { config, policy, srdn, target, policy_optimizer, value_optimizer, mean_map, observation_size, action_size, batch: BatchWorkspace::default() }
+        let batch = BatchWorkspace {
+            samples: Vec::new(),
+            parts: (0..PARTS).map(|_| PartWorkspace::new(&policy, &srdn)).collect(),
+            priorities: Vec::new(),
+            lengths: Vec::new(),
+        };
+        let cloning = PartWorkspace::new(&policy, &srdn);
+        Reader { config, policy, srdn, target, policy_optimizer, value_optimizer, mean_map, threads: 1, observation_size, action_size, batch, cloning }
     }
 
     pub fn observation_size(&self) -> usize {
@@ -206,26 +285,34 @@ impl<F: Float> Reader<F> {
         self.action_size
     }
 
-    /// Actions per step fed to the SRDN: the taken one and `n` samples.
-    fn actions_per_step(&self) -> usize {
-        1 + self.config.advantage_samples.max(1)
-    }
-
-    /// One learning step (Algorithm 1, inner loop). `rng` draws the batch and the `u_i`.
+    /// One learning step (Algorithm 1, inner loop). `rng` draws the batch, then one seed per
+    /// part for the `u_i` (see [`Reader::forward`]). The parts run on [`Reader::threads`]
+    /// threads; the result does not depend on it.
     pub fn learning_step<R: Rng + ?Sized>(&mut self, replay: &mut JointReplay, rng: &mut R) -> Result<StepStats, LearnError> {
         let mut samples = std::mem::take(&mut self.batch.samples);
         replay.sample_into(rng, self.config.batch_size, &mut samples)?;
         self.batch.samples = samples;
-        self.fill_batch(replay);
-        self.forward(rng);
-        self.compute_targets(replay);
-        let (critic_loss, policy_loss) = batch_loss(&mut self.batch, self.action_size, self.config.action_variance);
+        self.split_batch(replay);
+        self.draw_seeds(rng);
+        let view: &JointReplay = replay;
+        self.for_each_part(|part, shared, samples| {
+            part.fill(view, samples, shared);
+            part.forward(shared);
+            part.compute_targets(view, shared);
+            part.loss(shared);
+            if part.critic_loss.is_finite() && part.policy_loss.is_finite() {
+                part.backward(shared);
+            }
+        });
+        self.collect_priorities();
+        let (critic_loss, policy_loss) = self.summed_losses();
         for (which, value) in [("critic loss", critic_loss), ("policy loss", policy_loss)] {
             if !value.is_finite() {
                 return Err(LearnError::NonFinite { which, value });
             }
         }
-        let (policy_grad_norm, value_grad_norm) = self.apply_gradients()?;
+        self.collect_gradients();
+        let (policy_grad_norm, value_grad_norm) = self.optimizer_steps()?;
         replay.update_priorities(&self.batch.priorities)?;
         let mut stats = self.batch_stats();
         stats.critic_loss = critic_loss;
@@ -235,47 +322,45 @@ impl<F: Float> Reader<F> {
         Ok(stats)
     }
 
-    /// Gather the sampled episodes into padded time-major arrays (DESIGN.md: a batch is a gather
-    /// plus padding).
-    pub fn fill_batch(&mut self, replay: &JointReplay) {
-        let samples = std::mem::take(&mut self.batch.samples);
-        let episodes: Vec<&Episode> = samples.iter().map(|s| replay.get(s.handle).expect("a sampled episode is in the replay")).collect();
-        self.batch.weights.clear();
-        self.batch.weights.extend(samples.iter().map(|s| s.weight));
-        self.gather(&episodes);
-        self.batch.samples = samples;
+    /// Split the sampled episodes into the [`PARTS`] parts ([`BatchSplit::balanced`] on their
+    /// observation steps `L + 1`: nearly equal work, a function of the lengths alone).
+    fn split_batch(&mut self, replay: &JointReplay) {
+        let batch = &mut self.batch;
+        batch.lengths.clear();
+        batch.lengths.extend(batch.samples.iter().map(|s| replay.get(s.handle).expect("a sampled episode is in the replay").len() + 1));
+        let rows = batch.lengths.iter().copied().max().unwrap_or(0);
+        let split = BatchSplit::balanced(&batch.lengths, rows, PARTS);
+        for (part, sub) in batch.parts.iter_mut().zip(split.parts()) {
+            part.seqs.clear();
+            part.seqs.extend_from_slice(sub.seqs());
+        }
     }
 
-    /// Observations, taken actions and lengths of `episodes` into the batch arrays.
-    fn gather(&mut self, episodes: &[&Episode]) {
-        let (obs_dim, act_dim) = (self.observation_size, self.action_size);
-        let batch = &mut self.batch;
-        let b = episodes.len();
-        let rows = episodes.iter().map(|e| e.len() + 1).max().unwrap_or(1);
-        batch.rows = rows;
-        batch.columns = b;
-        batch.steps.clear();
-        batch.steps.extend(episodes.iter().map(|e| e.len()));
-        batch.observation_steps.clear();
-        batch.observation_steps.extend(episodes.iter().map(|e| e.len() + 1));
-        batch.is_demo.clear();
-        batch.is_demo.extend(episodes.iter().map(|e| e.is_demo()));
-        resize(&mut batch.observations, rows * b * obs_dim);
-        resize(&mut batch.taken, rows * b * act_dim);
-        for (j, episode) in episodes.iter().enumerate() {
-            for t in 0..=episode.len() {
-                let at = (t * b + j) * obs_dim;
-                for (dst, &src) in batch.observations[at..at + obs_dim].iter_mut().zip(episode.observation(t)) {
-                    *dst = F::from_f64(src as f64);
-                }
-            }
-            for t in 0..episode.len() {
-                let at = (t * b + j) * act_dim;
-                for (dst, &src) in batch.taken[at..at + act_dim].iter_mut().zip(episode.action(t)) {
-                    *dst = F::from_f64(src as f64);
-                }
-            }
+    /// One seed per part, in part order, for the part's generator of the `u_i` this step.
+    fn draw_seeds<R: Rng + ?Sized>(&mut self, rng: &mut R) {
+        for part in &mut self.batch.parts {
+            part.seed = rng.next_u64();
         }
+    }
+
+    /// Runs `work` on every part with what the parts share: one part after the other when
+    /// [`Reader::threads`] is 1, concurrently otherwise.
+    fn for_each_part<W>(&mut self, work: W)
+    where
+        W: Fn(&mut PartWorkspace<F>, &Shared<'_, F>, &[Sample]) + Sync,
+    {
+        let threads = self.threads;
+        let Reader { config, policy, srdn, target, mean_map, observation_size, action_size, batch, .. } = self;
+        let shared = Shared { policy, srdn, target, mean_map, config, obs_dim: *observation_size, act_dim: *action_size };
+        let samples = &batch.samples[..];
+        run_parts(threads, &mut batch.parts, |part| work(part, &shared, samples));
+    }
+
+    /// Split the sampled episodes into the parts and gather each part's episodes into its padded
+    /// time-major arrays (DESIGN.md: a batch is a gather plus padding).
+    pub fn fill_batch(&mut self, replay: &JointReplay) {
+        self.split_batch(replay);
+        self.for_each_part(|part, shared, samples| part.fill(replay, samples, shared));
     }
 
     /// One epoch of behaviour cloning over the demonstrations (ALGORITHM.md, Training loop,
@@ -288,15 +373,16 @@ impl<F: Float> Reader<F> {
             let j = rand::RngExt::random_range(rng, 0..=i);
             order.swap(i, j);
         }
-        let act_dim = self.action_size;
+        let (obs_dim, act_dim) = (self.observation_size, self.action_size);
         let (mut total, mut batches) = (0.0, 0usize);
         for chunk in order.chunks(self.config.batch_size.max(1)) {
             let episodes: Vec<&Episode> = chunk.iter().map(|&i| &demos[i]).collect();
-            self.gather(&episodes);
-            resize(&mut self.batch.mu, self.batch.rows * self.batch.columns * act_dim);
-            self.run_policy();
-            let batch = &mut self.batch;
+            let batch = &mut self.cloning;
+            batch.gather(&episodes, obs_dim, act_dim);
             let b = batch.columns;
+            let raw = self.policy.forward(&batch.observations, batch.rows, b, &batch.observation_steps);
+            resize(&mut batch.mu, raw.len());
+            self.mean_map.apply(raw, &mut batch.mu);
             let count: usize = batch.steps.iter().sum::<usize>() * act_dim;
             resize(&mut batch.d_mu, batch.rows * b * act_dim);
             let mut loss = 0.0;
@@ -322,78 +408,291 @@ impl<F: Float> Reader<F> {
 
     /// Networks forward over the batch (ALGORITHM.md, Networks): `μ` for every observation, the
     /// SRDN's actions `[a_t, u_1..u_n]` with `u_i ~ N(μ_t, σ²)` drawn fresh (no gradient flows
-    /// through them), the online SRDN's `V`, `Q̃` and the target SRDN's `V'`, `Q̃'`.
+    /// through them), the online SRDN's `V`, `Q̃` and the target SRDN's `V'`, `Q̃'`. `rng` gives
+    /// one seed per part, in part order; each part draws its `u_i` from its own generator
+    /// (ChaCha8 from that seed).
     pub fn forward<R: Rng + ?Sized>(&mut self, rng: &mut R) {
-        let (rows, b, act_dim, k) = (self.batch.rows, self.batch.columns, self.action_size, self.actions_per_step());
-        let raw = self.policy.forward(&self.batch.observations, rows, b, &self.batch.observation_steps);
-        resize(&mut self.batch.mu, raw.len());
-        self.mean_map.apply(raw, &mut self.batch.mu);
-        let sigma = self.config.action_variance.sqrt();
-        let batch = &mut self.batch;
-        resize(&mut batch.actions, rows * b * k * act_dim);
-        let mut normals = NormalStream::default();
-        for cell in 0..rows * b {
-            let mu = &batch.mu[cell * act_dim..(cell + 1) * act_dim];
-            let row = &mut batch.actions[cell * k * act_dim..(cell + 1) * k * act_dim];
-            row[..act_dim].copy_from_slice(&batch.taken[cell * act_dim..(cell + 1) * act_dim]);
-            for u in row[act_dim..].chunks_exact_mut(act_dim) {
-                for (x, &m) in u.iter_mut().zip(mu) {
-                    *x = F::from_f64(m.to_f64() + sigma * normals.next(rng));
-                }
-            }
-        }
-        self.run_value_networks();
+        self.draw_seeds(rng);
+        self.for_each_part(|part, shared, _| part.forward(shared));
     }
 
     /// The online and target SRDN on the batch's observations and (fixed) action inputs.
     pub fn run_value_networks(&mut self) {
-        let (rows, b, k) = (self.batch.rows, self.batch.columns, self.actions_per_step());
-        let batch = &mut self.batch;
-        let online = self.srdn.forward(&batch.observations, &batch.actions, rows, b, k, &batch.observation_steps);
-        copy_f64(online.v, &mut batch.v);
-        copy_f64(online.q, &mut batch.q);
-        let target = self.target.forward_no_grad(&batch.observations, &batch.actions, rows, b, k, &batch.observation_steps);
-        copy_f64(target.v, &mut batch.v_next);
-        copy_f64(target.q, &mut batch.q_next);
+        self.for_each_part(|part, shared, _| part.run_value_networks(shared));
     }
 
     /// The policy alone on the batch (for the gradient check, which holds the actions fixed).
     pub fn run_policy(&mut self) {
-        let (rows, b) = (self.batch.rows, self.batch.columns);
-        let raw = self.policy.forward(&self.batch.observations, rows, b, &self.batch.observation_steps);
-        self.mean_map.apply(raw, &mut self.batch.mu);
+        self.for_each_part(|part, shared, _| part.run_policy(shared));
     }
 
     /// Per episode (ALGORITHM.md, Targets): `Q_ret` for experience and `Q0` for demonstrations,
     /// `V_target`, the truncated weight `ρ̄` (with the density itself for demonstrations), `δ` and
     /// the episode's new priority `η·max δ + (1 − η)·mean δ`. These are constants of the losses.
     pub fn compute_targets(&mut self, replay: &JointReplay) {
-        let params = target_params(&self.config);
-        let (rows, b, act_dim) = (self.batch.rows, self.batch.columns, self.action_size);
-        let variance = self.config.action_variance;
+        self.for_each_part(|part, shared, _| part.compute_targets(replay, shared));
+        self.collect_priorities();
+    }
+
+    /// The losses of the batch ([`batch_loss`] of every part, ALGORITHM.md, Losses) and their
+    /// gradients with respect to the outputs: `(critic, policy)`, summed in part order.
+    pub fn batch_loss(&mut self) -> (f64, f64) {
+        self.for_each_part(|part, shared, _| part.loss(shared));
+        self.summed_losses()
+    }
+
+    /// Backpropagate the output gradients, one Adam step on each network, then the soft target
+    /// update (Algorithm 1). Returns the two gradient norms (before clipping).
+    pub fn apply_gradients(&mut self) -> Result<(f64, f64), LearnError> {
+        self.backward();
+        self.optimizer_steps()
+    }
+
+    /// ∂L/∂θ for both networks from the output gradients of [`batch_loss`]: each part's into
+    /// its replicas, then summed into the stores' gradient buffers (zeroed first) in part order.
+    pub fn backward(&mut self) {
+        self.for_each_part(|part, shared, _| part.backward(shared));
+        self.collect_gradients();
+    }
+
+    /// The stores' gradients := Σ over the parts, in part order, of their replicas' gradients.
+    fn collect_gradients(&mut self) {
+        self.policy.params_mut().zero_grad();
+        self.srdn.params_mut().zero_grad();
+        for part in self.batch.parts.iter().filter(|p| p.columns > 0) {
+            self.policy.add_grads_from(&part.policy_replica);
+            self.srdn.add_grads_from(&part.srdn_replica);
+        }
+    }
+
+    /// One Adam step on each network from the gradients in the stores, then the soft target
+    /// update `θ'_v ← β·θ'_v + (1 − β)·θ_v` (Algorithm 1; ALGORITHM.md, Losses: "one step on
+    /// each per learning step"). Nothing is applied if a gradient is not finite.
+    fn optimizer_steps(&mut self) -> Result<(f64, f64), LearnError> {
+        let policy_norm = self.policy.params().grad_norm();
+        let value_norm = self.srdn.params().grad_norm();
+        for (which, value) in [("policy gradient", policy_norm), ("value gradient", value_norm)] {
+            if !value.is_finite() {
+                return Err(LearnError::NonFinite { which, value });
+            }
+        }
+        self.policy_optimizer.step(self.policy.params_mut());
+        self.value_optimizer.step(self.srdn.params_mut());
+        let beta = F::from_f64(self.config.target_update_ratio);
+        self.target.soft_update_from(&self.srdn, beta).expect("the target SRDN has the online SRDN's shape");
+        Ok((policy_norm, value_norm))
+    }
+
+    /// The parts' losses summed in part order.
+    fn summed_losses(&self) -> (f64, f64) {
+        self.batch.parts.iter().fold((0.0, 0.0), |(c, p), part| (c + part.critic_loss, p + part.policy_loss))
+    }
+
+    /// The parts' new priorities back in sampled order.
+    fn collect_priorities(&mut self) {
         let batch = &mut self.batch;
-        for buffer in [&mut batch.q_target, &mut batch.v_target, &mut batch.rho_bar, &mut batch.baseline] {
+        batch.priorities.clear();
+        batch.priorities.extend(batch.samples.iter().map(|s| (s.handle, f64::NAN)));
+        for part in &batch.parts {
+            for (&i, &priority) in part.seqs.iter().zip(&part.priorities) {
+                batch.priorities[i] = priority;
+            }
+        }
+    }
+
+    fn batch_stats(&self) -> StepStats {
+        let (mut td, mut td_n) = (0.0, 0usize);
+        let (mut rho_e, mut n_e, mut rho_d, mut n_d) = (0.0, 0usize, 0.0, 0usize);
+        let mut demonstrations = 0;
+        for part in &self.batch.parts {
+            let b = part.columns;
+            for j in 0..b {
+                for t in 0..part.steps[j] {
+                    let cell = t * b + j;
+                    td += (part.q_target[cell] - part.q[cell]).abs();
+                    td_n += 1;
+                    if part.is_demo[j] {
+                        rho_d += part.rho_bar[cell];
+                        n_d += 1;
+                    } else {
+                        rho_e += part.rho_bar[cell];
+                        n_e += 1;
+                    }
+                }
+            }
+            demonstrations += part.is_demo.iter().filter(|&&d| d).count();
+        }
+        let mean = |s: f64, n: usize| if n > 0 { s / n as f64 } else { f64::NAN };
+        StepStats {
+            mean_abs_td: mean(td, td_n),
+            mean_rho_experience: mean(rho_e, n_e),
+            mean_rho_demonstration: mean(rho_d, n_d),
+            demonstrations,
+            ..StepStats::default()
+        }
+    }
+}
+
+impl<F: Float> PartWorkspace<F> {
+    /// An empty part with replicas of `policy` and `srdn` (the latter serves the target SRDN
+    /// too: it has the same sizes).
+    fn new(policy: &Policy<F>, srdn: &Srdn<F>) -> Self {
+        PartWorkspace {
+            seqs: Vec::new(),
+            rows: 0,
+            columns: 0,
+            samples: Vec::new(),
+            steps: Vec::new(),
+            observation_steps: Vec::new(),
+            is_demo: Vec::new(),
+            weights: Vec::new(),
+            observations: Vec::new(),
+            taken: Vec::new(),
+            mu: Vec::new(),
+            actions: Vec::new(),
+            v: Vec::new(),
+            q: Vec::new(),
+            v_next: Vec::new(),
+            q_next: Vec::new(),
+            q_target: Vec::new(),
+            v_target: Vec::new(),
+            rho_bar: Vec::new(),
+            baseline: Vec::new(),
+            priorities: Vec::new(),
+            d_mu: Vec::new(),
+            d_v: Vec::new(),
+            d_q: Vec::new(),
+            seed: 0,
+            critic_loss: 0.0,
+            policy_loss: 0.0,
+            series: Series::default(),
+            policy_replica: policy.replica(),
+            srdn_replica: srdn.replica(),
+            target_replica: srdn.replica(),
+        }
+    }
+
+    /// Its samples (the batch's `samples[seqs[j]]`) and their episodes into its arrays.
+    fn fill(&mut self, replay: &JointReplay, samples: &[Sample], shared: &Shared<'_, F>) {
+        self.samples.clear();
+        self.samples.extend(self.seqs.iter().map(|&i| samples[i]));
+        self.weights.clear();
+        self.weights.extend(self.samples.iter().map(|s| s.weight));
+        let episodes: Vec<&Episode> = self.samples.iter().map(|s| replay.get(s.handle).expect("a sampled episode is in the replay")).collect();
+        self.gather(&episodes, shared.obs_dim, shared.act_dim);
+    }
+
+    /// Observations, taken actions and lengths of `episodes` into the padded arrays.
+    fn gather(&mut self, episodes: &[&Episode], obs_dim: usize, act_dim: usize) {
+        let b = episodes.len();
+        let rows = episodes.iter().map(|e| e.len() + 1).max().unwrap_or(0);
+        self.rows = rows;
+        self.columns = b;
+        self.steps.clear();
+        self.steps.extend(episodes.iter().map(|e| e.len()));
+        self.observation_steps.clear();
+        self.observation_steps.extend(episodes.iter().map(|e| e.len() + 1));
+        self.is_demo.clear();
+        self.is_demo.extend(episodes.iter().map(|e| e.is_demo()));
+        resize(&mut self.observations, rows * b * obs_dim);
+        resize(&mut self.taken, rows * b * act_dim);
+        for (j, episode) in episodes.iter().enumerate() {
+            for t in 0..=episode.len() {
+                let at = (t * b + j) * obs_dim;
+                for (dst, &src) in self.observations[at..at + obs_dim].iter_mut().zip(episode.observation(t)) {
+                    *dst = F::from_f64(src as f64);
+                }
+            }
+            for t in 0..episode.len() {
+                let at = (t * b + j) * act_dim;
+                for (dst, &src) in self.taken[at..at + act_dim].iter_mut().zip(episode.action(t)) {
+                    *dst = F::from_f64(src as f64);
+                }
+            }
+        }
+    }
+
+    /// [`Reader::forward`] on this part (ALGORITHM.md, Networks): `μ`, the SRDN's actions
+    /// `[a_t, u_1..u_n]` with `u_i ~ N(μ_t, σ²)` from the part's generator (seeded by `seed`),
+    /// drawn over the episodes' observation steps only, then both SRDNs.
+    fn forward(&mut self, shared: &Shared<'_, F>) {
+        if self.columns == 0 {
+            return;
+        }
+        self.run_policy(shared);
+        let (rows, b, act_dim, k) = (self.rows, self.columns, shared.act_dim, shared.actions_per_step());
+        let sigma = shared.config.action_variance.sqrt();
+        resize(&mut self.actions, rows * b * k * act_dim);
+        let mut rng = ChaCha8Rng::seed_from_u64(self.seed);
+        let mut normals = NormalStream::default();
+        for t in 0..rows {
+            for j in (0..b).filter(|&j| t < self.observation_steps[j]) {
+                let cell = t * b + j;
+                let mu = &self.mu[cell * act_dim..(cell + 1) * act_dim];
+                let row = &mut self.actions[cell * k * act_dim..(cell + 1) * k * act_dim];
+                row[..act_dim].copy_from_slice(&self.taken[cell * act_dim..(cell + 1) * act_dim]);
+                for u in row[act_dim..].chunks_exact_mut(act_dim) {
+                    for (x, &m) in u.iter_mut().zip(mu) {
+                        *x = F::from_f64(m.to_f64() + sigma * normals.next(&mut rng));
+                    }
+                }
+            }
+        }
+        self.run_value_networks(shared);
+    }
+
+    /// The policy's `μ = map(raw)` over the part (ALGORITHM.md, Networks; option `mean_bound`).
+    fn run_policy(&mut self, shared: &Shared<'_, F>) {
+        if self.columns == 0 {
+            return;
+        }
+        let raw = self.policy_replica.forward(shared.policy, &self.observations, self.rows, self.columns, &self.observation_steps);
+        resize(&mut self.mu, raw.len());
+        shared.mean_map.apply(raw, &mut self.mu);
+    }
+
+    /// The online SRDN's `V`, `Q̃` and the target SRDN's `V'`, `Q̃'` over the part
+    /// (ALGORITHM.md, Networks).
+    fn run_value_networks(&mut self, shared: &Shared<'_, F>) {
+        if self.columns == 0 {
+            return;
+        }
+        let (rows, b, k) = (self.rows, self.columns, shared.actions_per_step());
+        let online = self.srdn_replica.forward(shared.srdn, &self.observations, &self.actions, rows, b, k, &self.observation_steps);
+        copy_f64(online.v, &mut self.v);
+        copy_f64(online.q, &mut self.q);
+        let target = self.target_replica.forward_no_grad(shared.target, &self.observations, &self.actions, rows, b, k, &self.observation_steps);
+        copy_f64(target.v, &mut self.v_next);
+        copy_f64(target.q, &mut self.q_next);
+    }
+
+    /// [`Reader::compute_targets`] on this part (ALGORITHM.md, Targets).
+    fn compute_targets(&mut self, replay: &JointReplay, shared: &Shared<'_, F>) {
+        let params = target_params(shared.config);
+        let (rows, b, act_dim) = (self.rows, self.columns, shared.act_dim);
+        let variance = shared.config.action_variance;
+        for buffer in [&mut self.q_target, &mut self.v_target, &mut self.rho_bar, &mut self.baseline] {
             buffer.clear();
             buffer.resize(rows * b, f64::NAN);
         }
-        batch.priorities.clear();
+        self.priorities.clear();
         let mut mu64 = vec![0.0; act_dim];
         for j in 0..b {
-            let handle = batch.samples[j].handle;
+            let handle = self.samples[j].handle;
             let episode = replay.get(handle).expect("a sampled episode is in the replay");
             let steps = episode.len();
-            let s = &mut batch.series;
+            let s = &mut self.series;
             let column = |source: &[f64], out: &mut Vec<f64>, n: usize| {
                 out.clear();
                 out.extend((0..n).map(|t| source[t * b + j]));
             };
-            column(&batch.v_next, &mut s.v_next, steps + 1);
-            column(&batch.q_next, &mut s.q_next, steps);
-            column(&batch.v, &mut s.v, steps);
-            column(&batch.q, &mut s.q, steps);
+            column(&self.v_next, &mut s.v_next, steps + 1);
+            column(&self.q_next, &mut s.q_next, steps);
+            column(&self.v, &mut s.v, steps);
+            column(&self.q, &mut s.q, steps);
             s.log_pi.clear();
             for t in 0..steps {
-                for (m, &x) in mu64.iter_mut().zip(&batch.mu[(t * b + j) * act_dim..(t * b + j + 1) * act_dim]) {
+                for (m, &x) in mu64.iter_mut().zip(&self.mu[(t * b + j) * act_dim..(t * b + j + 1) * act_dim]) {
                     *m = x.to_f64();
                 }
                 s.log_pi.push(gaussian_log_density(episode.action(t), &mu64, variance));
@@ -416,85 +715,77 @@ impl<F: Float> Reader<F> {
             s.targets.compute(&inputs, &params);
             for t in 0..steps {
                 let cell = t * b + j;
-                batch.q_target[cell] = s.targets.q_target[t];
-                batch.rho_bar[cell] = s.targets.policy_weight[t];
-                batch.baseline[cell] = s.v[t];
+                self.q_target[cell] = s.targets.q_target[t];
+                self.rho_bar[cell] = s.targets.policy_weight[t];
+                self.baseline[cell] = s.v[t];
                 if let Some(&v) = s.targets.v_target.get(t) {
-                    batch.v_target[cell] = v;
+                    self.v_target[cell] = v;
                 }
             }
-            batch.priorities.push((handle, s.targets.priority));
+            self.priorities.push((handle, s.targets.priority));
         }
     }
 
-    /// Backpropagate the output gradients, one Adam step on each network, then the soft target
-    /// update (Algorithm 1). Returns the two gradient norms (before clipping).
-    pub fn apply_gradients(&mut self) -> Result<(f64, f64), LearnError> {
-        self.backward();
-        let policy_norm = self.policy.params().grad_norm();
-        let value_norm = self.srdn.params().grad_norm();
-        for (which, value) in [("policy gradient", policy_norm), ("value gradient", value_norm)] {
-            if !value.is_finite() {
-                return Err(LearnError::NonFinite { which, value });
-            }
-        }
-        self.policy_optimizer.step(self.policy.params_mut());
-        self.value_optimizer.step(self.srdn.params_mut());
-        let beta = F::from_f64(self.config.target_update_ratio);
-        self.target.soft_update_from(&self.srdn, beta).expect("the target SRDN has the online SRDN's shape");
-        Ok((policy_norm, value_norm))
+    /// [`batch_loss`] of the part (ALGORITHM.md, Losses), kept in `critic_loss`, `policy_loss`.
+    fn loss(&mut self, shared: &Shared<'_, F>) {
+        (self.critic_loss, self.policy_loss) = batch_loss(self, shared.act_dim, shared.config.action_variance);
     }
 
-    /// ∂L/∂θ for both networks from the output gradients of [`batch_loss`] (into the stores'
-    /// gradient buffers, zeroed first).
-    pub fn backward(&mut self) {
-        let batch = &mut self.batch;
-        self.mean_map.backward(&batch.mu, &mut batch.d_mu);
-        self.policy.params_mut().zero_grad();
-        self.policy.backward(&batch.d_mu);
-        self.srdn.params_mut().zero_grad();
-        self.srdn.backward(&batch.d_v, &batch.d_q);
-    }
-
-    fn batch_stats(&self) -> StepStats {
-        let batch = &self.batch;
-        let b = batch.columns;
-        let (mut td, mut td_n) = (0.0, 0usize);
-        let (mut rho_e, mut n_e, mut rho_d, mut n_d) = (0.0, 0usize, 0.0, 0usize);
-        for j in 0..b {
-            for t in 0..batch.steps[j] {
-                let cell = t * b + j;
-                td += (batch.q_target[cell] - batch.q[cell]).abs();
-                td_n += 1;
-                if batch.is_demo[j] {
-                    rho_d += batch.rho_bar[cell];
-                    n_d += 1;
-                } else {
-                    rho_e += batch.rho_bar[cell];
-                    n_e += 1;
-                }
-            }
+    /// ∂L/∂θ of the part's losses from its output gradients, into its replicas' gradients
+    /// (zeroed first): through the mean map, then BPTT through the policy and the SRDN.
+    fn backward(&mut self, shared: &Shared<'_, F>) {
+        self.policy_replica.zero_grad();
+        self.srdn_replica.zero_grad();
+        if self.columns == 0 {
+            return;
         }
-        let mean = |s: f64, n: usize| if n > 0 { s / n as f64 } else { f64::NAN };
-        StepStats {
-            mean_abs_td: mean(td, td_n),
-            mean_rho_experience: mean(rho_e, n_e),
-            mean_rho_demonstration: mean(rho_d, n_d),
-            demonstrations: batch.is_demo.iter().filter(|&&d| d).count(),
-            ..StepStats::default()
-        }
+        shared.mean_map.backward(&self.mu, &mut self.d_mu);
+        self.policy_replica.backward(shared.policy, &self.d_mu);
+        self.srdn_replica.backward(shared.srdn, &self.d_v, &self.d_q);
     }
 }
 
-/// The losses of one batch and their gradients with respect to the networks' outputs
-/// (ALGORITHM.md, "Losses for one batch of episodes i with weights w_i"), targets held constant:
+/// Runs `work` on every part: one after the other on the calling thread when `threads ≤ 1`,
+/// otherwise on `min(threads, parts)` threads (the calling one included), each taking a run of
+/// consecutive parts. A part's work reads only its own workspace and what all parts share, so
+/// the outcome does not depend on `threads`.
+fn run_parts<F: Float, W>(threads: usize, parts: &mut [PartWorkspace<F>], work: W)
+where
+    W: Fn(&mut PartWorkspace<F>) + Sync,
+{
+    let groups = threads.clamp(1, parts.len().max(1));
+    if groups == 1 {
+        parts.iter_mut().for_each(work);
+        return;
+    }
+    let size = parts.len().div_ceil(groups);
+    let work = &work;
+    std::thread::scope(|scope| {
+        let mut chunks = parts.chunks_mut(size);
+        let first = chunks.next();
+        let others: Vec<_> = chunks.map(|chunk| scope.spawn(move || chunk.iter_mut().for_each(work))).collect();
+        if let Some(first) = first {
+            first.iter_mut().for_each(work);
+        }
+        for handle in others {
+            if let Err(panic) = handle.join() {
+                std::panic::resume_unwind(panic);
+            }
+        }
+    });
+}
+
+/// The losses of one batch (or one part of it) and their gradients with respect to the
+/// networks' outputs (ALGORITHM.md, "Losses for one batch of episodes i with weights w_i"),
+/// targets held constant:
 ///
 /// - critic, experience: `w·Σ_t (Q_ret − Q̃)² + w·Σ_t (V_target − V)²`;
 /// - critic, demonstration: `w·Σ_t (Q0 − Q̃)²`;
 /// - policy: `−w·Σ_t ρ̄_t·log π(a_t|X_t)·(Q_target − V(X_t))`, with `ρ̄` and `V` constants.
 ///
-/// Fills `d_mu`, `d_v`, `d_q` (zero at padded steps) and returns `(critic, policy)`.
-pub fn batch_loss<F: Float>(batch: &mut BatchWorkspace<F>, action_size: usize, variance: f64) -> (f64, f64) {
+/// Fills `d_mu`, `d_v`, `d_q` (zero at padded steps) and returns `(critic, policy)`. The
+/// batch's losses are the sums over its parts ([`Reader::batch_loss`]).
+pub fn batch_loss<F: Float>(batch: &mut PartWorkspace<F>, action_size: usize, variance: f64) -> (f64, f64) {
     let (rows, b) = (batch.rows, batch.columns);
     resize(&mut batch.d_mu, rows * b * action_size);
     resize(&mut batch.d_v, rows * b);

@@ -1,11 +1,12 @@
 //! Finite-difference check of the complete READER loss (ALGORITHM.md, Losses) in f64: the
 //! gradient that a learning step applies to every parameter of the policy and of the SRDN
 //! equals the numerical derivative of `critic + policy` with the step's targets, ρ̄, baseline
-//! and sampled actions held constant (they carry no gradient).
+//! and sampled actions held constant (they carry no gradient). The batch is split into the
+//! learner's parts (`reader::PARTS`), so the check covers the sum of the parts' gradients too.
 
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use readerlab_learn::reader::{Reader, batch_loss};
+use readerlab_learn::reader::{PARTS, Reader};
 use readerlab_learn::{Episode, EpisodeParts, JointReplay, ReplayConfig};
 use readerlab_scenario::{LearnerConfig, MeanBound};
 
@@ -33,9 +34,10 @@ fn config(mean_bound: MeanBound) -> LearnerConfig {
     }
 }
 
-fn check(mean_bound: MeanBound, seed: u64) {
+fn check(mean_bound: MeanBound, seed: u64, threads: usize) {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let mut reader: Reader<f64> = Reader::new(config(mean_bound), OBS, ACT, &[-1.0; ACT], &[1.0; ACT], &mut rng);
+    reader.threads = threads;
     // Make the target network differ from the online one, as it does after some learning.
     for p in reader.target.params_mut().values_mut() {
         *p += rng.random_range(-0.1..0.1);
@@ -49,10 +51,12 @@ fn check(mean_bound: MeanBound, seed: u64) {
     reader.batch.samples = samples;
     reader.fill_batch(&replay);
     reader.forward(&mut rng);
+    assert_eq!(reader.batch.parts.len(), PARTS);
+    assert!(reader.batch.parts.iter().all(|p| p.columns > 0), "every part holds episodes");
+    assert_eq!(reader.batch.parts.iter().map(|p| p.columns).sum::<usize>(), 6);
     reader.compute_targets(&replay);
-    let variance = reader.config.action_variance;
     let loss_now = |reader: &mut Reader<f64>| {
-        let (c, p) = batch_loss(&mut reader.batch, ACT, variance);
+        let (c, p) = reader.batch_loss();
         c + p
     };
     let base = loss_now(&mut reader);
@@ -64,7 +68,7 @@ fn check(mean_bound: MeanBound, seed: u64) {
     let eps = 1e-6;
     let relative = |a: f64, n: f64| (a - n).abs() / a.abs().max(n.abs()).max(1e-3);
     let mut worst: f64 = 0.0;
-    for i in 0..analytic_policy.len() {
+    for (i, &analytic) in analytic_policy.iter().enumerate() {
         let original = reader.policy.params().values()[i];
         reader.policy.params_mut().values_mut()[i] = original + eps;
         reader.run_policy();
@@ -74,10 +78,10 @@ fn check(mean_bound: MeanBound, seed: u64) {
         let minus = loss_now(&mut reader);
         reader.policy.params_mut().values_mut()[i] = original;
         let numeric = (plus - minus) / (2.0 * eps);
-        worst = worst.max(relative(analytic_policy[i], numeric));
+        worst = worst.max(relative(analytic, numeric));
     }
     reader.run_policy();
-    for i in 0..analytic_value.len() {
+    for (i, &analytic) in analytic_value.iter().enumerate() {
         let original = reader.srdn.params().values()[i];
         reader.srdn.params_mut().values_mut()[i] = original + eps;
         reader.run_value_networks();
@@ -87,19 +91,19 @@ fn check(mean_bound: MeanBound, seed: u64) {
         let minus = loss_now(&mut reader);
         reader.srdn.params_mut().values_mut()[i] = original;
         let numeric = (plus - minus) / (2.0 * eps);
-        worst = worst.max(relative(analytic_value[i], numeric));
+        worst = worst.max(relative(analytic, numeric));
     }
     assert!(worst < 1e-5, "worst relative error {worst:e} ({mean_bound:?})");
-    eprintln!("READER loss gradient check ({mean_bound:?}, seed {seed}): worst relative error {worst:.2e}");
+    eprintln!("READER loss gradient check ({mean_bound:?}, seed {seed}, {threads} threads): worst relative error {worst:.2e}");
 }
 
 #[test]
 fn complete_reader_loss_gradient_matches_finite_differences() {
-    check(MeanBound::None, 1);
-    check(MeanBound::None, 2);
+    check(MeanBound::None, 1, 1);
+    check(MeanBound::None, 2, 2);
 }
 
 #[test]
 fn complete_reader_loss_gradient_with_tanh_mean() {
-    check(MeanBound::Tanh, 3);
+    check(MeanBound::Tanh, 3, 1);
 }

@@ -18,12 +18,29 @@ pub struct Args {
     /// Print one JSON object per measurement instead of text.
     #[arg(long)]
     json: bool,
+    /// learner: episode length T (the sizes default to both of the paper's: T=200 obs 1 act 1, T=50 obs 24 act 6).
+    #[arg(long)]
+    t: Option<usize>,
+    /// learner: observation size.
+    #[arg(long, default_value_t = 1)]
+    obs: usize,
+    /// learner: action size.
+    #[arg(long, default_value_t = 1)]
+    act: usize,
+    /// learner: threads for the learning step.
+    #[arg(long, default_value_t = 1)]
+    threads: usize,
+    /// learner: timed learning steps (after 3 warm-up steps).
+    #[arg(long, default_value_t = 20)]
+    steps: usize,
 }
 
 #[derive(Clone, Copy, clap::ValueEnum)]
 enum What {
     /// Environment steps per second for each task (random actions, resets included).
     Tasks,
+    /// Milliseconds per READER learning step at the paper's sizes (batch 32, n = 16, widths 64).
+    Learner,
 }
 
 pub fn run(args: Args) -> CommandResult {
@@ -31,6 +48,20 @@ pub fn run(args: Args) -> CommandResult {
         eprintln!("warning: this is a debug build; time a release build (cargo run --release)");
     }
     match args.what {
+        What::Learner => {
+            let sizes = match args.t {
+                Some(t) => vec![(t, args.obs, args.act)],
+                None => vec![(200, 1, 1), (50, 24, 6)],
+            };
+            for (t, obs, act) in sizes {
+                let (median, min) = readerlab_learn::bench::bench_learning_step(t, obs, act, args.threads.max(1), args.steps.max(1));
+                if args.json {
+                    println!("{}", serde_json::json!({"bench": "learner", "T": t, "obs": obs, "act": act, "threads": args.threads, "median_ms": median, "min_ms": min}));
+                } else {
+                    println!("readerlab T={t} obs={obs} act={act} batch=32 threads={}: median {median:.1} ms per learning step (min {min:.1})", args.threads);
+                }
+            }
+        }
         What::Tasks => {
             for &(kind, _) in readerlab_tasks::TASK_KINDS {
                 let config = TaskConfig::default_for(kind).ok_or_else(|| Failure::internal(format!("no default for {kind}")))?;

@@ -38,6 +38,9 @@ pub struct Args {
     /// No progress bar; one line per evaluation instead.
     #[arg(long)]
     quiet: bool,
+    /// Threads for the learning step (results do not depend on it). Default: up to 2.
+    #[arg(long)]
+    threads: Option<usize>,
 }
 
 pub fn run(args: Args) -> CommandResult {
@@ -45,6 +48,7 @@ pub fn run(args: Args) -> CommandResult {
         Some(dir) => Trainer::resume(dir).map_err(Failure::input)?,
         None => create(&args)?,
     };
+    trainer.reader.threads = args.threads.unwrap_or_else(|| std::thread::available_parallelism().map(|n| n.get().min(2)).unwrap_or(1)).max(1);
     let stop = Arc::new(AtomicBool::new(false));
     {
         let stop = stop.clone();

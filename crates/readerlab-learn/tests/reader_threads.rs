@@ -1,0 +1,121 @@
+//! The learning step's results do not depend on the number of threads it runs on
+//! (`Reader::threads`): the batch is always split into `reader::PARTS` parts, each with its own
+//! generator for the sampled actions, and their gradients are summed in part order. And a step
+//! whose loss is not finite applies nothing.
+
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use readerlab_learn::reader::{LearnError, Reader, StepStats};
+use readerlab_learn::{Episode, EpisodeParts, JointReplay, ReplayConfig};
+use readerlab_scenario::{LearnerConfig, MeanBound};
+
+const OBS: usize = 3;
+const ACT: usize = 2;
+
+fn random_episode(rng: &mut ChaCha8Rng, is_demo: bool, terminated: bool) -> Episode {
+    let steps = rng.random_range(1..30usize);
+    let observations = (0..(steps + 1) * OBS).map(|_| rng.random_range(-1.0..1.0f32)).collect();
+    let actions = (0..steps * ACT).map(|_| rng.random_range(-1.5..1.5f32)).collect();
+    let rewards = (0..steps).map(|_| rng.random_range(-1.0..2.0f64)).collect();
+    let behaviour_log_probs = if is_demo { None } else { Some((0..steps).map(|_| rng.random_range(-3.0..0.5f64)).collect()) };
+    Episode::new(EpisodeParts { obs_dim: OBS, act_dim: ACT, observations, actions, rewards, behaviour_log_probs, terminated, truncated: !terminated, is_demo })
+        .unwrap()
+}
+
+/// A reader (f32, small widths, an odd batch so the parts differ in size) and a replay of mixed
+/// demonstrations and experience, terminated and truncated.
+fn setup(mean_bound: MeanBound, batch_size: usize) -> (Reader<f32>, JointReplay, ChaCha8Rng) {
+    let mut rng = ChaCha8Rng::seed_from_u64(11);
+    let config = LearnerConfig { hidden_size: 16, lstm_size: 12, advantage_samples: 5, batch_size, mean_bound, ..LearnerConfig::paper_for("sequential-reach") };
+    let reader = Reader::new(config, OBS, ACT, &[-1.0; ACT], &[1.0; ACT], &mut rng);
+    let mut replay = JointReplay::new(ReplayConfig::default()).unwrap();
+    for i in 0..20 {
+        replay.push(random_episode(&mut rng, i < 5, i % 3 == 0)).unwrap();
+    }
+    (reader, replay, rng)
+}
+
+/// Everything a learning step changes, as bits.
+fn state(reader: &Reader<f32>, replay: &JointReplay) -> Vec<Vec<u8>> {
+    let policy = reader.policy.params().layout();
+    let value = reader.srdn.params().layout();
+    vec![
+        reader.policy.to_safetensors().unwrap(),
+        reader.srdn.to_safetensors().unwrap(),
+        reader.target.to_safetensors().unwrap(),
+        reader.policy_optimizer.to_safetensors(policy).unwrap(),
+        reader.value_optimizer.to_safetensors(value).unwrap(),
+        replay.to_bytes(),
+    ]
+}
+
+fn run(threads: usize, mean_bound: MeanBound, batch_size: usize, steps: usize) -> (Vec<Vec<u8>>, Vec<StepStats>) {
+    let (mut reader, mut replay, mut rng) = setup(mean_bound, batch_size);
+    reader.threads = threads;
+    let stats = (0..steps).map(|_| reader.learning_step(&mut replay, &mut rng).unwrap()).collect();
+    (state(&reader, &replay), stats)
+}
+
+fn stats_bits(stats: &[StepStats]) -> Vec<[u64; 7]> {
+    stats
+        .iter()
+        .map(|s| {
+            [
+                s.critic_loss.to_bits(),
+                s.policy_loss.to_bits(),
+                s.mean_abs_td.to_bits(),
+                s.mean_rho_experience.to_bits(),
+                s.mean_rho_demonstration.to_bits(),
+                s.policy_grad_norm.to_bits(),
+                s.value_grad_norm.to_bits(),
+            ]
+        })
+        .collect()
+}
+
+#[test]
+fn learning_step_is_bit_identical_on_one_two_and_three_threads() {
+    for (mean_bound, batch_size) in [(MeanBound::None, 7), (MeanBound::Tanh, 8), (MeanBound::None, 1)] {
+        let (one, one_stats) = run(1, mean_bound, batch_size, 6);
+        let (before, _) = run(1, mean_bound, batch_size, 0);
+        assert!((0..3).all(|i| one[i] != before[i]) && one[5] != before[5], "the steps change the networks and the priorities");
+        assert!(one_stats.iter().all(|s| s.critic_loss.is_finite() && s.policy_loss.is_finite()));
+        for threads in [2, 3] {
+            let (other, other_stats) = run(threads, mean_bound, batch_size, 6);
+            assert_eq!(one, other, "networks, optimisers or priorities differ with {threads} threads ({mean_bound:?}, batch {batch_size})");
+            assert_eq!(stats_bits(&one_stats), stats_bits(&other_stats), "stats differ with {threads} threads");
+            assert_eq!(
+                one_stats.iter().map(|s| s.demonstrations).collect::<Vec<_>>(),
+                other_stats.iter().map(|s| s.demonstrations).collect::<Vec<_>>()
+            );
+        }
+    }
+}
+
+#[test]
+fn learning_step_is_reproducible() {
+    let (a, a_stats) = run(2, MeanBound::None, 7, 4);
+    let (b, b_stats) = run(2, MeanBound::None, 7, 4);
+    assert_eq!(a, b);
+    assert_eq!(stats_bits(&a_stats), stats_bits(&b_stats));
+}
+
+#[test]
+fn a_non_finite_loss_applies_nothing() {
+    for threads in [1, 2] {
+        let (mut reader, mut replay, mut rng) = setup(MeanBound::None, 7);
+        reader.threads = threads;
+        reader.learning_step(&mut replay, &mut rng).unwrap();
+        // A NaN in the value head's parameters makes V, and so the critic loss, NaN.
+        let last = reader.srdn.params().len() - 1;
+        reader.srdn.params_mut().values_mut()[last] = f32::NAN;
+        let before = state(&reader, &replay);
+        match reader.learning_step(&mut replay, &mut rng) {
+            Err(LearnError::NonFinite { which, value }) => assert!(which.ends_with("loss") && !value.is_finite(), "{which}"),
+            other => panic!("expected a non-finite loss, got {other:?}"),
+        }
+        let after = state(&reader, &replay);
+        // Safetensors of a NaN parameter still compare equal as bytes.
+        assert_eq!(before, after, "nothing was applied ({threads} threads)");
+    }
+}
