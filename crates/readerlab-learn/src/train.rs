@@ -353,12 +353,12 @@ impl Trainer {
             writeln!(metrics, "{}", row.to_csv()).map_err(|e| io_error(&self.dir.join("metrics.csv"), e))?;
             metrics.flush().map_err(|e| io_error(&self.dir.join("metrics.csv"), e))?;
             self.rows += 1;
-            if self.episode % self.scenario.train.checkpoint_every == 0 || self.episode == budget {
+            if self.episode.is_multiple_of(self.scenario.train.checkpoint_every) || self.episode == budget {
                 self.checkpoint()?;
                 observer.on_checkpoint(self.episode);
             }
         }
-        if self.episode % self.scenario.train.checkpoint_every != 0 && self.episode != budget {
+        if !self.episode.is_multiple_of(self.scenario.train.checkpoint_every) && self.episode != budget {
             self.checkpoint()?;
             observer.on_checkpoint(self.episode);
         }
@@ -393,7 +393,7 @@ impl Trainer {
             }
         }
 
-        let (eval_return, eval_success) = if self.scenario.train.eval_every > 0 && self.episode % self.scenario.train.eval_every == 0 {
+        let (eval_return, eval_success) = if self.scenario.train.eval_every > 0 && self.episode.is_multiple_of(self.scenario.train.eval_every) {
             let (r, s) = self.evaluate(self.scenario.train.eval_episodes);
             (Some(r), Some(s))
         } else {
