@@ -54,7 +54,7 @@ pub fn demonstrator(task: &TaskConfig, demos: &DemosConfig) -> Result<Box<dyn De
         (DemoSource::Suboptimal, TaskConfig::MountainCarContinuous(_) | TaskConfig::PoMountainCarContinuous(_)) => {
             Ok(noisy(Box::new(mountain_car::Suboptimal::new(demos.suboptimal_circles)), 2))
         }
-        (DemoSource::Scripted, TaskConfig::SequentialReach(_)) => Ok(noisy(Box::new(sequential_reach::Expert::default()), 3)),
+        (DemoSource::Scripted, TaskConfig::SequentialReach(_)) => Ok(noisy(Box::<sequential_reach::Expert>::default(), 3)),
         (DemoSource::Suboptimal, TaskConfig::SequentialReach(_)) => {
             // A hesitant expert: half speed, and it reacts late.
             Ok(Box::new(Noisy::new(Box::new(sequential_reach::Expert { speed: 0.5 }), demos.noise.max(0.3), demos.reaction_delay.max(2) as usize, demos.seed ^ 4)))
