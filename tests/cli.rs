@@ -171,3 +171,96 @@ fn usage_errors_exit_2_and_help_explains() {
     let help = readerlab(&["rollout", "--help"], "");
     assert!(String::from_utf8_lossy(&help.stdout).contains("JSON Lines"));
 }
+
+const TINY: &[&str] = &[
+    "--set", "task.time_limit=30",
+    "--set", "learner.hidden_size=8",
+    "--set", "learner.lstm_size=8",
+    "--set", "learner.batch_size=4",
+    "--set", "learner.advantage_samples=2",
+    "--set", "learner.learning_steps=2",
+    "--set", "learner.start_episodes=1",
+    "--set", "learner.pretrain_epochs=2",
+    "--set", "train.eval_every=2",
+    "--set", "train.eval_episodes=1",
+    "--set", "train.checkpoint_every=3",
+];
+
+#[test]
+fn train_writes_a_run_folder_that_resumes_and_evaluates() {
+    let dir = std::env::temp_dir().join(format!("readerlab-cli-train-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let out = dir.to_str().unwrap();
+    let mut args = vec!["train", "scenarios/po_mountain_car.toml", "--seed", "5", "--demos", "2", "--out", out, "--quiet", "--set", "train.episodes=4"];
+    args.extend_from_slice(TINY);
+    let output = readerlab(&args, "");
+    assert!(output.status.success(), "{}", stderr(&output));
+    for file in ["scenario.toml", "metrics.csv", "checkpoint/policy.safetensors", "checkpoint/state.json", "checkpoint/replay.bin"] {
+        assert!(dir.join(file).exists(), "{file} missing");
+    }
+    let scenario = std::fs::read_to_string(dir.join("scenario.toml")).unwrap();
+    assert!(scenario.starts_with("# readerlab ") && scenario.contains("seed 5"), "{scenario}");
+    assert!(scenario.contains("count = 2"), "the --demos override is recorded");
+    let metrics = std::fs::read_to_string(dir.join("metrics.csv")).unwrap();
+    assert_eq!(metrics.lines().count(), 5);
+
+    // The same folder again is refused, with the way out named.
+    let again = readerlab(&args, "");
+    assert_input_error(&again, &["already holds a run", "--resume"]);
+
+    // Resume with a larger budget is not possible (the budget is the scenario's); resume of a
+    // finished run does nothing and succeeds.
+    let resumed = readerlab(&["train", "--resume", out, "--quiet"], "");
+    assert!(resumed.status.success(), "{}", stderr(&resumed));
+    assert_eq!(std::fs::read_to_string(dir.join("metrics.csv")).unwrap().lines().count(), 5);
+
+    let eval = readerlab(&["eval", out, "--episodes", "3"], "");
+    assert!(eval.status.success(), "{}", stderr(&eval));
+    let lines = stdout_lines(&eval);
+    assert_eq!(lines.len(), 4);
+    assert_eq!(lines[3]["summary"], true);
+    assert_eq!(lines[3]["trained_episodes"], 4);
+    assert_eq!(lines[0]["length"], 30);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn train_and_eval_refuse_bad_input() {
+    let output = readerlab(&["train", "scenarios/po_mountain_car.toml", "--set", "demos.source=none", "--demos", "3", "--out", "/tmp/readerlab-never"], "");
+    assert_input_error(&output, &["demos.count", "none"]);
+    let output = readerlab(&["train", "scenarios/po_mountain_car.toml", "--set", "learner.gamma=1.5"], "");
+    assert_input_error(&output, &["learner.gamma", "[0, 1]"]);
+    let output = readerlab(&["train", "--resume", "/no/such/run"], "");
+    assert_input_error(&output, &["/no/such/run"]);
+    let output = readerlab(&["eval", "/no/such/run"], "");
+    assert_input_error(&output, &["/no/such/run"]);
+    let output = readerlab(&["train"], "");
+    assert_eq!(output.status.code(), Some(2));
+}
+
+#[test]
+fn ctrl_c_writes_a_checkpoint_and_exits_cleanly() {
+    let dir = std::env::temp_dir().join(format!("readerlab-cli-interrupt-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let out = dir.to_str().unwrap();
+    let mut args = vec!["train", "scenarios/po_mountain_car.toml", "--demos", "1", "--out", out, "--quiet", "--set", "train.episodes=400"];
+    args.extend_from_slice(TINY);
+    let mut child = Command::new(env!("CARGO_BIN_EXE_readerlab")).args(&args).current_dir(root()).stdout(Stdio::null()).stderr(Stdio::piped()).spawn().unwrap();
+    let metrics = dir.join("metrics.csv");
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(60);
+    while std::fs::read_to_string(&metrics).map(|m| m.lines().count()).unwrap_or(0) < 4 {
+        assert!(std::time::Instant::now() < deadline, "the run did not start");
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    let status = Command::new("kill").args(["-INT", &child.id().to_string()]).status().unwrap();
+    assert!(status.success());
+    let output = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&output.stderr);
+    assert!(output.status.success(), "{err}");
+    assert!(err.contains("stopped after episode"), "{err}");
+    let state: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.join("checkpoint/state.json")).unwrap()).unwrap();
+    let episode = state["episode"].as_u64().unwrap();
+    assert!((3..400).contains(&episode), "checkpoint at episode {episode}");
+    assert_eq!(std::fs::read_to_string(&metrics).unwrap().lines().count() as u64, episode + 1);
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -203,3 +203,21 @@ fn a_non_finite_update_stops_the_run_and_keeps_the_last_good_checkpoint() {
     assert_eq!(checkpoint_bytes(&dir), good, "the last good checkpoint is kept");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn behaviour_cloning_fits_the_demonstrated_actions() {
+    use readerlab_learn::reader::Reader;
+    use readerlab_nn::{Adam, AdamConfig};
+    let scenario = tiny_scenario();
+    let demos: Vec<_> = demos(&scenario).iter().map(|t| readerlab_learn::train::demo_episode(t).unwrap()).collect();
+    let mut rng = readerlab_tasks::seeding::stream(0, readerlab_tasks::seeding::Purpose::NetworkInit);
+    let mut reader: Reader<f32> = Reader::new(scenario.learner.clone(), 1, 1, &[-1.0], &[1.0], &mut rng);
+    let mut optimizer = Adam::for_store(AdamConfig::new(3e-3), reader.policy.params());
+    let first = reader.behaviour_cloning_epoch(&demos, &mut optimizer, &mut rng);
+    let mut last = first;
+    for _ in 0..150 {
+        last = reader.behaviour_cloning_epoch(&demos, &mut optimizer, &mut rng);
+    }
+    // The demonstrated actions are ±1 (mean square 1): cloning must explain most of it.
+    assert!(first > 0.5 && last < 0.35 * first, "loss {first} -> {last}");
+}

@@ -52,8 +52,15 @@ pub fn run(args: Args) -> CommandResult {
     let stop = Arc::new(AtomicBool::new(false));
     {
         let stop = stop.clone();
-        // A second Ctrl-C falls through to the default behaviour only after this one is seen.
-        let _ = ctrlc::set_handler(move || stop.store(true, Ordering::SeqCst));
+        // The first Ctrl-C lets the current episode and its learning steps finish, so the
+        // checkpoint is a state the run passes through; a second one exits at once.
+        let _ = ctrlc::set_handler(move || {
+            if stop.swap(true, Ordering::SeqCst) {
+                eprintln!("\ninterrupted again: exiting without a new checkpoint (the last one is kept)");
+                std::process::exit(130);
+            }
+            eprintln!("\nstopping after the current episode, then writing a checkpoint (Ctrl-C again to exit at once)");
+        });
     }
     let mut observer = Progress::new(args.quiet);
     let result = trainer.run(&mut observer, &stop);
