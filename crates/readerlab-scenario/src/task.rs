@@ -219,6 +219,21 @@ impl SequentialReachConfig {
                 )?;
             }
         }
+        // Three targets can be at most r_max·√3 apart on the annulus, or (√6 − √2)·2w in the
+        // square; within half of that, placement by rejection succeeds in a few draws.
+        let widest = match self.placement {
+            Placement::Paper => self.target_max_radius * 3f64.sqrt(),
+            Placement::Original => (6f64.sqrt() - 2f64.sqrt()) * 2.0 * self.target_half_width,
+        };
+        check(
+            self.min_target_separation <= widest / 2.0,
+            "min_target_separation",
+            format!(
+                "expected at most {:.4} (half the widest separation three targets can have with this placement), found {}",
+                widest / 2.0,
+                self.min_target_separation
+            ),
+        )?;
         Ok(())
     }
 }

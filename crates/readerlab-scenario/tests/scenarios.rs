@@ -116,6 +116,9 @@ fn out_of_range_values_are_refused() {
     assert_eq!(key, "task.target_max_radius");
     let (key, _) = key_error("[task]\nkind = \"sequential-reach\"\nreach_radius = -1.0\n");
     assert_eq!(key, "task.reach_radius");
+    let (key, message) = key_error("[task]\nkind = \"sequential-reach\"\nplacement = \"original\"\nmin_target_separation = 3.0\n");
+    assert_eq!(key, "task.min_target_separation");
+    assert!(message.contains("at most"), "{message}");
 }
 
 #[test]

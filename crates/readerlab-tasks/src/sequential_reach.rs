@@ -58,7 +58,9 @@
 //! the annulus around the centre with radii `target_min_radius..target_max_radius` (radius
 //! `sqrt(U(r_min², r_max²))`, angle uniform); `Placement::Original` draws each coordinate
 //! uniformly on `centre ± target_half_width`. If a configuration makes the separation
-//! unattainable, reset panics after a bounded number of attempts rather than looping forever.
+//! unattainable, reset panics after a bounded number of attempts rather than looping forever; the
+//! scenario's validation keeps `min_target_separation` within half the widest separation the
+//! placement allows, so a validated configuration never gets there.
 //!
 //! Everything is computed in `f64` (ReMASTER stores positions as `float32`); observations are
 //! rounded to `f32` at the end. The step does not allocate.
