@@ -10,7 +10,8 @@ use readerlab_nn::gaussian::standard_normal_pair;
 use readerlab_tasks::{Task, Trajectory};
 
 use crate::episode::Episode;
-use crate::reader::{Reader, gaussian_log_density};
+use crate::learner::Behaviour;
+use crate::reader::gaussian_log_density;
 use crate::train::experience_episode;
 
 /// Buffers for acting in one environment.
@@ -23,27 +24,27 @@ pub struct Actor {
 }
 
 impl Actor {
-    pub fn new(reader: &Reader<f32>) -> Self {
-        let d = reader.action_size();
-        Actor { state: reader.policy.new_state(1), raw: vec![0.0; d], mu: vec![0.0; d], mu64: vec![0.0; d], action: vec![0.0; d] }
+    pub fn new(behaviour: Behaviour<'_>) -> Self {
+        let d = behaviour.policy.config().act_dim;
+        Actor { state: behaviour.policy.new_state(1), raw: vec![0.0; d], mu: vec![0.0; d], mu64: vec![0.0; d], action: vec![0.0; d] }
     }
 
     /// μ for the current observation, advancing the LSTM state.
-    fn mean(&mut self, reader: &Reader<f32>, observation: &[f32]) -> &[f32] {
-        reader.policy.step(&mut self.state, observation, &mut self.raw);
-        reader.mean_map.apply(&self.raw, &mut self.mu);
+    fn mean(&mut self, behaviour: Behaviour<'_>, observation: &[f32]) -> &[f32] {
+        behaviour.policy.step(&mut self.state, observation, &mut self.raw);
+        behaviour.mean_map.apply(&self.raw, &mut self.mu);
         &self.mu
     }
 
     /// One exploring episode from `reset(seed)`: the trajectory and the replay episode with its
     /// behaviour log-densities.
-    pub fn explore<R: Rng + ?Sized>(&mut self, reader: &Reader<f32>, task: &mut dyn Task, seed: u64, rng: &mut R) -> (Trajectory, Episode) {
+    pub fn explore<R: Rng + ?Sized>(&mut self, behaviour: Behaviour<'_>, task: &mut dyn Task, seed: u64, rng: &mut R) -> (Trajectory, Episode) {
         self.state.reset_all();
-        let sigma = reader.config.action_variance.sqrt();
-        let variance = reader.config.action_variance;
+        let sigma = behaviour.variance.sqrt();
+        let variance = behaviour.variance;
         let mut log_mu = Vec::new();
         let trajectory = readerlab_tasks::record(task, Some(seed), |_, observation| {
-            self.mean(reader, observation);
+            self.mean(behaviour, observation);
             let mut spare = None;
             for (i, a) in self.action.iter_mut().enumerate() {
                 let z = match spare.take() {
@@ -66,8 +67,8 @@ impl Actor {
     }
 
     /// One episode acting with the mean action.
-    pub fn greedy(&mut self, reader: &Reader<f32>, task: &mut dyn Task, seed: u64) -> Trajectory {
+    pub fn greedy(&mut self, behaviour: Behaviour<'_>, task: &mut dyn Task, seed: u64) -> Trajectory {
         self.state.reset_all();
-        readerlab_tasks::record(task, Some(seed), |_, observation| self.mean(reader, observation).to_vec()).expect("the policy's actions are finite and of the task's size")
+        readerlab_tasks::record(task, Some(seed), |_, observation| self.mean(behaviour, observation).to_vec()).expect("the policy's actions are finite and of the task's size")
     }
 }

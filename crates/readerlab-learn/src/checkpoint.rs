@@ -1,6 +1,6 @@
 //! Checkpoints: everything a run needs to continue bit for bit.
 //!
-//! `checkpoint/` in the run folder holds the three networks and both Adam states as
+//! `checkpoint/` in the run folder holds the learner's networks and Adam states as
 //! safetensors (readable from NumPy and PyTorch), the replay (episodes, priorities, FIFO
 //! position) in its binary format, and `state.json` (counters, stream positions, version,
 //! seed). A new checkpoint is assembled in `checkpoint.partial/` and swapped in by renames, so
@@ -10,7 +10,7 @@ use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
-use crate::reader::Reader;
+use crate::learner::Learner;
 use crate::replay::JointReplay;
 
 /// Counters and generator positions.
@@ -44,33 +44,28 @@ mod positions {
     }
 }
 
-const FILES: [&str; 7] = ["policy.safetensors", "srdn.safetensors", "target_srdn.safetensors", "policy_adam.safetensors", "value_adam.safetensors", "replay.bin", "state.json"];
-
 /// A checkpoint read from disk.
 pub struct Checkpoint {
     pub state: State,
     pub replay: Vec<u8>,
-    files: Vec<Vec<u8>>,
+    dir: std::path::PathBuf,
+    files: Vec<(String, Vec<u8>)>,
 }
 
 impl Checkpoint {
-    pub fn write(run: &Path, state: &State, reader: &Reader<f32>, replay: &JointReplay) -> std::io::Result<()> {
+    /// Write the learner's networks and optimiser states ([`Learner::checkpoint_files`]), the
+    /// replay and `state.json` into `checkpoint.partial/`, then swap it in.
+    pub fn write(run: &Path, state: &State, learner: &Learner, replay: &JointReplay) -> std::io::Result<()> {
         let other = |e: readerlab_nn::NnError| std::io::Error::other(e.to_string());
         let partial = run.join("checkpoint.partial");
         if partial.exists() {
             std::fs::remove_dir_all(&partial)?;
         }
         std::fs::create_dir_all(&partial)?;
-        let contents: [Vec<u8>; 7] = [
-            reader.policy.to_safetensors().map_err(other)?,
-            reader.srdn.to_safetensors().map_err(other)?,
-            reader.target.to_safetensors().map_err(other)?,
-            reader.policy_optimizer.to_safetensors(reader.policy.params().layout()).map_err(other)?,
-            reader.value_optimizer.to_safetensors(reader.srdn.params().layout()).map_err(other)?,
-            replay.to_bytes(),
-            serde_json::to_vec_pretty(state).map_err(std::io::Error::other)?,
-        ];
-        for (name, bytes) in FILES.iter().zip(&contents) {
+        let mut contents = learner.checkpoint_files().map_err(other)?;
+        contents.push(("replay.bin", replay.to_bytes()));
+        contents.push(("state.json", serde_json::to_vec_pretty(state).map_err(std::io::Error::other)?));
+        for (name, bytes) in &contents {
             crate::io::write_atomic(&partial.join(name), bytes)?;
         }
         let current = run.join("checkpoint");
@@ -88,38 +83,44 @@ impl Checkpoint {
         Ok(())
     }
 
-    /// Read the run's checkpoint (or the previous one, if a swap was interrupted).
+    /// Read the run's checkpoint (or the previous one, if a swap was interrupted): `state.json`,
+    /// the replay and every other file, which the learner then picks by name.
     pub fn read(run: &Path) -> Result<Checkpoint, String> {
         let current = run.join("checkpoint");
         let dir = if current.join("state.json").exists() { current } else { run.join("checkpoint.old") };
         if !dir.join("state.json").exists() {
             return Err(format!("no checkpoint in {} (a run writes one every train.checkpoint_every episodes)", run.display()));
         }
-        let mut files = Vec::with_capacity(FILES.len());
-        for name in FILES {
+        let read = |name: &str| {
             let path = dir.join(name);
-            files.push(std::fs::read(&path).map_err(|e| format!("{}: {e}", path.display()))?);
+            std::fs::read(&path).map_err(|e| format!("{}: {e}", path.display()))
+        };
+        let state: State = serde_json::from_slice(&read("state.json")?).map_err(|e| format!("{}: {e}", dir.join("state.json").display()))?;
+        let replay = read("replay.bin")?;
+        let mut files = Vec::new();
+        let entries = std::fs::read_dir(&dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+        for entry in entries {
+            let entry = entry.map_err(|e| format!("{}: {e}", dir.display()))?;
+            let name = entry.file_name().to_string_lossy().into_owned();
+            if name.ends_with(".safetensors") {
+                files.push((name.clone(), read(&name)?));
+            }
         }
-        let state: State = serde_json::from_slice(&files[6]).map_err(|e| format!("{}: {e}", dir.join("state.json").display()))?;
-        let replay = std::mem::take(&mut files[5]);
-        Ok(Checkpoint { state, replay, files })
+        files.sort();
+        Ok(Checkpoint { state, replay, dir, files })
     }
 
-    /// Load the networks and optimiser states into `reader`.
-    pub fn restore(&self, reader: &mut Reader<f32>) -> Result<(), String> {
-        let named = |i: usize, e: readerlab_nn::NnError| format!("checkpoint/{}: {e}", FILES[i]);
-        reader.policy.load_safetensors(&self.files[0]).map_err(|e| named(0, e))?;
-        reader.srdn.load_safetensors(&self.files[1]).map_err(|e| named(1, e))?;
-        reader.target.load_safetensors(&self.files[2]).map_err(|e| named(2, e))?;
-        let policy_layout = reader.policy.params().layout().clone();
-        reader.policy_optimizer.load_safetensors(&policy_layout, &self.files[3]).map_err(|e| named(3, e))?;
-        let value_layout = reader.srdn.params().layout().clone();
-        reader.value_optimizer.load_safetensors(&value_layout, &self.files[4]).map_err(|e| named(4, e))?;
-        Ok(())
+    /// The bytes of the checkpoint's file `name`.
+    pub fn file(&self, name: &str) -> Result<&[u8], String> {
+        self.files
+            .iter()
+            .find(|(n, _)| n == name)
+            .map(|(_, bytes)| bytes.as_slice())
+            .ok_or_else(|| format!("{} has no {name} (was it written by another algorithm or version?)", self.dir.display()))
     }
 
-    /// Only the policy's weights, for evaluation.
-    pub fn policy_bytes(&self) -> &[u8] {
-        &self.files[0]
+    /// Load the networks and optimiser states into `learner`.
+    pub fn restore(&self, learner: &mut Learner) -> Result<(), String> {
+        learner.restore(|name| self.file(name))
     }
 }

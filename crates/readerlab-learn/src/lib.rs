@@ -18,14 +18,21 @@
 //!   `(1/(N·P(i)))^β` over `N` steps, stable handles, priority statistics and a bit-exact
 //!   checkpoint format.
 //!
+//! - [`rdpgfd`]: the RDPGfD baseline (ALGORITHM.md appendix) over the same replay; [`learner`]
+//!   is the one of the two a scenario names, as the training loop, actor and checkpoints see it;
+//!   [`cloning`]: behaviour-cloning pre-training of either policy.
+//!
 //! Numbers: observations and actions are `f32` (the tasks' and networks' type); rewards,
 //! log-densities, targets, priorities and weights are `f64`.
 
 pub mod actor;
 pub mod bench;
 pub mod checkpoint;
+pub mod cloning;
 pub mod episode;
 pub mod io;
+pub mod learner;
+pub mod rdpgfd;
 pub mod reader;
 pub mod train;
 pub mod replay;

@@ -238,7 +238,7 @@ pub struct Reader<F> {
     action_size: usize,
     pub batch: BatchWorkspace<F>,
     /// The minibatch of behaviour cloning.
-    cloning: PartWorkspace<F>,
+    cloning: crate::cloning::CloningBatch<F>,
 }
 
 /// Target parameters of [`crate::targets`] from the scenario's `[learner]`.
@@ -273,7 +273,7 @@ impl<F: Float> Reader<F> {
             priorities: Vec::new(),
             lengths: Vec::new(),
         };
-        let cloning = PartWorkspace::new(&policy, &srdn);
+        let cloning = crate::cloning::CloningBatch::default();
         Reader { config, policy, srdn, target, policy_optimizer, value_optimizer, mean_map, threads: 1, observation_size, action_size, batch, cloning }
     }
 
@@ -368,42 +368,8 @@ impl<F: Float> Reader<F> {
     /// squared error `|μ(X_t) − a_t|²` over their steps, full BPTT, one `optimizer` step per
     /// minibatch. Returns the epoch's mean loss.
     pub fn behaviour_cloning_epoch<R: Rng + ?Sized>(&mut self, demos: &[Episode], optimizer: &mut Adam<F>, rng: &mut R) -> f64 {
-        let mut order: Vec<usize> = (0..demos.len()).collect();
-        for i in (1..order.len()).rev() {
-            let j = rand::RngExt::random_range(rng, 0..=i);
-            order.swap(i, j);
-        }
-        let (obs_dim, act_dim) = (self.observation_size, self.action_size);
-        let (mut total, mut batches) = (0.0, 0usize);
-        for chunk in order.chunks(self.config.batch_size.max(1)) {
-            let episodes: Vec<&Episode> = chunk.iter().map(|&i| &demos[i]).collect();
-            let batch = &mut self.cloning;
-            batch.gather(&episodes, obs_dim, act_dim);
-            let b = batch.columns;
-            let raw = self.policy.forward(&batch.observations, batch.rows, b, &batch.observation_steps);
-            resize(&mut batch.mu, raw.len());
-            self.mean_map.apply(raw, &mut batch.mu);
-            let count: usize = batch.steps.iter().sum::<usize>() * act_dim;
-            resize(&mut batch.d_mu, batch.rows * b * act_dim);
-            let mut loss = 0.0;
-            for j in 0..b {
-                for t in 0..batch.steps[j] {
-                    for i in 0..act_dim {
-                        let at = (t * b + j) * act_dim + i;
-                        let error = batch.mu[at].to_f64() - batch.taken[at].to_f64();
-                        loss += error * error / count as f64;
-                        batch.d_mu[at] = F::from_f64(2.0 * error / count as f64);
-                    }
-                }
-            }
-            self.mean_map.backward(&batch.mu, &mut batch.d_mu);
-            self.policy.params_mut().zero_grad();
-            self.policy.backward(&batch.d_mu);
-            optimizer.step(self.policy.params_mut());
-            total += loss;
-            batches += 1;
-        }
-        if batches == 0 { 0.0 } else { total / batches as f64 }
+        let sizes = (self.observation_size, self.action_size, self.config.batch_size);
+        crate::cloning::behaviour_cloning_epoch(&mut self.policy, &self.mean_map, sizes, demos, optimizer, rng, &mut self.cloning)
     }
 
     /// Networks forward over the batch (ALGORITHM.md, Networks): `μ` for every observation, the
@@ -584,32 +550,14 @@ impl<F: Float> PartWorkspace<F> {
 
     /// Observations, taken actions and lengths of `episodes` into the padded arrays.
     fn gather(&mut self, episodes: &[&Episode], obs_dim: usize, act_dim: usize) {
-        let b = episodes.len();
-        let rows = episodes.iter().map(|e| e.len() + 1).max().unwrap_or(0);
-        self.rows = rows;
-        self.columns = b;
+        self.columns = episodes.len();
+        self.rows = gather_padded(episodes, obs_dim, act_dim, &mut self.observations, &mut self.taken);
         self.steps.clear();
         self.steps.extend(episodes.iter().map(|e| e.len()));
         self.observation_steps.clear();
         self.observation_steps.extend(episodes.iter().map(|e| e.len() + 1));
         self.is_demo.clear();
         self.is_demo.extend(episodes.iter().map(|e| e.is_demo()));
-        resize(&mut self.observations, rows * b * obs_dim);
-        resize(&mut self.taken, rows * b * act_dim);
-        for (j, episode) in episodes.iter().enumerate() {
-            for t in 0..=episode.len() {
-                let at = (t * b + j) * obs_dim;
-                for (dst, &src) in self.observations[at..at + obs_dim].iter_mut().zip(episode.observation(t)) {
-                    *dst = F::from_f64(src as f64);
-                }
-            }
-            for t in 0..episode.len() {
-                let at = (t * b + j) * act_dim;
-                for (dst, &src) in self.taken[at..at + act_dim].iter_mut().zip(episode.action(t)) {
-                    *dst = F::from_f64(src as f64);
-                }
-            }
-        }
     }
 
     /// [`Reader::forward`] on this part (ALGORITHM.md, Networks): `μ`, the SRDN's actions
@@ -852,7 +800,32 @@ impl NormalStream {
     }
 }
 
-fn resize<F: Float>(v: &mut Vec<F>, n: usize) {
+/// Episodes as a padded time-major batch (DESIGN.md: a batch is a gather plus padding):
+/// `observations` `[T+1, b, obs]` and `taken` `[T+1, b, act]` (zero past each episode's end),
+/// where `T + 1` (returned) is the longest episode's length plus its final observation.
+pub(crate) fn gather_padded<F: Float>(episodes: &[&Episode], obs_dim: usize, act_dim: usize, observations: &mut Vec<F>, taken: &mut Vec<F>) -> usize {
+    let b = episodes.len();
+    let rows = episodes.iter().map(|e| e.len() + 1).max().unwrap_or(0);
+    resize(observations, rows * b * obs_dim);
+    resize(taken, rows * b * act_dim);
+    for (j, episode) in episodes.iter().enumerate() {
+        for t in 0..=episode.len() {
+            let at = (t * b + j) * obs_dim;
+            for (dst, &src) in observations[at..at + obs_dim].iter_mut().zip(episode.observation(t)) {
+                *dst = F::from_f64(src as f64);
+            }
+        }
+        for t in 0..episode.len() {
+            let at = (t * b + j) * act_dim;
+            for (dst, &src) in taken[at..at + act_dim].iter_mut().zip(episode.action(t)) {
+                *dst = F::from_f64(src as f64);
+            }
+        }
+    }
+    rows
+}
+
+pub(crate) fn resize<F: Float>(v: &mut Vec<F>, n: usize) {
     v.clear();
     v.resize(n, F::ZERO);
 }

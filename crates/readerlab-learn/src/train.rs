@@ -22,14 +22,14 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
 use rand_chacha::ChaCha8Rng;
-use readerlab_nn::{Adam, AdamConfig};
 use readerlab_scenario::Scenario;
 use readerlab_tasks::seeding::{Purpose, stream};
 use readerlab_tasks::{Task, Trajectory};
 
 use crate::actor::Actor;
 use crate::episode::{Episode, EpisodeParts};
-use crate::reader::{LearnError, Reader, StepStats};
+use crate::learner::Learner;
+use crate::reader::{LearnError, StepStats};
 use crate::replay::{JointReplay, ReplayConfig};
 
 /// Everything that can stop a run, with what the user can do about it.
@@ -202,7 +202,7 @@ pub struct Trainer {
     pub scenario: Scenario,
     pub seed: u64,
     pub dir: PathBuf,
-    pub reader: Reader<f32>,
+    pub learner: Learner,
     pub replay: JointReplay,
     pub streams: Streams,
     task: Box<dyn Task>,
@@ -233,7 +233,7 @@ impl Trainer {
         check_demonstrations(task.as_ref(), demos)?;
         let spec = task.spec().clone();
         let mut init = stream(seed, Purpose::NetworkInit);
-        let reader = Reader::new(scenario.learner.clone(), spec.observation.size(), spec.action.size(), &spec.action.low, &spec.action.high, &mut init);
+        let learner = Learner::new(scenario.learner.clone(), spec.observation.size(), spec.action.size(), &spec.action.low, &spec.action.high, &mut init);
         let mut replay = JointReplay::new(replay_config(&scenario)).map_err(|e| TrainError::Config(format!("learner: {e}")))?;
         for (index, d) in demos.iter().enumerate() {
             let episode = demo_episode(d).map_err(|message| TrainError::BadDemo { index, message })?;
@@ -245,13 +245,13 @@ impl Trainer {
         );
         crate::io::write_atomic(&dir.join("scenario.toml"), header.as_bytes()).map_err(|e| io_error(&dir.join("scenario.toml"), e))?;
         crate::io::write_atomic(&dir.join("metrics.csv"), format!("{METRICS_HEADER}\n").as_bytes()).map_err(|e| io_error(&dir.join("metrics.csv"), e))?;
-        let actor = Actor::new(&reader);
+        let actor = Actor::new(learner.behaviour());
         let eval_task = readerlab_tasks::build(&scenario.task);
         Ok(Trainer {
             scenario,
             seed,
             dir: dir.to_path_buf(),
-            reader,
+            learner,
             replay,
             streams: Streams::new(seed),
             task,
@@ -276,17 +276,17 @@ impl Trainer {
         let task = readerlab_tasks::build(&scenario.task);
         let spec = task.spec().clone();
         let mut init = stream(checkpoint.state.seed, Purpose::NetworkInit);
-        let mut reader = Reader::new(scenario.learner.clone(), spec.observation.size(), spec.action.size(), &spec.action.low, &spec.action.high, &mut init);
-        checkpoint.restore(&mut reader).map_err(resume_error)?;
+        let mut learner = Learner::new(scenario.learner.clone(), spec.observation.size(), spec.action.size(), &spec.action.low, &spec.action.high, &mut init);
+        checkpoint.restore(&mut learner).map_err(resume_error)?;
         let replay = JointReplay::from_bytes(&checkpoint.replay).map_err(|e| resume_error(format!("replay: {e}")))?;
         let state = checkpoint.state;
         truncate_metrics(&dir.join("metrics.csv"), state.rows).map_err(resume_error)?;
-        let actor = Actor::new(&reader);
+        let actor = Actor::new(learner.behaviour());
         let eval_task = readerlab_tasks::build(&scenario.task);
         Ok(Trainer {
             seed: state.seed,
             dir: dir.to_path_buf(),
-            reader,
+            learner,
             replay,
             streams: Streams::restore(state.seed, state.streams),
             task,
@@ -314,10 +314,10 @@ impl Trainer {
         if epochs == 0 || self.episode > 0 || self.demo_count == 0 {
             return Ok(());
         }
-        let mut optimizer = Adam::for_store(AdamConfig::new(self.scenario.learner.pretrain_learning_rate), self.reader.policy.params());
+        let mut optimizer = self.learner.cloning_optimizer(self.scenario.learner.pretrain_learning_rate);
         let demos: Vec<Episode> = self.replay.demonstrations().map(|(_, e)| e.clone()).collect();
         for epoch in 1..=epochs {
-            let loss = self.reader.behaviour_cloning_epoch(&demos, &mut optimizer, &mut self.streams.replay);
+            let loss = self.learner.behaviour_cloning_epoch(&demos, &mut optimizer, &mut self.streams.replay);
             if !loss.is_finite() {
                 return Err(TrainError::Learning {
                     episode: 0,
@@ -368,7 +368,7 @@ impl Trainer {
     /// One iteration of Algorithm 1's outer loop.
     fn train_episode(&mut self, observer: &mut dyn Observer) -> Result<EpisodeRow, TrainError> {
         let reset_seed = rand::Rng::next_u64(&mut self.streams.environment);
-        let (trajectory, episode) = self.actor.explore(&self.reader, self.task.as_mut(), reset_seed, &mut self.streams.exploration);
+        let (trajectory, episode) = self.actor.explore(self.learner.behaviour(), self.task.as_mut(), reset_seed, &mut self.streams.exploration);
         self.episode += 1;
         self.env_steps += trajectory.len() as u64;
         self.replay.push(episode).map_err(|e| TrainError::Config(format!("replay: {e}")))?;
@@ -378,7 +378,7 @@ impl Trainer {
             let mut sum = StepStats::default();
             let steps = self.scenario.learner.learning_steps;
             for _ in 0..steps {
-                let stats = self.reader.learning_step(&mut self.replay, &mut self.streams.replay).map_err(|source| TrainError::Learning {
+                let stats = self.learner.learning_step(&mut self.replay, &mut self.streams.replay).map_err(|source| TrainError::Learning {
                     episode: self.episode,
                     step: self.learning_steps + 1,
                     checkpoint: self.dir.join("checkpoint").display().to_string(),
@@ -424,7 +424,7 @@ impl Trainer {
         let (mut total, mut successes) = (0.0, 0u32);
         for _ in 0..episodes {
             let seed = rand::Rng::next_u64(&mut self.streams.evaluation);
-            let t = self.actor.greedy(&self.reader, self.eval_task.as_mut(), seed);
+            let t = self.actor.greedy(self.learner.behaviour(), self.eval_task.as_mut(), seed);
             total += t.episode_return();
             successes += u32::from(t.success());
         }
@@ -444,7 +444,7 @@ impl Trainer {
             streams: self.streams.positions(),
             demonstrations: self.demo_count,
         };
-        crate::checkpoint::Checkpoint::write(&self.dir, &state, &self.reader, &self.replay).map_err(|e| io_error(&self.dir.join("checkpoint"), e))
+        crate::checkpoint::Checkpoint::write(&self.dir, &state, &self.learner, &self.replay).map_err(|e| io_error(&self.dir.join("checkpoint"), e))
     }
 }
 
@@ -521,10 +521,10 @@ pub fn evaluate_saved(path: &Path, episodes: u32, seed: u64) -> Result<(Scenario
     let mut task = readerlab_tasks::build(&scenario.task);
     let spec = task.spec().clone();
     let mut init = stream(0, Purpose::NetworkInit);
-    let mut reader: Reader<f32> = Reader::new(scenario.learner.clone(), spec.observation.size(), spec.action.size(), &spec.action.low, &spec.action.high, &mut init);
-    reader.policy.load_safetensors(checkpoint.policy_bytes()).map_err(|e| resume_error(format!("checkpoint/policy.safetensors: {e}")))?;
-    let mut actor = Actor::new(&reader);
+    let mut learner = Learner::new(scenario.learner.clone(), spec.observation.size(), spec.action.size(), &spec.action.low, &spec.action.high, &mut init);
+    checkpoint.restore(&mut learner).map_err(resume_error)?;
+    let mut actor = Actor::new(learner.behaviour());
     let mut seeds = stream(seed, Purpose::Evaluation);
-    let trajectories = (0..episodes).map(|_| actor.greedy(&reader, task.as_mut(), rand::Rng::next_u64(&mut seeds))).collect();
+    let trajectories = (0..episodes).map(|_| actor.greedy(learner.behaviour(), task.as_mut(), rand::Rng::next_u64(&mut seeds))).collect();
     Ok((scenario, checkpoint.state.episode, trajectories))
 }

@@ -67,11 +67,14 @@ fn metrics_without_time(dir: &Path) -> Vec<String> {
 }
 
 /// The checkpoint's files (all but state.json, which records wall time) with a digest of each.
-fn checkpoint_bytes(dir: &Path) -> Vec<(&'static str, usize, u64)> {
-    ["policy.safetensors", "srdn.safetensors", "target_srdn.safetensors", "policy_adam.safetensors", "value_adam.safetensors", "replay.bin"]
-        .iter()
-        .map(|&f| {
-            let bytes = std::fs::read(dir.join("checkpoint").join(f)).unwrap();
+fn checkpoint_bytes(dir: &Path) -> Vec<(String, usize, u64)> {
+    let mut names: Vec<String> = std::fs::read_dir(dir.join("checkpoint")).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).filter(|n| n != "state.json").collect();
+    names.sort();
+    assert!(names.len() >= 6 && names.iter().any(|n| n == "replay.bin"), "{names:?}");
+    names
+        .into_iter()
+        .map(|f| {
+            let bytes = std::fs::read(dir.join("checkpoint").join(&f)).unwrap();
             let digest = bytes.iter().fold(0xcbf2_9ce4_8422_2325u64, |h, &b| (h ^ b as u64).wrapping_mul(0x100_0000_01b3));
             (f, bytes.len(), digest)
         })
@@ -196,7 +199,8 @@ fn a_non_finite_update_stops_the_run_and_keeps_the_last_good_checkpoint() {
     trainer.run(&mut StopAfter(5, stop.clone()), &stop).unwrap();
     let good = checkpoint_bytes(&dir);
     // Poison the value network: the next learning step's loss is not finite.
-    trainer.reader.srdn.params_mut().tensor_mut("v.weight").unwrap()[0] = f32::NAN;
+    let readerlab_learn::learner::Learner::Reader(reader) = &mut trainer.learner else { panic!("the scenario's learner is READER") };
+    reader.srdn.params_mut().tensor_mut("v.weight").unwrap()[0] = f32::NAN;
     let error = trainer.run(&mut readerlab_learn::train::Silent, &Arc::new(AtomicBool::new(false))).unwrap_err();
     let message = error.to_string();
     assert!(message.contains("episode 6") && message.contains("learning step 10") && message.contains("not finite"), "{message}");
@@ -220,4 +224,39 @@ fn behaviour_cloning_fits_the_demonstrated_actions() {
     }
     // The demonstrated actions are ±1 (mean square 1): cloning must explain most of it.
     assert!(first > 0.5 && last < 0.35 * first, "loss {first} -> {last}");
+}
+
+#[test]
+fn an_rdpgfd_run_learns_and_resumes_bit_for_bit() {
+    let mut scenario = tiny_scenario();
+    scenario.learner.algorithm = readerlab_scenario::Algorithm::Rdpgfd;
+    let demos = demos(&scenario);
+    let straight = fresh_dir("rdpgfd-straight");
+    let mut trainer = Trainer::create(scenario.clone(), 3, &straight, &demos).unwrap();
+    trainer.run(&mut readerlab_learn::train::Silent, &Arc::new(AtomicBool::new(false))).unwrap();
+    assert_eq!(trainer.learning_steps, 10 * 3);
+    assert!(matches!(trainer.learner, readerlab_learn::learner::Learner::Rdpgfd(_)));
+    let names: Vec<String> = checkpoint_bytes(&straight).into_iter().map(|(n, _, _)| n).collect();
+    assert!(names.contains(&"critic.safetensors".to_string()) && names.contains(&"target_policy.safetensors".to_string()), "{names:?}");
+    let resolved = std::fs::read_to_string(straight.join("scenario.toml")).unwrap();
+    assert!(resolved.contains("algorithm = \"rdpgfd\""), "{resolved}");
+    // Every row after learning started has finite critic and policy losses.
+    let metrics = std::fs::read_to_string(straight.join("metrics.csv")).unwrap();
+    let critic = METRICS_HEADER.split(',').position(|c| c == "critic_loss").unwrap();
+    for line in metrics.lines().skip(3) {
+        let value: f64 = line.split(',').nth(critic).unwrap().parse().unwrap();
+        assert!(value.is_finite() && value >= 0.0, "{line}");
+    }
+
+    let interrupted = fresh_dir("rdpgfd-interrupted");
+    let stop = Arc::new(AtomicBool::new(false));
+    let mut first = Trainer::create(scenario, 3, &interrupted, &demos).unwrap();
+    first.run(&mut StopAfter(6, stop.clone()), &stop).unwrap();
+    drop(first);
+    let mut resumed = Trainer::resume(&interrupted).unwrap();
+    resumed.run(&mut readerlab_learn::train::Silent, &Arc::new(AtomicBool::new(false))).unwrap();
+    assert_eq!(metrics_without_time(&interrupted), metrics_without_time(&straight));
+    assert_eq!(checkpoint_bytes(&interrupted), checkpoint_bytes(&straight));
+    let _ = std::fs::remove_dir_all(&straight);
+    let _ = std::fs::remove_dir_all(&interrupted);
 }

@@ -115,6 +115,7 @@ pub mod io;
 pub mod lstm;
 pub mod nets;
 pub mod pack;
+pub mod qnet;
 pub mod params;
 pub mod recurrent;
 pub mod split;
@@ -129,4 +130,5 @@ pub use nets::{
     NetConfig, Policy, PolicyReplica, PolicyState, Srdn, SrdnOutput, SrdnReplica, Widths,
 };
 pub use pack::PackPlan;
+pub use qnet::QNet;
 pub use params::{ParamLayout, ParamStore, TensorSpec, clip_grad_norm, soft_update};

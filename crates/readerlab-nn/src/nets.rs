@@ -93,7 +93,7 @@ impl NetConfig {
     pub fn with_widths(self, widths: Widths) -> Self {
         Self { widths, ..self }
     }
-    fn metadata(&self, kind: &str) -> HashMap<String, String> {
+    pub(crate) fn metadata(&self, kind: &str) -> HashMap<String, String> {
         HashMap::from([
             ("network".to_string(), kind.to_string()),
             ("obs_dim".to_string(), self.obs_dim.to_string()),

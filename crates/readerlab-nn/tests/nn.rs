@@ -7,7 +7,7 @@ use readerlab_nn::PackPlan;
 use readerlab_nn::lstm::{Lstm, LstmState};
 use readerlab_nn::{
     Adam, AdamConfig, Dense, FixedGaussian, NetConfig, NnError, ParamLayout, ParamStore, Policy,
-    Srdn, Widths, clip_grad_norm, soft_update,
+    QNet, Srdn, Widths, clip_grad_norm, soft_update,
 };
 
 const EPS: f64 = 1e-5;
@@ -949,4 +949,55 @@ fn empty_sequences_are_fine() {
     // No steps at all.
     assert!(pi.forward(&[], 0, 2, &[0, 0]).is_empty());
     pi.backward(&[]);
+}
+
+// ------------------------------------------------------------------------------------------
+// RDPGfD's critic Q(X, a): gradients with respect to the parameters and to the actions.
+
+fn qnet_case(lengths: &[usize], seed: u64) -> (f64, f64) {
+    let mut r = rng(seed);
+    let cfg = tiny();
+    let ad = cfg.act_dim;
+    let (t, b) = (5, lengths.len());
+    let mut q = QNet::<f64>::new(cfg, &mut r);
+    q.params_mut().values_mut().iter_mut().for_each(|v| *v *= 1.5);
+    let obs = randv(&mut r, t * b * cfg.obs_dim);
+    let mut acts = randv(&mut r, t * b * ad);
+    let wq = randv(&mut r, t * b);
+    q.forward(&obs, &acts, t, b, lengths);
+    q.params_mut().zero_grad();
+    let analytic_actions = q.backward(&wq).to_vec();
+    let analytic = q.params().grads().to_vec();
+    let mut probe = q.clone();
+    let mut params = q.params().values().to_vec();
+    let num = numeric_grad(&mut params, |p| {
+        probe.params_mut().values_mut().copy_from_slice(p);
+        valid_sum(probe.forward(&obs, &acts, t, b, lengths), &wq, t, b, 1, lengths)
+    });
+    let mut probe = q.clone();
+    let num_actions = numeric_grad(&mut acts, |a| valid_sum(probe.forward(&obs, a, t, b, lengths), &wq, t, b, 1, lengths));
+    // Padded steps carry no gradient: both sides are zero there.
+    (max_rel_err(&analytic, &num), max_rel_err(&analytic_actions, &num_actions))
+}
+
+#[test]
+fn qnet_gradients() {
+    for (lengths, seed) in [(vec![5, 3, 4, 1], 31), (vec![5, 5, 2], 32)] {
+        let (params, actions) = qnet_case(&lengths, seed);
+        println!("qnet {lengths:?}: params {params:.2e}, actions {actions:.2e}");
+        assert!(params < TOL, "qnet parameter gradient check {lengths:?}: {params:e}");
+        assert!(actions < TOL, "qnet action gradient check {lengths:?}: {actions:e}");
+    }
+}
+
+#[test]
+fn qnet_safetensors_round_trip() {
+    let cfg = tiny();
+    let q = QNet::<f32>::new(cfg, &mut rng(5));
+    let bytes = q.to_safetensors().unwrap();
+    let mut loaded = QNet::<f32>::zeroed(cfg);
+    loaded.load_safetensors(&bytes).unwrap();
+    assert_eq!(loaded.params().values(), q.params().values());
+    let names: Vec<&str> = q.params().layout().tensors().iter().map(|t| t.name.as_str()).collect();
+    assert!(names.contains(&"q_a.weight") && names.contains(&"lstm.weight_ih_l0"), "{names:?}");
 }

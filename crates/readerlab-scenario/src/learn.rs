@@ -43,6 +43,8 @@ impl Default for DemosConfig {
 #[serde(rename_all = "kebab-case")]
 pub enum Algorithm {
     Reader,
+    /// The baseline of the paper's appendix (ALGORITHM.md, RDPGfD).
+    Rdpgfd,
 }
 
 /// How the Retrace trace uses the importance ratio (ALGORITHM.md, Targets).

@@ -48,7 +48,7 @@ pub fn run(args: Args) -> CommandResult {
         Some(dir) => Trainer::resume(dir).map_err(Failure::input)?,
         None => create(&args)?,
     };
-    trainer.reader.threads = args.threads.unwrap_or_else(|| std::thread::available_parallelism().map(|n| n.get().min(2)).unwrap_or(1)).max(1);
+    trainer.learner.set_threads(args.threads.unwrap_or_else(|| std::thread::available_parallelism().map(|n| n.get().min(2)).unwrap_or(1)).max(1));
     let stop = Arc::new(AtomicBool::new(false));
     {
         let stop = stop.clone();

@@ -1,0 +1,191 @@
+//! RDPGfD's recurrent critic `Q(X_t, a)` (ALGORITHM.md, "RDPGfD, the baseline (appendix)").
+//!
+//! obs → FC(fc, relu) → LSTM(lstm) = h, then `Q(h, a) = out(relu(W_h·h + b_h + W_a·a))` with
+//! `head` hidden units: the SRDN's trunk and advantage MLP without the value head and without
+//! the mean over sampled actions, one action per step. Tensor names: `fc1`, `lstm`, `q_h`,
+//! `q_a` (no bias), `q_o`.
+//!
+//! Unlike the SRDN, the critic differentiates with respect to its action input too: RDPG's
+//! policy gradient is `∂Q/∂a · ∂π/∂θ`, so [`QNet::backward`] returns `∂L/∂a` for every step.
+//! Inputs and outputs are padded time-major `[T, B, ·]` arrays with `lengths[b]` valid steps,
+//! packed inside like the other networks (padding never reaches a gradient).
+
+use std::path::Path;
+
+use crate::dense::{Dense, relu_backward_inplace};
+use crate::error::NnError;
+use crate::float::Float;
+use crate::io::read_file;
+use crate::lstm::{Lstm, LstmState, ensure};
+use crate::nets::NetConfig;
+use crate::pack::PackPlan;
+use crate::params::{ParamLayout, ParamStore};
+
+#[derive(Clone, Debug, Default)]
+struct QNetWs<F> {
+    t: usize,
+    b: usize,
+    ready: bool,
+    plan: PackPlan,
+    obs: Vec<F>,
+    acts: Vec<F>,
+    a1: Vec<F>,
+    lstm: LstmState<F>,
+    hidden: Vec<F>,
+    from_action: Vec<F>,
+    q_packed: Vec<F>,
+    q: Vec<F>,
+    dq: Vec<F>,
+    dhidden: Vec<F>,
+    dh: Vec<F>,
+    da1: Vec<F>,
+    dacts_packed: Vec<F>,
+    dacts: Vec<F>,
+}
+
+/// The recurrent critic of RDPGfD.
+#[derive(Clone, Debug)]
+pub struct QNet<F> {
+    store: ParamStore<F>,
+    config: NetConfig,
+    fc1: Dense,
+    lstm: Lstm,
+    q_h: Dense,
+    q_a: Dense,
+    q_o: Dense,
+    ws: QNetWs<F>,
+}
+
+impl<F: Float> QNet<F> {
+    /// A critic initialised like PyTorch (uniform ±1/√fan_in) from `rng`.
+    pub fn new<R: rand::Rng + ?Sized>(config: NetConfig, rng: &mut R) -> Self {
+        let mut q = Self::zeroed(config);
+        let p = q.store.values_mut();
+        q.fc1.init(p, rng);
+        q.lstm.init(p, rng);
+        q.q_h.init(p, rng);
+        q.q_a.init(p, rng);
+        q.q_o.init(p, rng);
+        q
+    }
+
+    /// A critic with all parameters zero (to be loaded).
+    pub fn zeroed(config: NetConfig) -> Self {
+        let w = config.widths;
+        let mut l = ParamLayout::new();
+        let fc1 = Dense::new(&mut l, "fc1", config.obs_dim, w.fc, true);
+        let lstm = Lstm::new(&mut l, "lstm", w.fc, w.lstm);
+        let q_h = Dense::new(&mut l, "q_h", w.lstm, w.head, true);
+        let q_a = Dense::new(&mut l, "q_a", config.act_dim, w.head, false);
+        let q_o = Dense::new(&mut l, "q_o", w.head, 1, true);
+        QNet { store: ParamStore::zeros(l), config, fc1, lstm, q_h, q_a, q_o, ws: QNetWs::default() }
+    }
+
+    /// The sizes.
+    pub fn config(&self) -> &NetConfig {
+        &self.config
+    }
+    /// Parameters and gradients.
+    pub fn params(&self) -> &ParamStore<F> {
+        &self.store
+    }
+    /// Parameters and gradients, writable (for the optimiser).
+    pub fn params_mut(&mut self) -> &mut ParamStore<F> {
+        &mut self.store
+    }
+
+    /// `Q(X_t, a_t)` `[t, b]` for `obs` `[t, b, obs_dim]` and `acts` `[t, b, act_dim]` (zero at
+    /// padded steps). Keeps what [`QNet::backward`] needs.
+    pub fn forward(&mut self, obs: &[F], acts: &[F], t: usize, b: usize, lengths: &[usize]) -> &[F] {
+        let c = self.config;
+        let w = c.widths;
+        assert_eq!(obs.len(), t * b * c.obs_dim, "qnet: obs has {} values for [{t}, {b}, {}]", obs.len(), c.obs_dim);
+        assert_eq!(acts.len(), t * b * c.act_dim, "qnet: acts has {} values for [{t}, {b}, {}]", acts.len(), c.act_dim);
+        assert_eq!(lengths.len(), b, "qnet: {} lengths for a batch of {b}", lengths.len());
+        let p = self.store.values();
+        let ws = &mut self.ws;
+        ws.t = t;
+        ws.b = b;
+        ws.plan.plan(lengths, t);
+        let n = ws.plan.rows();
+        ensure(&mut ws.obs, n * c.obs_dim);
+        ensure(&mut ws.acts, n * c.act_dim);
+        ensure(&mut ws.a1, n * w.fc);
+        ensure(&mut ws.hidden, n * w.head);
+        ensure(&mut ws.from_action, n * w.head);
+        ensure(&mut ws.q_packed, n);
+        ensure(&mut ws.q, t * b);
+        ws.plan.gather(obs, c.obs_dim, &mut ws.obs);
+        ws.plan.gather(acts, c.act_dim, &mut ws.acts);
+        self.fc1.forward_relu(p, &ws.obs, n, &mut ws.a1);
+        self.lstm.forward(p, &ws.a1, &ws.plan, &mut ws.lstm);
+        // hidden = relu(W_h·h + b_h + W_a·a)
+        self.q_h.forward(p, ws.lstm.output(), n, &mut ws.hidden);
+        self.q_a.forward(p, &ws.acts, n, &mut ws.from_action);
+        for (x, &y) in ws.hidden[..n * w.head].iter_mut().zip(&ws.from_action[..n * w.head]) {
+            let s = *x + y;
+            *x = if s > F::ZERO { s } else { F::ZERO };
+        }
+        self.q_o.forward(p, &ws.hidden, n, &mut ws.q_packed);
+        ws.plan.scatter(&ws.q_packed, 1, &mut ws.q);
+        ws.ready = true;
+        &ws.q[..t * b]
+    }
+
+    /// `Q` `[t, b]` of the last forward pass.
+    pub fn q(&self) -> &[F] {
+        &self.ws.q[..self.ws.t * self.ws.b]
+    }
+
+    /// Backward pass of the last forward: `d_q` `[t, b]` is ∂L/∂Q (ignored at padded steps).
+    /// Adds ∂L/∂θ into the gradients (see [`ParamStore::zero_grad`]) and returns ∂L/∂a
+    /// `[t, b, act_dim]` (zero at padded steps).
+    pub fn backward(&mut self, d_q: &[F]) -> &[F] {
+        let c = self.config;
+        let w = c.widths;
+        let ws = &mut self.ws;
+        assert!(ws.ready, "qnet: backward without forward");
+        let (t, b) = (ws.t, ws.b);
+        assert_eq!(d_q.len(), t * b, "qnet: d_q has {} values for [{t}, {b}]", d_q.len());
+        let (p, g) = self.store.split_mut();
+        let n = ws.plan.rows();
+        ensure(&mut ws.dq, n);
+        ensure(&mut ws.dhidden, n * w.head);
+        ensure(&mut ws.dh, n * w.lstm);
+        ensure(&mut ws.da1, n * w.fc);
+        ensure(&mut ws.dacts_packed, n * c.act_dim);
+        ensure(&mut ws.dacts, t * b * c.act_dim);
+        ws.plan.gather(d_q, 1, &mut ws.dq);
+        self.q_o.backward(p, g, &ws.hidden, &ws.dq, n, Some(&mut ws.dhidden), false);
+        relu_backward_inplace(&mut ws.dhidden[..n * w.head], &ws.hidden[..n * w.head]);
+        self.q_a.backward(p, g, &ws.acts, &ws.dhidden, n, Some(&mut ws.dacts_packed), false);
+        self.q_h.backward(p, g, ws.lstm.output(), &ws.dhidden, n, Some(&mut ws.dh), false);
+        self.lstm.backward(p, g, &ws.a1, &ws.dh, &ws.plan, &mut ws.lstm, Some(&mut ws.da1), false);
+        relu_backward_inplace(&mut ws.da1[..n * w.fc], &ws.a1[..n * w.fc]);
+        self.fc1.backward(p, g, &ws.obs, &ws.da1, n, None, false);
+        ws.plan.scatter(&ws.dacts_packed, c.act_dim, &mut ws.dacts);
+        &ws.dacts[..t * b * c.act_dim]
+    }
+
+    /// Soft target update `self ← β·self + (1−β)·online`.
+    pub fn soft_update_from(&mut self, online: &Self, beta: F) -> Result<(), NnError> {
+        self.store.soft_update_from(&online.store, beta)
+    }
+
+    /// Parameters as safetensors bytes (metadata: the sizes).
+    pub fn to_safetensors(&self) -> Result<Vec<u8>, NnError> {
+        self.store.to_safetensors(self.config.metadata("rdpg-critic"))
+    }
+    /// Loads parameters from safetensors bytes (strict, see [`crate::io`]).
+    pub fn load_safetensors(&mut self, bytes: &[u8]) -> Result<(), NnError> {
+        self.store.load_safetensors(bytes).map(|_| ())
+    }
+    /// Saves the parameters to a file, atomically.
+    pub fn save_file(&self, path: impl AsRef<Path>) -> Result<(), NnError> {
+        crate::io::write_atomic(path.as_ref(), &self.to_safetensors()?)
+    }
+    /// Loads the parameters from a file.
+    pub fn load_file(&mut self, path: impl AsRef<Path>) -> Result<(), NnError> {
+        self.load_safetensors(&read_file(path.as_ref())?)
+    }
+}
