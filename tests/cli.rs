@@ -264,3 +264,56 @@ fn ctrl_c_writes_a_checkpoint_and_exits_cleanly() {
     assert_eq!(std::fs::read_to_string(&metrics).unwrap().lines().count() as u64, episode + 1);
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn an_experiment_runs_its_grid_skips_finished_runs_and_writes_its_report() {
+    let runs = std::env::temp_dir().join(format!("readerlab-cli-experiment-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&runs);
+    let file = root().join("tests/fixtures/experiments/tiny.toml");
+    let runs_arg = runs.display().to_string();
+    let args = ["experiment", file.to_str().unwrap(), "--jobs", "2", "--runs", &runs_arg];
+    // A stale folder without a checkpoint (a run killed before its first one) starts afresh.
+    let stale = runs.join("experiments/tiny/rdpgfd_demos.count_2/seed-1");
+    std::fs::create_dir_all(&stale).unwrap();
+    std::fs::write(stale.join("metrics.csv"), "half a row").unwrap();
+    let output = readerlab(&args, "");
+    assert!(output.status.success(), "{}", stderr(&output));
+    assert!(stderr(&output).contains("4 runs, 0 finished, 4 to do"), "{}", stderr(&output));
+    let exp = runs.join("experiments/tiny");
+    for setting in ["reader_demos.count_2", "rdpgfd_demos.count_2"] {
+        for seed in [0, 1] {
+            let metrics = std::fs::read_to_string(exp.join(setting).join(format!("seed-{seed}/metrics.csv"))).unwrap();
+            assert_eq!(metrics.lines().count(), 5, "{setting} seed {seed}: header and 4 episodes");
+        }
+    }
+    let report = std::fs::read_to_string(exp.join("report/tiny.md")).unwrap();
+    assert!(report.contains("| READER, demos.count=2 | 2/2 |") && report.contains("| RDPGfD, demos.count=2 | 2/2 |"), "{report}");
+    assert!(report.contains("demonstration return (2 episodes)"), "{report}");
+    for figure in ["tiny.png", "tiny.svg", "tiny-priority.png", "tiny-priority.svg"] {
+        let bytes = std::fs::read(exp.join("report").join(figure)).unwrap();
+        assert!(bytes.len() > 1000, "{figure} is {} bytes", bytes.len());
+    }
+    // Everything finished: a second call trains nothing and gives the same report numbers.
+    let again = readerlab(&args, "");
+    assert!(again.status.success(), "{}", stderr(&again));
+    assert!(stderr(&again).contains("4 runs, 4 finished, 0 to do"), "{}", stderr(&again));
+    // The Slurm array: one task per run, each a `--run INDEX` of this experiment.
+    let slurm = readerlab(&["experiment", file.to_str().unwrap(), "--runs", &runs_arg, "--slurm"], "");
+    assert!(slurm.status.success(), "{}", stderr(&slurm));
+    let script = std::fs::read_to_string(exp.join("slurm/array.sh")).unwrap();
+    assert!(script.contains("#SBATCH --array=0-3") && script.contains("--run \"$SLURM_ARRAY_TASK_ID\""), "{script}");
+    // A run index outside the plan is an input error.
+    assert_input_error(&readerlab(&["experiment", file.to_str().unwrap(), "--runs", &runs_arg, "--run", "9"], ""), &["--run 9", "0..4"]);
+    let _ = std::fs::remove_dir_all(&runs);
+}
+
+#[test]
+fn a_malformed_experiment_names_the_file_and_the_key() {
+    let dir = std::env::temp_dir().join(format!("readerlab-cli-bad-experiment-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join("bad.toml");
+    let scenario = root().join("scenarios/po_mountain_car.toml");
+    std::fs::write(&file, format!("[experiment]\nname = \"bad\"\nscenario = {:?}\nseeds = [0]\n[grid]\n\"learner.batch_sise\" = [4]\n", scenario.display().to_string())).unwrap();
+    assert_input_error(&readerlab(&["experiment", file.to_str().unwrap(), "--list"], ""), &["bad.toml", "batch_sise"]);
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -10,6 +10,7 @@
 //! run folder records exactly what ran.
 
 mod error;
+pub mod experiment;
 mod learn;
 mod overrides;
 mod task;

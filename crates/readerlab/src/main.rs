@@ -22,6 +22,7 @@ enum Command {
     Rollout(commands::rollout::Args),
     Train(commands::train::Args),
     Eval(commands::eval::Args),
+    Experiment(commands::experiment::Args),
     Bench(commands::bench::Args),
 }
 
@@ -32,6 +33,7 @@ fn main() {
         Command::Rollout(args) => commands::rollout::run(args),
         Command::Train(args) => commands::train::run(args),
         Command::Eval(args) => commands::eval::run(args),
+        Command::Experiment(args) => commands::experiment::run(args),
         Command::Bench(args) => commands::bench::run(args),
     };
     if let Err(failure) = result {

@@ -1,0 +1,116 @@
+//! From run folders to curves: each run's `metrics.csv`, a moving window over episodes, then the
+//! mean and standard error over seeds at every episode (the paper's curves: mean over 5 runs with
+//! standard-error bands).
+
+use std::path::Path;
+
+/// The columns of one run's `metrics.csv` that experiments use.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct RunMetrics {
+    pub returns: Vec<f64>,
+    pub success: Vec<f64>,
+    /// NaN where the row has none (before learning started).
+    pub demo_priority: Vec<f64>,
+    pub experience_priority: Vec<f64>,
+    pub wall_time: f64,
+}
+
+/// Read a run's metrics.
+pub fn read_metrics(path: &Path) -> Result<RunMetrics, String> {
+    let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().ok_or_else(|| format!("{}: empty file", path.display()))?.split(',').collect();
+    let column = |name: &str| header.iter().position(|c| *c == name).ok_or_else(|| format!("{}: no column `{name}`", path.display()));
+    let (ret, success, demo, experience, wall) = (column("return")?, column("success")?, column("demo_priority")?, column("experience_priority")?, column("wall_time_s")?);
+    let mut m = RunMetrics::default();
+    for (i, line) in lines.enumerate() {
+        let cells: Vec<&str> = line.split(',').collect();
+        if cells.len() != header.len() {
+            return Err(format!("{}: row {} has {} values, the header {}", path.display(), i + 1, cells.len(), header.len()));
+        }
+        let number = |c: usize| -> Result<f64, String> {
+            if cells[c].is_empty() {
+                return Ok(f64::NAN);
+            }
+            cells[c].parse().map_err(|_| format!("{}: row {}, column `{}`: `{}` is not a number", path.display(), i + 1, header[c], cells[c]))
+        };
+        m.returns.push(number(ret)?);
+        m.success.push(number(success)?);
+        m.demo_priority.push(number(demo)?);
+        m.experience_priority.push(number(experience)?);
+        m.wall_time = number(wall)?;
+    }
+    Ok(m)
+}
+
+/// The mean of the last `window` values at every index (fewer at the start), NaNs skipped.
+pub fn moving_mean(values: &[f64], window: usize) -> Vec<f64> {
+    (0..values.len())
+        .map(|i| {
+            let from = (i + 1).saturating_sub(window.max(1));
+            let finite: Vec<f64> = values[from..=i].iter().copied().filter(|v| v.is_finite()).collect();
+            if finite.is_empty() { f64::NAN } else { finite.iter().sum::<f64>() / finite.len() as f64 }
+        })
+        .collect()
+}
+
+/// Mean and standard error over runs at every episode.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Curve {
+    pub mean: Vec<f64>,
+    /// Standard error of the mean, `s/√n` with the sample standard deviation (0 for one run).
+    pub stderr: Vec<f64>,
+    /// Runs that reached each episode.
+    pub runs: Vec<usize>,
+}
+
+/// Mean ± standard error over `series` (runs of possibly different lengths), NaNs skipped.
+pub fn mean_and_stderr(series: &[Vec<f64>]) -> Curve {
+    let len = series.iter().map(Vec::len).max().unwrap_or(0);
+    let mut curve = Curve::default();
+    for i in 0..len {
+        let values: Vec<f64> = series.iter().filter_map(|s| s.get(i).copied()).filter(|v| v.is_finite()).collect();
+        let n = values.len();
+        let mean = if n > 0 { values.iter().sum::<f64>() / n as f64 } else { f64::NAN };
+        let stderr = if n > 1 { (values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1) as f64).sqrt() / (n as f64).sqrt() } else { 0.0 };
+        curve.mean.push(mean);
+        curve.stderr.push(stderr);
+        curve.runs.push(n);
+    }
+    curve
+}
+
+/// The first episode (1-based) at which `curve` reaches `level`, if it does.
+pub fn first_reaching(curve: &[f64], level: f64) -> Option<usize> {
+    curve.iter().position(|&v| v >= level).map(|i| i + 1)
+}
+
+/// Area under the curve per episode: the mean of its finite values.
+pub fn area_per_episode(curve: &[f64]) -> f64 {
+    let finite: Vec<f64> = curve.iter().copied().filter(|v| v.is_finite()).collect();
+    if finite.is_empty() { f64::NAN } else { finite.iter().sum::<f64>() / finite.len() as f64 }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn moving_mean_by_hand() {
+        assert_eq!(moving_mean(&[1.0, 0.0, 1.0, 1.0], 2), vec![1.0, 0.5, 0.5, 1.0]);
+        let m = moving_mean(&[f64::NAN, 2.0], 3);
+        assert!(m[0].is_nan() && m[1] == 2.0, "{m:?}");
+    }
+
+    #[test]
+    fn stderr_by_hand() {
+        // Values 1, 2, 3: mean 2, sample sd 1, stderr 1/√3.
+        let c = mean_and_stderr(&[vec![1.0, 5.0], vec![2.0], vec![3.0, f64::NAN]]);
+        assert_eq!(c.mean[0], 2.0);
+        assert!((c.stderr[0] - 1.0 / 3f64.sqrt()).abs() < 1e-15);
+        assert_eq!((c.mean[1], c.stderr[1], c.runs[1]), (5.0, 0.0, 1));
+        assert_eq!(first_reaching(&[0.1, 0.5, 0.95], 0.9), Some(3));
+        assert_eq!(first_reaching(&[0.1], 0.9), None);
+        assert_eq!(area_per_episode(&[0.0, 1.0, f64::NAN]), 0.5);
+    }
+}

@@ -1,0 +1,170 @@
+//! `readerlab experiment`: every run of an experiment file on local worker processes (or as a
+//! Slurm job array), then its figures and report.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::sync::Mutex;
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+use indicatif::{ProgressBar, ProgressStyle};
+use readerlab_experiment::{Run, Status, plan, prepare, root, status, train_args};
+use readerlab_scenario::experiment::Experiment;
+
+use crate::{CommandResult, failure::Failure};
+
+/// Run an experiment: a grid of training runs over settings and seeds. Finished runs are
+/// skipped, interrupted ones resume; at the end the figures (PNG, SVG) and a markdown report
+/// are written.
+#[derive(clap::Args)]
+pub struct Args {
+    /// The experiment file (scenarios/experiments/*.toml).
+    file: PathBuf,
+    /// Worker processes (each a `readerlab train` on one thread).
+    #[arg(long, default_value_t = 1)]
+    jobs: usize,
+    /// The experiment's [quick] variant: fewer seeds and episodes, for smoke tests.
+    #[arg(long)]
+    quick: bool,
+    /// Where run folders go: <RUNS>/experiments/<name>/<setting>/seed-<s>.
+    #[arg(long, default_value = "runs")]
+    runs: PathBuf,
+    /// Where figures and the report go (default: <RUNS>/experiments/<name>/report).
+    #[arg(long, value_name = "DIR")]
+    report: Option<PathBuf>,
+    /// Only summarise the runs already there (no training).
+    #[arg(long, conflicts_with_all = ["slurm", "run"])]
+    report_only: bool,
+    /// Write a Slurm job array script (one array task per run) instead of running locally.
+    #[arg(long)]
+    slurm: bool,
+    /// With --slurm: submit the script with sbatch.
+    #[arg(long, requires = "slurm")]
+    submit: bool,
+    /// Carry out only run INDEX of the plan (what each Slurm array task does).
+    #[arg(long, value_name = "INDEX", conflicts_with = "slurm")]
+    run: Option<usize>,
+    /// List the runs and their status, then stop.
+    #[arg(long, conflicts_with_all = ["slurm", "run", "report_only"])]
+    list: bool,
+}
+
+pub fn run(args: Args) -> CommandResult {
+    let experiment = Experiment::load(&args.file, args.quick).map_err(Failure::input)?;
+    let root = root(&experiment, &args.runs);
+    let runs = plan(&experiment, &root);
+    let binary = std::env::current_exe().map_err(|e| Failure::internal(format!("cannot find the readerlab binary: {e}")))?;
+    if args.list {
+        for (i, r) in runs.iter().enumerate() {
+            println!("{i}\t{:?}\t{}\tseed {}\t{}", status(r, experiment.episodes), experiment.settings[r.setting].label, r.seed, r.dir.display());
+        }
+        return Ok(());
+    }
+    if let Some(index) = args.run {
+        let run = runs.get(index).ok_or_else(|| Failure::input(format!("--run {index}: the experiment has runs 0..{}", runs.len())))?;
+        return carry_out(&binary, &experiment, run, &root).map_err(Failure::input);
+    }
+    if args.slurm {
+        return slurm(&experiment, &binary, &args, &root, runs.len());
+    }
+    if !args.report_only {
+        run_all(&binary, &experiment, &runs, &root, args.jobs.max(1))?;
+    }
+    let out = args.report.clone().unwrap_or_else(|| root.join("report"));
+    let summaries = readerlab_experiment::report::summarise(&experiment, &runs).map_err(Failure::input)?;
+    let reference = demonstration_line(&experiment)?;
+    let written = readerlab_experiment::report::write(&experiment, &summaries, &reference, &out).map_err(Failure::input)?;
+    for path in written {
+        eprintln!("wrote {}", path.display());
+    }
+    Ok(())
+}
+
+/// Run one run to its budget (skip it if finished). Its output goes to `<root>/logs/`.
+fn carry_out(binary: &Path, experiment: &Experiment, run: &Run, root: &Path) -> Result<(), String> {
+    let state = status(run, experiment.episodes);
+    if state == Status::Finished {
+        return Ok(());
+    }
+    prepare(run, state).map_err(|e| format!("{}: {e}", run.dir.display()))?;
+    let setting = &experiment.settings[run.setting];
+    let logs = root.join("logs");
+    std::fs::create_dir_all(&logs).map_err(|e| format!("{}: {e}", logs.display()))?;
+    let log_path = logs.join(format!("{}-seed-{}.log", setting.slug, run.seed));
+    let log = std::fs::OpenOptions::new().create(true).append(true).open(&log_path).map_err(|e| format!("{}: {e}", log_path.display()))?;
+    let err = log.try_clone().map_err(|e| format!("{}: {e}", log_path.display()))?;
+    let outcome = Command::new(binary).args(train_args(experiment, setting, run, state)).stdin(Stdio::null()).stdout(log).stderr(err).status().map_err(|e| format!("cannot start {}: {e}", binary.display()))?;
+    if !outcome.success() {
+        return Err(format!("run `{}` seed {} failed ({outcome}); see {}", setting.label, run.seed, log_path.display()));
+    }
+    Ok(())
+}
+
+fn run_all(binary: &Path, experiment: &Experiment, runs: &[Run], root: &Path, jobs: usize) -> CommandResult {
+    let pending: Vec<&Run> = runs.iter().filter(|r| status(r, experiment.episodes) != Status::Finished).collect();
+    eprintln!("experiment {}: {} runs, {} finished, {} to do on {jobs} workers ({})", experiment.name, runs.len(), runs.len() - pending.len(), pending.len(), root.display());
+    let bar = ProgressBar::new(runs.len() as u64);
+    bar.set_style(ProgressStyle::with_template("{elapsed_precise} [{bar:40}] {pos}/{len} runs {msg}").expect("a valid template").progress_chars("=> "));
+    bar.set_position((runs.len() - pending.len()) as u64);
+    let next = AtomicUsize::new(0);
+    let failures = Mutex::new(Vec::new());
+    std::thread::scope(|scope| {
+        for _ in 0..jobs.min(pending.len().max(1)) {
+            scope.spawn(|| {
+                loop {
+                    let i = next.fetch_add(1, Ordering::SeqCst);
+                    let Some(run) = pending.get(i) else { break };
+                    if let Err(message) = carry_out(binary, experiment, run, root) {
+                        bar.println(&message);
+                        failures.lock().expect("no worker panics holding it").push(message);
+                    }
+                    bar.inc(1);
+                }
+            });
+        }
+    });
+    bar.finish();
+    let failures = failures.into_inner().expect("no worker panicked");
+    if !failures.is_empty() {
+        return Err(Failure::input(format!("{} of {} runs failed; first: {}", failures.len(), pending.len(), failures[0])));
+    }
+    Ok(())
+}
+
+fn slurm(experiment: &Experiment, binary: &Path, args: &Args, root: &Path, count: usize) -> CommandResult {
+    let workdir = std::env::current_dir().map_err(Failure::output)?;
+    let absolute = |p: &Path| if p.is_absolute() { p.to_path_buf() } else { workdir.join(p) };
+    let mut absolute_experiment = experiment.clone();
+    absolute_experiment.file = absolute(&experiment.file);
+    let runs_dir = absolute(&args.runs);
+    let script = readerlab_experiment::slurm_script(&absolute_experiment, binary, &runs_dir, count, &workdir);
+    let dir = absolute(root).join("slurm");
+    std::fs::create_dir_all(&dir).map_err(Failure::output)?;
+    let path = dir.join("array.sh");
+    let partial = dir.join("array.sh.partial");
+    std::fs::write(&partial, script).map_err(Failure::output)?;
+    std::fs::rename(&partial, &path).map_err(Failure::output)?;
+    println!("{}", path.display());
+    if args.submit {
+        let output = Command::new("sbatch").arg("--parsable").arg(&path).output().map_err(|e| Failure::input(format!("cannot run sbatch (is Slurm installed here?): {e}")))?;
+        if !output.status.success() {
+            return Err(Failure::input(format!("sbatch refused {}: {}", path.display(), String::from_utf8_lossy(&output.stderr).trim())));
+        }
+        println!("submitted job {}", String::from_utf8_lossy(&output.stdout).trim());
+    }
+    Ok(())
+}
+
+/// The demonstrations' mean return, for experiments that draw it (the sub-optimal one).
+fn demonstration_line(experiment: &Experiment) -> Result<Vec<(String, f64)>, Failure> {
+    if !experiment.demonstration_line {
+        return Ok(Vec::new());
+    }
+    let Some(setting) = experiment.settings.first() else { return Ok(Vec::new()) };
+    let scenario = experiment.scenario_for(setting).map_err(Failure::input)?;
+    let demos = readerlab_demos::record_set(&scenario.task, &scenario.demos).map_err(Failure::input)?;
+    if demos.is_empty() {
+        return Ok(Vec::new());
+    }
+    let mean = demos.iter().map(|d| d.episode_return()).sum::<f64>() / demos.len() as f64;
+    Ok(vec![(format!("demonstration return ({} episodes)", demos.len()), mean)])
+}
