@@ -245,7 +245,7 @@ fn ctrl_c_writes_a_checkpoint_and_exits_cleanly() {
     let out = dir.to_str().unwrap();
     let mut args = vec!["train", "scenarios/po_mountain_car.toml", "--demos", "1", "--out", out, "--quiet", "--set", "train.episodes=400"];
     args.extend_from_slice(TINY);
-    let mut child = Command::new(env!("CARGO_BIN_EXE_readerlab")).args(&args).current_dir(root()).stdout(Stdio::null()).stderr(Stdio::piped()).spawn().unwrap();
+    let child = Command::new(env!("CARGO_BIN_EXE_readerlab")).args(&args).current_dir(root()).stdout(Stdio::null()).stderr(Stdio::piped()).spawn().unwrap();
     let metrics = dir.join("metrics.csv");
     let deadline = std::time::Instant::now() + std::time::Duration::from_secs(60);
     while std::fs::read_to_string(&metrics).map(|m| m.lines().count()).unwrap_or(0) < 4 {

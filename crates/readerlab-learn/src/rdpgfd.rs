@@ -58,7 +58,6 @@ pub struct RdpgBatch<F> {
     /// New priorities of the sampled episodes, in sampled order.
     pub priorities: Vec<(EpisodeHandle, f64)>,
     scratch: Vec<F>,
-    critic_grads: Vec<F>,
     d_q: Vec<F>,
     d_mu: Vec<F>,
     deltas: Vec<f64>,
@@ -228,18 +227,17 @@ impl<F: Float> Rdpgfd<F> {
 
     /// The policy loss `−Σ_i w_i·Σ_t Q(X_t, π(X_t))` and its gradient `∂Q/∂a · ∂π/∂θ` into the
     /// policy's (zeroed) gradient buffer. The critic is differentiated only for `∂Q/∂a`: its own
-    /// gradient buffer is left as [`Rdpgfd::critic_loss`] filled it.
+    /// gradient buffer is left as [`Rdpgfd::critic_loss`] filled it. Must follow
+    /// [`Rdpgfd::critic_loss`] on the same batch (it reuses the critic's trunk from that pass).
     pub fn policy_loss(&mut self) -> f64 {
         let (rows, b, act_dim) = (self.batch.rows, self.batch.columns, self.action_size);
         let batch = &mut self.batch;
         let raw = self.policy.forward(&batch.observations, rows, b, &batch.steps);
         resize(&mut batch.mu, raw.len());
         self.mean_map.apply(raw, &mut batch.mu);
-        // The critic's parameter gradients from the critic loss are kept aside while the
-        // policy's pass differentiates the critic with respect to its actions.
-        batch.critic_grads.clear();
-        batch.critic_grads.extend_from_slice(self.critic.params().grads());
-        let q = self.critic.forward(&batch.observations, &batch.mu, rows, b, &batch.steps);
+        // The critic's trunk h_t is that of the critic loss's pass (same observations): only
+        // its head runs on μ, and only ∂Q/∂a is taken; the critic's gradient is left alone.
+        let q = self.critic.forward_head(&batch.mu);
         let mut loss = 0.0;
         resize(&mut batch.d_q, rows * b);
         for j in 0..b {
@@ -250,10 +248,9 @@ impl<F: Float> Rdpgfd<F> {
                 batch.d_q[cell] = F::from_f64(-w);
             }
         }
-        let d_actions = self.critic.backward(&batch.d_q);
+        let d_actions = self.critic.action_gradient(&batch.d_q);
         resize(&mut batch.d_mu, rows * b * act_dim);
         batch.d_mu.copy_from_slice(d_actions);
-        self.critic.params_mut().grads_mut().copy_from_slice(&batch.critic_grads);
         self.mean_map.backward(&batch.mu, &mut batch.d_mu);
         self.policy.params_mut().zero_grad();
         self.policy.backward(&batch.d_mu);

@@ -26,6 +26,8 @@ struct QNetWs<F> {
     t: usize,
     b: usize,
     ready: bool,
+    /// The last pass was [`QNet::forward_head`]: `backward` would mix two passes.
+    head_only: bool,
     plan: PackPlan,
     obs: Vec<F>,
     acts: Vec<F>,
@@ -129,7 +131,62 @@ impl<F: Float> QNet<F> {
         self.q_o.forward(p, &ws.hidden, n, &mut ws.q_packed);
         ws.plan.scatter(&ws.q_packed, 1, &mut ws.q);
         ws.ready = true;
+        ws.head_only = false;
         &ws.q[..t * b]
+    }
+
+    /// `Q(X_t, a'_t)` `[t, b]` for other actions `acts` at the observations of the last
+    /// [`QNet::forward`]: the trunk `h_t` does not depend on the action, so only the head runs.
+    /// Afterwards [`QNet::action_gradient`] (not [`QNet::backward`]) differentiates it.
+    pub fn forward_head(&mut self, acts: &[F]) -> &[F] {
+        let c = self.config;
+        let w = c.widths;
+        let ws = &mut self.ws;
+        assert!(ws.ready, "qnet: forward_head without a forward to take the trunk from");
+        let (t, b) = (ws.t, ws.b);
+        assert_eq!(acts.len(), t * b * c.act_dim, "qnet: acts has {} values for [{t}, {b}, {}]", acts.len(), c.act_dim);
+        let p = self.store.values();
+        let n = ws.plan.rows();
+        ws.plan.gather(acts, c.act_dim, &mut ws.acts);
+        self.q_h.forward(p, ws.lstm.output(), n, &mut ws.hidden);
+        self.q_a.forward(p, &ws.acts, n, &mut ws.from_action);
+        for (x, &y) in ws.hidden[..n * w.head].iter_mut().zip(&ws.from_action[..n * w.head]) {
+            let s = *x + y;
+            *x = if s > F::ZERO { s } else { F::ZERO };
+        }
+        self.q_o.forward(p, &ws.hidden, n, &mut ws.q_packed);
+        ws.plan.scatter(&ws.q_packed, 1, &mut ws.q);
+        ws.head_only = true;
+        &ws.q[..t * b]
+    }
+
+    /// ∂L/∂a `[t, b, act_dim]` of the last forward for `d_q` = ∂L/∂Q `[t, b]`, through the head
+    /// only; the parameters' gradients are not touched (RDPG's policy gradient needs `∂Q/∂a`).
+    pub fn action_gradient(&mut self, d_q: &[F]) -> &[F] {
+        let c = self.config;
+        let w = c.widths;
+        let ws = &mut self.ws;
+        assert!(ws.ready, "qnet: action_gradient without forward");
+        let (t, b) = (ws.t, ws.b);
+        assert_eq!(d_q.len(), t * b, "qnet: d_q has {} values for [{t}, {b}]", d_q.len());
+        let p = self.store.values();
+        let n = ws.plan.rows();
+        ensure(&mut ws.dq, n);
+        ensure(&mut ws.dhidden, n * w.head);
+        ensure(&mut ws.dacts_packed, n * c.act_dim);
+        ensure(&mut ws.dacts, t * b * c.act_dim);
+        ws.plan.gather(d_q, 1, &mut ws.dq);
+        // dhidden = d_q · w_o, masked by the relu; then da = dhidden · W_a.
+        let wo = &p[self.q_o.weight_range()];
+        for (row, &dq) in ws.dhidden[..n * w.head].chunks_exact_mut(w.head).zip(&ws.dq[..n]) {
+            for (d, &wj) in row.iter_mut().zip(wo) {
+                *d = dq * wj;
+            }
+        }
+        relu_backward_inplace(&mut ws.dhidden[..n * w.head], &ws.hidden[..n * w.head]);
+        crate::float::gemm(n, w.head, c.act_dim, F::ONE, &ws.dhidden[..n * w.head], false, &p[self.q_a.weight_range()], false, F::ZERO, &mut ws.dacts_packed[..n * c.act_dim]);
+        ws.plan.scatter(&ws.dacts_packed, c.act_dim, &mut ws.dacts);
+        &ws.dacts[..t * b * c.act_dim]
     }
 
     /// `Q` `[t, b]` of the last forward pass.
@@ -144,7 +201,7 @@ impl<F: Float> QNet<F> {
         let c = self.config;
         let w = c.widths;
         let ws = &mut self.ws;
-        assert!(ws.ready, "qnet: backward without forward");
+        assert!(ws.ready && !ws.head_only, "qnet: backward needs a full forward (not forward_head)");
         let (t, b) = (ws.t, ws.b);
         assert_eq!(d_q.len(), t * b, "qnet: d_q has {} values for [{t}, {b}]", d_q.len());
         let (p, g) = self.store.split_mut();

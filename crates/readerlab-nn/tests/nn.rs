@@ -1001,3 +1001,25 @@ fn qnet_safetensors_round_trip() {
     let names: Vec<&str> = q.params().layout().tensors().iter().map(|t| t.name.as_str()).collect();
     assert!(names.contains(&"q_a.weight") && names.contains(&"lstm.weight_ih_l0"), "{names:?}");
 }
+
+#[test]
+fn qnet_head_pass_equals_the_full_pass() {
+    let mut r = rng(33);
+    let cfg = tiny();
+    let lengths = [5, 2, 4];
+    let (t, b) = (5, lengths.len());
+    let mut q = QNet::<f64>::new(cfg, &mut r);
+    let obs = randv(&mut r, t * b * cfg.obs_dim);
+    let first = randv(&mut r, t * b * cfg.act_dim);
+    let other = randv(&mut r, t * b * cfg.act_dim);
+    let wq = randv(&mut r, t * b);
+    let mut full = q.clone();
+    let expected_q = full.forward(&obs, &other, t, b, &lengths).to_vec();
+    let expected_da = full.backward(&wq).to_vec();
+    q.forward(&obs, &first, t, b, &lengths);
+    q.params_mut().zero_grad();
+    assert_eq!(q.forward_head(&other), &expected_q[..]);
+    let da = q.action_gradient(&wq).to_vec();
+    assert!(max_rel_err(&da, &expected_da) < 1e-12);
+    assert!(q.params().grads().iter().all(|&g| g == 0.0), "the head pass leaves parameter gradients alone");
+}
