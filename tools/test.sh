@@ -11,6 +11,13 @@ cargo test --workspace --locked "$@"
 if [ -f ../shared/reference/op2/op2_arm_kinematics.json ]; then
   "$python" tools/check_op2_urdf.py
 fi
+# `readerlab experiment --slurm --submit` on a real one-node Slurm cluster, against a local run
+# (installs Debian's slurm-wlm; needs root: elsewhere it is skipped with a note).
+if [ "$(id -u)" = 0 ] && command -v apt-get > /dev/null || command -v slurmctld > /dev/null; then
+  tools/check_slurm.sh target/debug/readerlab
+else
+  echo "tools/test.sh: skipping the Slurm check (needs root to install slurm-wlm, or Slurm installed)" >&2
+fi
 if compgen -G "tests/python/test_*.py" > /dev/null; then
   "$python" -m pytest -q tests/python
 fi
