@@ -23,11 +23,11 @@
 //! RDPGfD runs on one thread; `threads` is ignored.
 
 use rand::Rng;
-use readerlab_nn::{Adam, AdamConfig, Float, NetConfig, Policy, QNet, Widths};
+use readerlab_nn::{Adam, Float, Policy, QNet};
 use readerlab_scenario::LearnerConfig;
 
 use crate::episode::Episode;
-use crate::reader::{LearnError, MeanMap, StepStats, gather_padded, resize};
+use crate::reader::{LearnError, MeanMap, StepStats, adam_config, gather_padded, net_config, resize};
 use crate::replay::{EpisodeHandle, JointReplay, Sample};
 use crate::targets::episode_priority;
 
@@ -82,12 +82,11 @@ pub struct Rdpgfd<F> {
 impl<F: Float> Rdpgfd<F> {
     /// Fresh networks from `rng`; the targets start equal to the online networks.
     pub fn new<R: Rng + ?Sized>(config: LearnerConfig, observation_size: usize, action_size: usize, action_low: &[f32], action_high: &[f32], rng: &mut R) -> Self {
-        let net = NetConfig::new(observation_size, action_size).with_widths(Widths { fc: config.hidden_size, lstm: config.lstm_size, head: config.hidden_size });
+        let net = net_config(&config, observation_size, action_size);
         let policy = Policy::new(net, rng);
         let critic = QNet::new(net, rng);
-        let clip = |c: AdamConfig| if config.max_grad_norm > 0.0 { c.with_clip_norm(config.max_grad_norm) } else { c };
-        let policy_optimizer = Adam::for_store(clip(AdamConfig::new(config.policy_learning_rate)), policy.params());
-        let critic_optimizer = Adam::for_store(clip(AdamConfig::new(config.value_learning_rate)), critic.params());
+        let policy_optimizer = Adam::for_store(adam_config(&config, config.policy_learning_rate), policy.params());
+        let critic_optimizer = Adam::for_store(adam_config(&config, config.value_learning_rate), critic.params());
         let mean_map = MeanMap::new(config.mean_bound, action_low, action_high);
         Rdpgfd {
             config,

@@ -241,6 +241,17 @@ pub struct Reader<F> {
     cloning: crate::cloning::CloningBatch<F>,
 }
 
+/// The networks' sizes from the scenario's `[learner]` (Table I: FC 64, LSTM 64).
+pub(crate) fn net_config(config: &LearnerConfig, observation_size: usize, action_size: usize) -> NetConfig {
+    NetConfig::new(observation_size, action_size).with_widths(Widths { fc: config.hidden_size, lstm: config.lstm_size, head: config.hidden_size })
+}
+
+/// Adam at `learning_rate`, with global-norm clipping when `max_grad_norm` > 0.
+pub(crate) fn adam_config(config: &LearnerConfig, learning_rate: f64) -> AdamConfig {
+    let adam = AdamConfig::new(learning_rate);
+    if config.max_grad_norm > 0.0 { adam.with_clip_norm(config.max_grad_norm) } else { adam }
+}
+
 /// Target parameters of [`crate::targets`] from the scenario's `[learner]`.
 pub fn target_params(config: &LearnerConfig) -> TargetParams {
     TargetParams {
@@ -259,13 +270,12 @@ impl<F: Float> Reader<F> {
     /// Fresh networks initialised from `rng`; the target SRDN starts equal to the online one
     /// (Algorithm 1: θ'_v = θ_v).
     pub fn new<R: Rng + ?Sized>(config: LearnerConfig, observation_size: usize, action_size: usize, action_low: &[f32], action_high: &[f32], rng: &mut R) -> Self {
-        let net = NetConfig::new(observation_size, action_size).with_widths(Widths { fc: config.hidden_size, lstm: config.lstm_size, head: config.hidden_size });
+        let net = net_config(&config, observation_size, action_size);
         let policy = Policy::new(net, rng);
         let srdn = Srdn::new(net, rng);
         let target = srdn.clone();
-        let clip = |c: AdamConfig| if config.max_grad_norm > 0.0 { c.with_clip_norm(config.max_grad_norm) } else { c };
-        let policy_optimizer = Adam::for_store(clip(AdamConfig::new(config.policy_learning_rate)), policy.params());
-        let value_optimizer = Adam::for_store(clip(AdamConfig::new(config.value_learning_rate)), srdn.params());
+        let policy_optimizer = Adam::for_store(adam_config(&config, config.policy_learning_rate), policy.params());
+        let value_optimizer = Adam::for_store(adam_config(&config, config.value_learning_rate), srdn.params());
         let mean_map = MeanMap::new(config.mean_bound, action_low, action_high);
         let batch = BatchWorkspace {
             samples: Vec::new(),

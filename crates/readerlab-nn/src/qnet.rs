@@ -118,34 +118,19 @@ impl<F: Float> QNet<F> {
         ensure(&mut ws.q_packed, n);
         ensure(&mut ws.q, t * b);
         ws.plan.gather(obs, c.obs_dim, &mut ws.obs);
-        ws.plan.gather(acts, c.act_dim, &mut ws.acts);
         self.fc1.forward_relu(p, &ws.obs, n, &mut ws.a1);
         self.lstm.forward(p, &ws.a1, &ws.plan, &mut ws.lstm);
-        // hidden = relu(W_h·h + b_h + W_a·a)
-        self.q_h.forward(p, ws.lstm.output(), n, &mut ws.hidden);
-        self.q_a.forward(p, &ws.acts, n, &mut ws.from_action);
-        for (x, &y) in ws.hidden[..n * w.head].iter_mut().zip(&ws.from_action[..n * w.head]) {
-            let s = *x + y;
-            *x = if s > F::ZERO { s } else { F::ZERO };
-        }
-        self.q_o.forward(p, &ws.hidden, n, &mut ws.q_packed);
-        ws.plan.scatter(&ws.q_packed, 1, &mut ws.q);
-        ws.ready = true;
-        ws.head_only = false;
-        &ws.q[..t * b]
+        self.run_head(acts);
+        self.ws.ready = true;
+        self.ws.head_only = false;
+        &self.ws.q[..t * b]
     }
 
-    /// `Q(X_t, a'_t)` `[t, b]` for other actions `acts` at the observations of the last
-    /// [`QNet::forward`]: the trunk `h_t` does not depend on the action, so only the head runs.
-    /// Afterwards [`QNet::action_gradient`] (not [`QNet::backward`]) differentiates it.
-    pub fn forward_head(&mut self, acts: &[F]) -> &[F] {
-        let c = self.config;
-        let w = c.widths;
-        let ws = &mut self.ws;
-        assert!(ws.ready, "qnet: forward_head without a forward to take the trunk from");
-        let (t, b) = (ws.t, ws.b);
-        assert_eq!(acts.len(), t * b * c.act_dim, "qnet: acts has {} values for [{t}, {b}, {}]", acts.len(), c.act_dim);
+    /// The head on the trunk's `h_t` of the workspace: `Q = out(relu(W_h·h + b_h + W_a·a))`.
+    fn run_head(&mut self, acts: &[F]) {
+        let (c, w) = (self.config, self.config.widths);
         let p = self.store.values();
+        let ws = &mut self.ws;
         let n = ws.plan.rows();
         ws.plan.gather(acts, c.act_dim, &mut ws.acts);
         self.q_h.forward(p, ws.lstm.output(), n, &mut ws.hidden);
@@ -156,8 +141,19 @@ impl<F: Float> QNet<F> {
         }
         self.q_o.forward(p, &ws.hidden, n, &mut ws.q_packed);
         ws.plan.scatter(&ws.q_packed, 1, &mut ws.q);
-        ws.head_only = true;
-        &ws.q[..t * b]
+    }
+
+    /// `Q(X_t, a'_t)` `[t, b]` for other actions `acts` at the observations of the last
+    /// [`QNet::forward`]: the trunk `h_t` does not depend on the action, so only the head runs.
+    /// Afterwards [`QNet::action_gradient`] (not [`QNet::backward`]) differentiates it.
+    pub fn forward_head(&mut self, acts: &[F]) -> &[F] {
+        let act_dim = self.config.act_dim;
+        let (t, b) = (self.ws.t, self.ws.b);
+        assert!(self.ws.ready, "qnet: forward_head without a forward to take the trunk from");
+        assert_eq!(acts.len(), t * b * act_dim, "qnet: acts has {} values for [{t}, {b}, {act_dim}]", acts.len());
+        self.run_head(acts);
+        self.ws.head_only = true;
+        &self.ws.q[..t * b]
     }
 
     /// ∂L/∂a `[t, b, act_dim]` of the last forward for `d_q` = ∂L/∂Q `[t, b]`, through the head
