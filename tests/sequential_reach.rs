@@ -121,7 +121,7 @@ fn spec_names_bounds_and_limits() {
     assert_eq!(spec.observation.high[11], 5.0);
 
     // The registry builds the same task.
-    let built = readerlab_tasks::build(&TaskConfig::SequentialReach(SequentialReachConfig::default()));
+    let built = readerlab_tasks::build(&TaskConfig::SequentialReach(SequentialReachConfig::default())).unwrap();
     assert_eq!(built.spec(), spec);
     assert!(built.as_any().downcast_ref::<SequentialReach>().is_some());
 }

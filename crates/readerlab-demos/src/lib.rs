@@ -8,12 +8,15 @@
 //! - [`mountain_car::Suboptimal`]: circles around the start a few times before going up (the
 //!   paper's sub-optimal single demonstration).
 //! - [`sequential_reach::Expert`]: steers to the targets in order.
+//! - [`sequential_touch::Expert`]: reaches the balls in order with the nearer hand, by inverse
+//!   kinematics; its sub-optimal form moves at half speed, noisy and late.
 //!
 //! Each can add Gaussian action noise and a reaction delay (it acts on what it saw some steps
 //! earlier), to make weaker demonstrators on purpose.
 
 pub mod mountain_car;
 pub mod sequential_reach;
+pub mod sequential_touch;
 
 use rand::RngExt;
 use readerlab_scenario::{DemoSource, DemosConfig, TaskConfig};
@@ -34,6 +37,8 @@ pub enum DemoError {
     NoDemonstrator { which: &'static str, kind: &'static str },
     #[error("the demonstrator produced an action the task refused: {0}")]
     BadAction(#[from] readerlab_tasks::ActionError),
+    #[error("{0}")]
+    Task(#[from] readerlab_tasks::BuildError),
 }
 
 /// The scripted demonstrator a scenario's `[demos] source` names for its task.
@@ -59,6 +64,11 @@ pub fn demonstrator(task: &TaskConfig, demos: &DemosConfig) -> Result<Box<dyn De
             // A hesitant expert: half speed, and it reacts late.
             Ok(Box::new(Noisy::new(Box::new(sequential_reach::Expert { speed: 0.5 }), demos.noise.max(0.3), demos.reaction_delay.max(2) as usize, demos.seed ^ 4)))
         }
+        (DemoSource::Scripted, TaskConfig::SequentialTouch(_)) => Ok(noisy(Box::<sequential_touch::Expert>::default(), 5)),
+        (DemoSource::Suboptimal, TaskConfig::SequentialTouch(_)) => {
+            // A hesitant expert: half speed, noisy, and it reacts late.
+            Ok(Box::new(Noisy::new(Box::new(sequential_touch::Expert { speed: 0.5 }), demos.noise.max(0.3), demos.reaction_delay.max(2) as usize, demos.seed ^ 6)))
+        }
     }
 }
 
@@ -69,7 +79,7 @@ pub fn record_set(task_config: &TaskConfig, demos: &DemosConfig) -> Result<Vec<T
         return Ok(Vec::new());
     }
     let mut demonstrator = demonstrator(task_config, demos)?;
-    let mut task = readerlab_tasks::build(task_config);
+    let mut task = readerlab_tasks::build(task_config)?;
     (0..demos.count as u64)
         .map(|i| {
             demonstrator.reset();

@@ -229,7 +229,7 @@ impl Trainer {
             return Err(TrainError::Config(format!("{} already holds a run; use --resume {} to continue it, or another --out", dir.display(), dir.display())));
         }
         std::fs::create_dir_all(dir).map_err(|e| io_error(dir, e))?;
-        let task = readerlab_tasks::build(&scenario.task);
+        let task = readerlab_tasks::build(&scenario.task).map_err(|e| TrainError::Config(e.to_string()))?;
         check_demonstrations(task.as_ref(), demos)?;
         let spec = task.spec().clone();
         let mut init = stream(seed, Purpose::NetworkInit);
@@ -246,7 +246,7 @@ impl Trainer {
         crate::io::write_atomic(&dir.join("scenario.toml"), header.as_bytes()).map_err(|e| io_error(&dir.join("scenario.toml"), e))?;
         crate::io::write_atomic(&dir.join("metrics.csv"), format!("{METRICS_HEADER}\n").as_bytes()).map_err(|e| io_error(&dir.join("metrics.csv"), e))?;
         let actor = Actor::new(&reader);
-        let eval_task = readerlab_tasks::build(&scenario.task);
+        let eval_task = readerlab_tasks::build(&scenario.task).map_err(|e| TrainError::Config(e.to_string()))?;
         Ok(Trainer {
             scenario,
             seed,
@@ -273,7 +273,7 @@ impl Trainer {
         let scenario_path = dir.join("scenario.toml");
         let scenario = Scenario::load(&scenario_path, &[]).map_err(|e| resume_error(e.to_string()))?;
         let checkpoint = crate::checkpoint::Checkpoint::read(dir).map_err(resume_error)?;
-        let task = readerlab_tasks::build(&scenario.task);
+        let task = readerlab_tasks::build(&scenario.task).map_err(|e| resume_error(e.to_string()))?;
         let spec = task.spec().clone();
         let mut init = stream(checkpoint.state.seed, Purpose::NetworkInit);
         let mut reader = Reader::new(scenario.learner.clone(), spec.observation.size(), spec.action.size(), &spec.action.low, &spec.action.high, &mut init);
@@ -282,7 +282,7 @@ impl Trainer {
         let state = checkpoint.state;
         truncate_metrics(&dir.join("metrics.csv"), state.rows).map_err(resume_error)?;
         let actor = Actor::new(&reader);
-        let eval_task = readerlab_tasks::build(&scenario.task);
+        let eval_task = readerlab_tasks::build(&scenario.task).map_err(|e| TrainError::Config(e.to_string()))?;
         Ok(Trainer {
             seed: state.seed,
             dir: dir.to_path_buf(),
@@ -518,7 +518,7 @@ pub fn evaluate_saved(path: &Path, episodes: u32, seed: u64) -> Result<(Scenario
     let resume_error = |message: String| TrainError::Resume { path: run.clone(), message };
     let scenario = Scenario::load(&run.join("scenario.toml"), &[]).map_err(|e| resume_error(e.to_string()))?;
     let checkpoint = crate::checkpoint::Checkpoint::read(&run).map_err(resume_error)?;
-    let mut task = readerlab_tasks::build(&scenario.task);
+    let mut task = readerlab_tasks::build(&scenario.task).map_err(|e| resume_error(e.to_string()))?;
     let spec = task.spec().clone();
     let mut init = stream(0, Purpose::NetworkInit);
     let mut reader: Reader<f32> = Reader::new(scenario.learner.clone(), spec.observation.size(), spec.action.size(), &spec.action.low, &spec.action.high, &mut init);

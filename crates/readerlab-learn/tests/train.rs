@@ -33,7 +33,7 @@ fn tiny_scenario() -> Scenario {
 }
 
 fn demos(scenario: &Scenario) -> Vec<Trajectory> {
-    let mut task = readerlab_tasks::build(&scenario.task);
+    let mut task = readerlab_tasks::build(&scenario.task).unwrap();
     (0..scenario.demos.count as u64)
         .map(|i| {
             readerlab_tasks::record(task.as_mut(), Some(100 + i), |task, _| {
@@ -172,7 +172,7 @@ fn copy_dir(from: &Path, to: &Path) {
 fn demonstrations_of_another_size_are_refused_with_both_sizes() {
     let scenario = tiny_scenario();
     let reach = readerlab_scenario::TaskConfig::default_for("sequential-reach").unwrap();
-    let mut task = readerlab_tasks::build(&reach);
+    let mut task = readerlab_tasks::build(&reach).unwrap();
     let wrong = vec![readerlab_tasks::record(task.as_mut(), Some(1), |_, _| vec![0.0, 0.0]).unwrap()];
     let dir = fresh_dir("wrong-demos");
     match Trainer::create(scenario, 0, &dir, &wrong) {

@@ -19,7 +19,7 @@ use std::path::{Path, PathBuf};
 pub use error::ScenarioError;
 pub use overrides::Override;
 pub use learn::{Algorithm, DemoSource, DemosConfig, LearnerConfig, MeanBound, TraceRatio, TrainConfig};
-pub use task::{MountainCarConfig, Placement, SequentialReachConfig, TaskConfig};
+pub use task::{BALL_NAMES, MountainCarConfig, Placement, SequentialReachConfig, SequentialTouchConfig, TaskConfig};
 
 use serde::{Deserialize, Serialize};
 
@@ -81,7 +81,10 @@ impl Scenario {
             Some(other) => return Err(key_error("task", format!("expected a table, found {}", other.type_str()))),
             None => return Err(key_error("task", "missing: a scenario needs a [task] table with a `kind`".into())),
         };
-        let task = TaskConfig::from_table(task_table).map_err(|(k, m)| key_error(&k, m))?;
+        let mut task = TaskConfig::from_table(task_table).map_err(|(k, m)| key_error(&k, m))?;
+        if let TaskConfig::SequentialTouch(touch) = &mut task {
+            resolve_urdf(touch, file).map_err(|m| key_error("task.urdf", m))?;
+        }
         let kind = task.kind();
         let demos_defaults = DemosConfig { count: 0, ..DemosConfig::default() };
         let demos: DemosConfig = resolve(&demos_defaults, document.remove("demos"), "demos").map_err(|(k, m)| key_error(&k, m))?;
@@ -108,6 +111,21 @@ impl Scenario {
     pub fn resolve_path(path: &str) -> PathBuf {
         PathBuf::from(path)
     }
+}
+
+/// Make a relative URDF path relative to the scenario's folder, and check the file is there
+/// (its contents are checked when the task is built).
+fn resolve_urdf(touch: &mut SequentialTouchConfig, file: &Path) -> Result<(), String> {
+    if touch.uses_bundled_urdf() {
+        return Ok(());
+    }
+    let given = PathBuf::from(&touch.urdf);
+    let path = if given.is_absolute() { given } else { file.parent().unwrap_or(Path::new("")).join(given) };
+    if !path.is_file() {
+        return Err(format!("URDF file not found: {} (use \"bundled\" for the model built into readerlab)", path.display()));
+    }
+    touch.urdf = path.to_string_lossy().into_owned();
+    Ok(())
 }
 
 /// Lay the user's table (if any) over `defaults` and deserialize strictly under `prefix`.

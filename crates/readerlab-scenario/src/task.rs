@@ -238,16 +238,177 @@ impl SequentialReachConfig {
     }
 }
 
+/// Every constant of SequentialTouch (TASKS.md section 3): the OP2's arms in rapier3d touching a
+/// red, a green and a blue ball in order. Lengths in metres in the torso frame (`body_link`:
+/// x forward, y left, z up), angles in radians, times in seconds.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SequentialTouchConfig {
+    /// Control steps after which the episode is truncated.
+    pub time_limit: u32,
+    /// Simulated time per control step.
+    pub control_period: f64,
+    /// Physics substep; `control_period` must be a whole number of them.
+    pub substep: f64,
+    /// The robot model: `"bundled"` (the URDF compiled into the program, assets/op2/op2_arms.urdf)
+    /// or a URDF path, relative to the scenario file's folder.
+    pub urdf: String,
+    /// Gravity along −z (m/s²).
+    pub gravity: f64,
+    /// Servo P gain (N·m/rad) and D gain (N·m·s/rad). Torque and speed limits are the URDF's
+    /// `<limit effort velocity>` (MX-28 at 12 V: 2.5 N·m, 5.76 rad/s).
+    pub servo_stiffness: f64,
+    pub servo_damping: f64,
+    /// Velocity-solver iterations per substep.
+    pub solver_iterations: u32,
+    /// Each action element in [-1, 1] moves that servo's goal by at most this per step.
+    pub max_goal_step: f64,
+    /// Joint angles at reset (and the first servo goals), in the action's joint order.
+    pub initial_angles: [f64; 6],
+    /// Rewards for the first, second and third ball touched in order.
+    pub rewards: [f64; 3],
+    pub ball_radius: f64,
+    /// A hand touches a ball when its collider is at most this far from the ball's surface.
+    pub touch_tolerance: f64,
+    /// Random balls are drawn uniformly in the box `ball_region_min..ball_region_max`.
+    pub ball_region_min: [f64; 3],
+    pub ball_region_max: [f64; 3],
+    /// Every pair of ball centres is at least this far apart.
+    pub min_ball_separation: f64,
+    /// A ball is reachable when the FK helper's inverse kinematics brings a hand tip within this
+    /// distance of its centre (inside the joint limits).
+    pub reach_tolerance: f64,
+    /// Arm links collide with the torso and each other (not across a joint).
+    pub self_collision: bool,
+    /// Fixed ball centres (red, green, blue) instead of random ones.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub targets: Option<Vec<[f64; 3]>>,
+}
+
+impl Default for SequentialTouchConfig {
+    fn default() -> Self {
+        SequentialTouchConfig {
+            time_limit: 50,
+            control_period: 0.2,
+            substep: 1.0 / 240.0,
+            urdf: "bundled".into(),
+            gravity: 9.81,
+            servo_stiffness: 10.0,
+            servo_damping: 0.2,
+            solver_iterations: 1,
+            max_goal_step: 0.3,
+            initial_angles: [0.0; 6],
+            rewards: [0.5, 2.0, 1000.0],
+            ball_radius: 0.02,
+            touch_tolerance: 1e-4,
+            ball_region_min: [0.10, -0.22, -0.14],
+            ball_region_max: [0.22, 0.22, 0.08],
+            min_ball_separation: 0.07,
+            reach_tolerance: 0.005,
+            self_collision: true,
+            targets: None,
+        }
+    }
+}
+
+impl SequentialTouchConfig {
+    /// The bundled URDF is meant.
+    pub fn uses_bundled_urdf(&self) -> bool {
+        self.urdf == "bundled"
+    }
+
+    fn validate(&self) -> Result<(), (String, String)> {
+        check(self.time_limit >= 1, "time_limit", "expected at least 1 step".into())?;
+        for (key, value) in [
+            ("control_period", self.control_period),
+            ("substep", self.substep),
+            ("max_goal_step", self.max_goal_step),
+            ("ball_radius", self.ball_radius),
+            ("reach_tolerance", self.reach_tolerance),
+        ] {
+            check(value.is_finite() && value > 0.0, key, format!("expected a positive number, found {value}"))?;
+        }
+        for (key, value) in [
+            ("gravity", self.gravity),
+            ("servo_stiffness", self.servo_stiffness),
+            ("servo_damping", self.servo_damping),
+            ("touch_tolerance", self.touch_tolerance),
+            ("min_ball_separation", self.min_ball_separation),
+        ] {
+            check(value.is_finite() && value >= 0.0, key, format!("expected a number >= 0, found {value}"))?;
+        }
+        check(self.servo_stiffness > 0.0, "servo_stiffness", "expected a positive gain".into())?;
+        check(self.substep <= self.control_period, "substep", format!("expected at most control_period ({})", self.control_period))?;
+        let ratio = self.control_period / self.substep;
+        check(
+            (ratio - ratio.round()).abs() < 1e-6,
+            "substep",
+            format!("control_period ({}) must be a whole number of substeps; {} substeps of {} do not fit", self.control_period, ratio, self.substep),
+        )?;
+        check(ratio.round() <= 100_000.0, "substep", format!("expected at most 100000 substeps per control step, found {}", ratio.round()))?;
+        check((1..=100).contains(&self.solver_iterations), "solver_iterations", format!("expected 1 to 100, found {}", self.solver_iterations))?;
+        check(self.initial_angles.iter().all(|v| v.is_finite()), "initial_angles", "expected six finite angles".into())?;
+        check(self.rewards.iter().all(|r| r.is_finite()), "rewards", "expected three finite numbers".into())?;
+        check(self.ball_region_min.iter().chain(&self.ball_region_max).all(|v| v.is_finite()), "ball_region_min", "expected finite coordinates".into())?;
+        check(
+            (0..3).all(|k| self.ball_region_min[k] <= self.ball_region_max[k]),
+            "ball_region_max",
+            format!("expected every coordinate >= ball_region_min {:?}, found {:?}", self.ball_region_min, self.ball_region_max),
+        )?;
+        check(self.urdf.trim() == self.urdf && !self.urdf.is_empty(), "urdf", format!("expected \"bundled\" or a file path, found {:?}", self.urdf))?;
+        check(
+            self.min_ball_separation >= 2.0 * self.ball_radius,
+            "min_ball_separation",
+            format!("expected at least twice ball_radius ({}) so the balls do not overlap, found {}", 2.0 * self.ball_radius, self.min_ball_separation),
+        )?;
+        match &self.targets {
+            Some(targets) => {
+                check(targets.len() == 3, "targets", format!("expected three [x, y, z] ball centres (red, green, blue), found {}", targets.len()))?;
+                check(targets.iter().flatten().all(|v| v.is_finite()), "targets", "expected finite coordinates".into())?;
+                for i in 0..3 {
+                    for j in i + 1..3 {
+                        let d = distance(targets[i], targets[j]);
+                        check(
+                            d >= self.min_ball_separation,
+                            "targets",
+                            format!("balls {} and {} are {d:.4} m apart, closer than min_ball_separation ({})", BALL_NAMES[i], BALL_NAMES[j], self.min_ball_separation),
+                        )?;
+                    }
+                }
+            }
+            None => {
+                // Three points in a box can be at most its diagonal apart; ask for at most half of
+                // that so rejection sampling needs few draws.
+                let diagonal = distance(self.ball_region_min, self.ball_region_max);
+                check(
+                    self.min_ball_separation <= diagonal / 2.0,
+                    "min_ball_separation",
+                    format!("expected at most {:.4} (half the diagonal of the ball region), found {}", diagonal / 2.0, self.min_ball_separation),
+                )?;
+            }
+        }
+        Ok(())
+    }
+}
+
+/// The balls in the required order.
+pub const BALL_NAMES: [&str; 3] = ["red", "green", "blue"];
+
+fn distance(a: [f64; 3], b: [f64; 3]) -> f64 {
+    ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
+}
+
 /// The `[task]` table: which task, with all its constants.
 #[derive(Clone, Debug, PartialEq)]
 pub enum TaskConfig {
     MountainCarContinuous(MountainCarConfig),
     PoMountainCarContinuous(MountainCarConfig),
     SequentialReach(SequentialReachConfig),
+    SequentialTouch(SequentialTouchConfig),
 }
 
 /// The task kinds a scenario may name.
-pub const KINDS: &[&str] = &["mountain-car-continuous", "po-mountain-car-continuous", "sequential-reach"];
+pub const KINDS: &[&str] = &["mountain-car-continuous", "po-mountain-car-continuous", "sequential-reach", "sequential-touch"];
 
 impl TaskConfig {
     /// The kind as written in `[task] kind`.
@@ -256,6 +417,7 @@ impl TaskConfig {
             TaskConfig::MountainCarContinuous(_) => "mountain-car-continuous",
             TaskConfig::PoMountainCarContinuous(_) => "po-mountain-car-continuous",
             TaskConfig::SequentialReach(_) => "sequential-reach",
+            TaskConfig::SequentialTouch(_) => "sequential-touch",
         }
     }
 
@@ -265,6 +427,7 @@ impl TaskConfig {
             "mountain-car-continuous" => TaskConfig::MountainCarContinuous(MountainCarConfig::gymnasium(999)),
             "po-mountain-car-continuous" => TaskConfig::PoMountainCarContinuous(MountainCarConfig::gymnasium(200)),
             "sequential-reach" => TaskConfig::SequentialReach(SequentialReachConfig::default()),
+            "sequential-touch" => TaskConfig::SequentialTouch(SequentialTouchConfig::default()),
             _ => return None,
         })
     }
@@ -283,6 +446,7 @@ impl TaskConfig {
             TaskConfig::MountainCarContinuous(c) => TaskConfig::MountainCarContinuous(resolve(&c, user, "task")?),
             TaskConfig::PoMountainCarContinuous(c) => TaskConfig::PoMountainCarContinuous(resolve(&c, user, "task")?),
             TaskConfig::SequentialReach(c) => TaskConfig::SequentialReach(resolve(&c, user, "task")?),
+            TaskConfig::SequentialTouch(c) => TaskConfig::SequentialTouch(resolve(&c, user, "task")?),
         };
         config.validate().map_err(|(key, message)| (format!("task.{key}"), message))?;
         Ok(config)
@@ -292,6 +456,7 @@ impl TaskConfig {
         match self {
             TaskConfig::MountainCarContinuous(c) | TaskConfig::PoMountainCarContinuous(c) => c.validate(),
             TaskConfig::SequentialReach(c) => c.validate(),
+            TaskConfig::SequentialTouch(c) => c.validate(),
         }
     }
 
@@ -300,6 +465,7 @@ impl TaskConfig {
         let body = match self {
             TaskConfig::MountainCarContinuous(c) | TaskConfig::PoMountainCarContinuous(c) => toml::Value::try_from(c),
             TaskConfig::SequentialReach(c) => toml::Value::try_from(c),
+            TaskConfig::SequentialTouch(c) => toml::Value::try_from(c),
         };
         let mut table = toml::Table::new();
         table.insert("kind".into(), toml::Value::String(self.kind().into()));

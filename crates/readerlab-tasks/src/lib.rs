@@ -15,6 +15,7 @@
 pub mod mountain_car;
 pub mod seeding;
 pub mod sequential_reach;
+pub mod sequential_touch;
 mod spec;
 pub mod trajectory;
 
@@ -144,18 +145,33 @@ pub const TASK_KINDS: &[(&str, &str)] = &[
     ("mountain-car-continuous", "Gymnasium's MountainCarContinuous-v0, fully observed [x, v], 999 steps"),
     ("po-mountain-car-continuous", "the same car with the velocity hidden, observation [x], 200 steps"),
     ("sequential-reach", "a two-wheeled robot reaching red, green, blue targets in order (2-D), 128 steps"),
+    ("sequential-touch", "the OP2 humanoid's arms (rapier3d) touching red, green, blue balls in order, 50 steps"),
 ];
 
-/// Build the task a scenario describes.
-pub fn build(config: &TaskConfig) -> Box<dyn Task> {
-    match config {
+/// Why a task could not be built from its configuration.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum BuildError {
+    #[error("{0}")]
+    SequentialTouch(#[from] sequential_touch::TouchError),
+}
+
+/// Build the task a scenario describes. Only tasks that load external files (SequentialTouch's
+/// URDF) or check their layout against a model can fail.
+pub fn build(config: &TaskConfig) -> Result<Box<dyn Task>, BuildError> {
+    Ok(match config {
         TaskConfig::MountainCarContinuous(c) => Box::new(mountain_car::MountainCar::new(c.clone(), mountain_car::Observe::PositionAndVelocity)),
         TaskConfig::PoMountainCarContinuous(c) => Box::new(mountain_car::MountainCar::new(c.clone(), mountain_car::Observe::PositionOnly)),
         TaskConfig::SequentialReach(c) => Box::new(sequential_reach::SequentialReach::new(c.clone())),
-    }
+        TaskConfig::SequentialTouch(c) => {
+            let mut task = sequential_touch::SequentialTouch::new(c.clone())?;
+            task.check_region()?;
+            Box::new(task)
+        }
+    })
 }
 
 /// The spec of a task kind with its default configuration (for listings).
 pub fn default_spec(kind: &str) -> Option<TaskSpec> {
-    TaskConfig::default_for(kind).map(|c| build(&c).spec().clone())
+    let config = TaskConfig::default_for(kind)?;
+    build(&config).ok().map(|task| task.spec().clone())
 }

@@ -65,11 +65,16 @@ pub fn run(args: Args) -> CommandResult {
         What::Tasks => {
             for &(kind, _) in readerlab_tasks::TASK_KINDS {
                 let config = TaskConfig::default_for(kind).ok_or_else(|| Failure::internal(format!("no default for {kind}")))?;
-                let rate = steps_per_second(&config, args.seconds);
+                let rate = steps_per_second(&config, args.seconds)?;
+                let limit = config_time_limit(&config)?;
+                // One episode of `time_limit` steps, in milliseconds, at this rate (resets included).
+                let episode_ms = limit as f64 / rate * 1e3;
                 if args.json {
-                    println!("{}", serde_json::json!({"bench": "tasks", "task": kind, "steps_per_second": rate}));
-                } else {
+                    println!("{}", serde_json::json!({"bench": "tasks", "task": kind, "steps_per_second": rate, "episode_ms": episode_ms, "time_limit": limit}));
+                } else if rate >= 1e5 {
                     println!("{kind:<28} {:>8.2} M steps/s", rate / 1e6);
+                } else {
+                    println!("{kind:<28} {:>8.0}   steps/s  ({limit}-step episode {episode_ms:.2} ms)", rate);
                 }
             }
         }
@@ -79,8 +84,8 @@ pub fn run(args: Args) -> CommandResult {
 
 /// Steps per second through the allocation-free API with pre-drawn actions in [-1, 1], resetting
 /// at episode ends, over at least `seconds`.
-fn steps_per_second(config: &TaskConfig, seconds: f64) -> f64 {
-    let mut task = readerlab_tasks::build(config);
+fn steps_per_second(config: &TaskConfig, seconds: f64) -> Result<f64, Failure> {
+    let mut task = readerlab_tasks::build(config).map_err(|e| Failure::internal(format!("{}: {e}", config.kind())))?;
     let spec = task.spec().clone();
     let dim = spec.action.size();
     let mut rng = 0x2545_f491_4f6c_dd1du64;
@@ -107,7 +112,12 @@ fn steps_per_second(config: &TaskConfig, seconds: f64) -> f64 {
         let elapsed = start.elapsed().as_secs_f64();
         if elapsed >= seconds {
             std::hint::black_box(&observation);
-            return steps as f64 / elapsed;
+            return Ok(steps as f64 / elapsed);
         }
     }
+}
+
+fn config_time_limit(config: &TaskConfig) -> Result<u32, Failure> {
+    let task = readerlab_tasks::build(config).map_err(|e| Failure::internal(format!("{}: {e}", config.kind())))?;
+    Ok(task.spec().time_limit)
 }

@@ -42,7 +42,7 @@ pub fn run(args: Args) -> CommandResult {
         (Box::new(BufReader::new(file)), args.actions.display().to_string())
     };
 
-    let mut task = readerlab_tasks::build(&scenario.task);
+    let mut task = readerlab_tasks::build(&scenario.task).map_err(|e| Failure::input(format!("{}: {e}", args.scenario.display())))?;
     let mut out = std::io::stdout().lock();
     let mut observation = task.reset(Some(args.seed));
     writeln!(out, "{}", json!({"t": 0, "obs": observation})).map_err(Failure::output)?;

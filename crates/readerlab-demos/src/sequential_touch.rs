@@ -1,0 +1,57 @@
+//! SequentialTouch demonstrator: reach the balls in order, each with the nearer hand, by
+//! inverse kinematics on the task's rapier-free kinematics.
+
+use nalgebra::Vector3;
+use readerlab_sim::Side;
+use readerlab_tasks::Task;
+use readerlab_tasks::sequential_touch::SequentialTouch;
+
+use crate::Demonstrator;
+
+/// Each step: pick the next ball in order; of the hands that can reach it (inverse kinematics
+/// within the task's `reach_tolerance`), take the one whose tip is nearer now; solve for the
+/// joint angles that put its tip at the ball's centre and move that arm's servo goals towards
+/// them, at `speed` (a fraction of the largest goal step). The other arm returns towards its
+/// initial pose, out of the way.
+#[derive(Clone, Copy, Debug)]
+pub struct Expert {
+    pub speed: f64,
+}
+
+impl Default for Expert {
+    fn default() -> Self {
+        Expert { speed: 1.0 }
+    }
+}
+
+impl Demonstrator for Expert {
+    fn act(&mut self, task: &dyn Task, _observation: &[f32]) -> Vec<f32> {
+        let touch = task.as_any().downcast_ref::<SequentialTouch>().expect("the SequentialTouch demonstrator drives SequentialTouch");
+        let config = touch.config();
+        let goals = touch.goals();
+        let mut desired = config.initial_angles;
+        if let Some(next) = touch.next_ball() {
+            let ball = Vector3::from(touch.balls()[next]);
+            let tips = touch.world().hand_tips();
+            let kinematics = touch.kinematics();
+            let mut best: Option<(f64, Side, [f64; 3])> = None;
+            for side in Side::BOTH {
+                let b = 3 * side.index();
+                let solution = kinematics.solve_ik(side, &ball, &[goals[b], goals[b + 1], goals[b + 2]]);
+                if solution.error > config.reach_tolerance {
+                    continue;
+                }
+                let distance = (tips[side.index()] - ball).norm();
+                if best.is_none_or(|(d, _, _)| distance < d) {
+                    best = Some((distance, side, solution.angles));
+                }
+            }
+            if let Some((_, side, angles)) = best {
+                let b = 3 * side.index();
+                desired[b..b + 3].copy_from_slice(&angles);
+            }
+        }
+        let step = config.max_goal_step * self.speed;
+        (0..6).map(|i| (((desired[i] - goals[i]) / config.max_goal_step).clamp(-step / config.max_goal_step, step / config.max_goal_step)) as f32).collect()
+    }
+}

@@ -1,0 +1,468 @@
+//! The rapier3d world: the torso fixed at the origin of the world (so the world frame *is* the
+//! torso frame), the two arms as one multibody, a servo per joint, three static sensor balls.
+//!
+//! # Servo model
+//!
+//! Each joint is driven by rapier's implicit joint motor in its force-based model: torque
+//! `kp·(s − q) + kd·(ṡ − q̇)`, clamped to the joint's `<limit effort>`, where `s` is the servo's
+//! *setpoint*. The setpoint moves towards the commanded goal by at most `<limit velocity>·dt`
+//! per substep, and `ṡ` is that motion. This is the MX-28's behaviour — a position controller
+//! whose goal is approached at a capped speed and whose output torque saturates — and the
+//! implicit motor stays stable at stiff gains where an explicit PD torque applied by hand at
+//! 1/240 s would not (the forearm's joint-space inertia is ~2.5e-4 kg·m², so a P of 10 N·m/rad
+//! gives ω·dt ≈ 0.85). Viscous damping and dry friction from `<dynamics>` act on every joint.
+//!
+//! # Touch
+//!
+//! A ball is touched by a hand when the hand's collider (every collision shape of the elbow
+//! link: the forearm capsule, whose far pole is the hand tip) is within `touch_tolerance` of
+//! the ball (parry's exact distance between the two shapes, 0 when they overlap). It is tested
+//! after every substep, so a hand that passes through a ball inside a control step touches it.
+//!
+//! # Allocation
+//!
+//! [`ArmWorld::reset`] rebuilds the rapier sets from the model (so every episode starts from
+//! exactly the same solver state, and equal seeds give bit-identical episodes); after that,
+//! [`ArmWorld::step`] and [`ArmWorld::substep`] allocate nothing (checked by a counting
+//! allocator in the tests).
+
+use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion, Vector3};
+use rapier3d::prelude::*;
+use rapier3d_urdf::{UrdfLoaderOptions, UrdfMultibodyOptions, UrdfRobot};
+
+use crate::kinematics::Side;
+use crate::model::{ArmModel, ShapeKind};
+use crate::SimError;
+
+/// Constants of the simulation.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SimConfig {
+    /// Physics substep (s).
+    pub substep: f64,
+    /// Simulated time per control step (s); a whole number of substeps.
+    pub control_period: f64,
+    /// Gravity along −z of the torso frame (m/s²).
+    pub gravity: f64,
+    /// Servo proportional gain (N·m/rad) and derivative gain (N·m·s/rad).
+    pub servo_stiffness: f64,
+    pub servo_damping: f64,
+    /// Velocity-solver iterations per substep.
+    pub solver_iterations: usize,
+    /// Radius of the sensor balls (m).
+    pub ball_radius: f64,
+    /// A hand touches a ball when its collider is at most this far from the ball (m).
+    pub touch_tolerance: f64,
+    /// Arm links collide with the torso and with each other, except across a joint.
+    pub self_collision: bool,
+}
+
+impl Default for SimConfig {
+    fn default() -> Self {
+        SimConfig {
+            substep: 1.0 / 240.0,
+            control_period: 0.2,
+            gravity: 9.81,
+            servo_stiffness: 10.0,
+            servo_damping: 0.2,
+            solver_iterations: 1,
+            ball_radius: 0.02,
+            touch_tolerance: 1e-4,
+            self_collision: true,
+        }
+    }
+}
+
+impl SimConfig {
+    /// Substeps per control step.
+    pub fn substeps_per_step(&self) -> Result<usize, SimError> {
+        let ratio = self.control_period / self.substep;
+        let n = ratio.round();
+        if !(self.substep > 0.0 && self.control_period > 0.0) || (ratio - n).abs() > 1e-6 || n < 1.0 {
+            return Err(SimError::Config(format!(
+                "control_period ({}) must be a whole number of substeps ({}); found {ratio:.6}",
+                self.control_period, self.substep
+            )));
+        }
+        Ok(n as usize)
+    }
+}
+
+/// The rapier state of one episode.
+struct Sets {
+    pipeline: PhysicsPipeline,
+    islands: IslandManager,
+    broad_phase: DefaultBroadPhase,
+    narrow_phase: NarrowPhase,
+    bodies: RigidBodySet,
+    colliders: ColliderSet,
+    impulse_joints: ImpulseJointSet,
+    multibody_joints: MultibodyJointSet,
+    soft_bodies: SoftBodySet,
+    ccd: CCDSolver,
+}
+
+/// The OP2 arms and three sensor balls in rapier.
+pub struct ArmWorld {
+    model: ArmModel,
+    config: SimConfig,
+    template: UrdfRobot,
+    /// Which `template.links` entry is the torso and each joint's child.
+    link_index: [usize; 7],
+    params: IntegrationParameters,
+    substeps: usize,
+    sets: Sets,
+    /// Torso, then each joint's child link.
+    bodies: [RigidBodyHandle; 7],
+    /// The colliders of each link, in [`ArmModel::shapes`] order.
+    link_colliders: [Vec<ColliderHandle>; 7],
+    joints: [MultibodyJointHandle; 6],
+    balls: [ColliderHandle; 3],
+    ball_positions: [Vector3<f64>; 3],
+    goals: [f64; 6],
+    setpoints: [f64; 6],
+    touched: [[bool; 3]; 2],
+    time: f64,
+}
+
+/// Balls start far from the robot until [`ArmWorld::reset`] places them.
+const PARKED: [f64; 3] = [10.0, 0.0, 0.0];
+
+impl ArmWorld {
+    pub fn new(model: ArmModel, config: SimConfig) -> Result<ArmWorld, SimError> {
+        let substeps = config.substeps_per_step()?;
+        for (key, v) in [
+            ("gravity", config.gravity),
+            ("servo_stiffness", config.servo_stiffness),
+            ("servo_damping", config.servo_damping),
+            ("ball_radius", config.ball_radius),
+            ("touch_tolerance", config.touch_tolerance),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(SimError::Config(format!("{key} must be a finite number >= 0, found {v}")));
+            }
+        }
+        if config.ball_radius <= 0.0 || config.solver_iterations == 0 {
+            return Err(SimError::Config("ball_radius must be > 0 and solver_iterations at least 1".into()));
+        }
+        let options = UrdfLoaderOptions {
+            create_colliders_from_collision_shapes: false,
+            make_roots_fixed: true,
+            enable_joint_collisions: false,
+            rigid_body_blueprint: RigidBodyBuilder::dynamic().can_sleep(false),
+            ..UrdfLoaderOptions::default()
+        };
+        let template = UrdfRobot::from_robot(&model.robot, options, std::path::Path::new("."));
+        let mut link_index = [0; 7];
+        let names = std::iter::once(model.root.as_str()).chain(model.joints.iter().map(|j| j.child.as_str()));
+        for (slot, name) in link_index.iter_mut().zip(names) {
+            *slot = template
+                .links
+                .iter()
+                .position(|l| model.robot.links[l.urdf_link_index].name == name)
+                .ok_or_else(|| SimError::Config(format!("link `{name}` has no rigid body (a link needs an <inertial>)")))?;
+        }
+        let mut params = IntegrationParameters { dt: config.substep as Real, ..IntegrationParameters::default() };
+        params.num_solver_iterations = config.solver_iterations;
+        let placeholder = RigidBodyHandle::invalid();
+        let mut world = ArmWorld {
+            model,
+            config,
+            template,
+            link_index,
+            params,
+            substeps,
+            sets: Sets::empty(),
+            bodies: [placeholder; 7],
+            link_colliders: Default::default(),
+            joints: [MultibodyJointHandle::invalid(); 6],
+            balls: [ColliderHandle::invalid(); 3],
+            ball_positions: [Vector3::from(PARKED); 3],
+            goals: [0.0; 6],
+            setpoints: [0.0; 6],
+            touched: [[false; 3]; 2],
+            time: 0.0,
+        };
+        world.reset(&[0.0; 6], &[PARKED; 3])?;
+        Ok(world)
+    }
+
+    pub fn model(&self) -> &ArmModel {
+        &self.model
+    }
+
+    pub fn config(&self) -> &SimConfig {
+        &self.config
+    }
+
+    /// Substeps per control step.
+    pub fn substeps_per_step(&self) -> usize {
+        self.substeps
+    }
+
+    /// Start over: the arms at rest at `angles` (clipped to the limits), the servo goals there
+    /// too, and the balls at `balls` (torso frame).
+    pub fn reset(&mut self, angles: &[f64; 6], balls: &[[f64; 3]; 3]) -> Result<(), SimError> {
+        let limits = self.model.limits();
+        let angles: [f64; 6] = std::array::from_fn(|i| angles[i].clamp(limits[i][0], limits[i][1]));
+        let mut sets = Sets::empty();
+        let handles = self.template.clone().insert_using_multibody_joints(
+            &mut sets.bodies,
+            &mut sets.colliders,
+            &mut sets.multibody_joints,
+            if self.config.self_collision { UrdfMultibodyOptions::empty() } else { UrdfMultibodyOptions::DISABLE_SELF_CONTACTS },
+        );
+        for (k, &li) in self.link_index.iter().enumerate() {
+            let body = handles.links[li].body;
+            self.bodies[k] = body;
+            self.link_colliders[k].clear();
+            for shape in &self.model.shapes[k] {
+                let builder = match shape.kind {
+                    ShapeKind::Box { half_extents: [x, y, z] } => ColliderBuilder::cuboid(x as Real, y as Real, z as Real),
+                    ShapeKind::Capsule { half_height, radius } => ColliderBuilder::capsule_z(half_height as Real, radius as Real),
+                    ShapeKind::Ball { radius } => ColliderBuilder::ball(radius as Real),
+                };
+                // The URDF's inertials carry all the mass; colliders add none.
+                let collider = builder.density(0.0).friction(0.5).position(to_pose(&shape.pose)).build();
+                let handle = sets.colliders.insert_with_parent(collider, body, &mut sets.bodies);
+                self.link_colliders[k].push(handle);
+            }
+        }
+        for (k, joint_name) in self.model.joints.iter().map(|j| &j.name).enumerate() {
+            let joint = handles
+                .joints
+                .iter()
+                .find(|j| j.link2 == self.bodies[k + 1])
+                .and_then(|j| j.joint)
+                .ok_or_else(|| SimError::Config(format!("joint `{joint_name}` did not become a multibody joint")))?;
+            self.joints[k] = joint;
+        }
+        for (k, ball) in balls.iter().enumerate() {
+            let collider = ColliderBuilder::ball(self.config.ball_radius as Real)
+                .sensor(true)
+                .translation(Vector::new(ball[0] as Real, ball[1] as Real, ball[2] as Real))
+                .build();
+            self.balls[k] = sets.colliders.insert(collider);
+            self.ball_positions[k] = Vector3::from(*ball);
+        }
+        self.sets = sets;
+        self.configure_joints(&angles)?;
+        self.goals = angles;
+        self.setpoints = angles;
+        self.time = 0.0;
+        self.touched = self.touching();
+        Ok(())
+    }
+
+    /// Put every joint at its angle with zero velocity, and set its servo, damping and friction.
+    fn configure_joints(&mut self, angles: &[f64; 6]) -> Result<(), SimError> {
+        let (multibody, _) = self.sets.multibody_joints.get_mut(self.joints[0]).ok_or_else(|| SimError::Config("the arm multibody is missing".into()))?;
+        let ndofs = multibody.ndofs();
+        let mut displacement = vec![0.0 as Real; ndofs];
+        for (k, joint) in self.model.joints.iter().enumerate() {
+            let (_, link_id) = self.sets.multibody_joints.get(self.joints[k]).expect("inserted above");
+            let (multibody, _) = self.sets.multibody_joints.get_mut(self.joints[k]).expect("inserted above");
+            let link = multibody.link_mut(link_id).expect("link of this multibody");
+            let dof = link.assembly_id();
+            displacement[dof] = angles[k] as Real - link.joint.coords()[3];
+            let data = &mut link.joint.data;
+            data.set_motor_model(JointAxis::AngX, MotorModel::ForceBased);
+            data.set_motor(JointAxis::AngX, angles[k] as Real, 0.0, self.config.servo_stiffness as Real, self.config.servo_damping as Real);
+            data.set_motor_max_force(JointAxis::AngX, joint.effort as Real);
+            multibody.damping_mut()[dof] = joint.damping as Real;
+            multibody.frictions_mut()[dof] = joint.friction as Real;
+        }
+        let (multibody, _) = self.sets.multibody_joints.get_mut(self.joints[0]).expect("inserted above");
+        multibody.apply_displacements(&displacement);
+        multibody.generalized_velocity_mut().fill(0.0);
+        multibody.forward_kinematics(&self.sets.bodies, false);
+        multibody.update_rigid_bodies(&mut self.sets.bodies, true);
+        // Colliders follow their bodies at the next step; place them now for queries before it.
+        for (k, handles) in self.link_colliders.iter().enumerate() {
+            let body_pose = *self.sets.bodies[self.bodies[k]].position();
+            for &h in handles {
+                let collider = &mut self.sets.colliders[h];
+                let local = *collider.position_wrt_parent().expect("attached");
+                collider.set_position(body_pose * local);
+            }
+        }
+        Ok(())
+    }
+
+    /// Set the servo goals (clipped to the joint limits).
+    pub fn set_goals(&mut self, goals: &[f64; 6]) {
+        let limits = self.model.limits();
+        for i in 0..6 {
+            self.goals[i] = goals[i].clamp(limits[i][0], limits[i][1]);
+        }
+    }
+
+    pub fn goals(&self) -> [f64; 6] {
+        self.goals
+    }
+
+    /// The servos' current setpoints (the goals approached at the speed limit).
+    pub fn setpoints(&self) -> [f64; 6] {
+        self.setpoints
+    }
+
+    /// Simulated seconds since reset.
+    pub fn time(&self) -> f64 {
+        self.time
+    }
+
+    /// One control step: `substeps_per_step` substeps. Returns, for each hand (left, right) and
+    /// ball (red, green, blue), whether they touched at any substep of this step.
+    pub fn step(&mut self) -> [[bool; 3]; 2] {
+        let mut touched = [[false; 3]; 2];
+        for _ in 0..self.substeps {
+            self.substep();
+            for (any, now) in touched.iter_mut().flatten().zip(self.touched.iter().flatten()) {
+                *any |= *now;
+            }
+        }
+        touched
+    }
+
+    /// One physics substep.
+    pub fn substep(&mut self) {
+        let dt = self.config.substep;
+        let s = &mut self.sets;
+        for k in 0..6 {
+            let vmax = self.model.joints[k].velocity;
+            let delta = (self.goals[k] - self.setpoints[k]).clamp(-vmax * dt, vmax * dt);
+            self.setpoints[k] += delta;
+            let (multibody, link_id) = s.multibody_joints.get_mut(self.joints[k]).expect("the arm multibody");
+            let data = &mut multibody.link_mut(link_id).expect("link").joint.data;
+            data.set_motor(JointAxis::AngX, self.setpoints[k] as Real, (delta / dt) as Real, self.config.servo_stiffness as Real, self.config.servo_damping as Real);
+        }
+        s.pipeline.step(
+            Vector::new(0.0, 0.0, -self.config.gravity as Real),
+            &self.params,
+            &mut s.islands,
+            &mut s.broad_phase,
+            &mut s.narrow_phase,
+            &mut s.bodies,
+            &mut s.colliders,
+            &mut s.impulse_joints,
+            &mut s.multibody_joints,
+            &mut s.soft_bodies,
+            &mut s.ccd,
+            &(),
+            &(),
+        );
+        self.time += dt;
+        self.touched = self.touching();
+    }
+
+    /// Whether each hand (left, right) touches each ball (red, green, blue) now.
+    pub fn touching(&self) -> [[bool; 3]; 2] {
+        let mut out = [[false; 3]; 2];
+        for side in Side::BOTH {
+            let k = 3 + 3 * side.index();
+            let body_pose = *self.sets.bodies[self.bodies[k]].position();
+            for &h in &self.link_colliders[k] {
+                let hand = &self.sets.colliders[h];
+                let pose = body_pose * *hand.position_wrt_parent().expect("attached");
+                for (b, &ball) in self.balls.iter().enumerate() {
+                    let ball = &self.sets.colliders[ball];
+                    let d = parry3d::query::distance(&pose, hand.shape(), ball.position(), ball.shape()).map(|d| d.distance).unwrap_or(Real::MAX);
+                    out[side.index()][b] |= d as f64 <= self.config.touch_tolerance;
+                }
+            }
+        }
+        out
+    }
+
+    /// Joint angles (rad) in the task's joint order, as rapier's multibody holds them.
+    pub fn joint_angles(&self) -> [f64; 6] {
+        std::array::from_fn(|k| {
+            let (multibody, link_id) = self.sets.multibody_joints.get(self.joints[k]).expect("the arm multibody");
+            multibody.link(link_id).expect("link").joint.coords()[3] as f64
+        })
+    }
+
+    /// Joint velocities (rad/s).
+    pub fn joint_velocities(&self) -> [f64; 6] {
+        std::array::from_fn(|k| {
+            let (multibody, link_id) = self.sets.multibody_joints.get(self.joints[k]).expect("the arm multibody");
+            let dof = multibody.link(link_id).expect("link").assembly_id();
+            multibody.generalized_velocity()[dof] as f64
+        })
+    }
+
+    /// Poses of the torso and the six arm links (joint order) in the torso frame, from rapier.
+    pub fn link_poses(&self) -> [Isometry3<f64>; 7] {
+        std::array::from_fn(|k| from_pose(self.sets.bodies[self.bodies[k]].position()))
+    }
+
+    /// The hand tips (left, right) in the torso frame, from rapier's elbow-link poses.
+    pub fn hand_tips(&self) -> [Vector3<f64>; 2] {
+        std::array::from_fn(|side| {
+            let pose = from_pose(self.sets.bodies[self.bodies[3 + 3 * side]].position());
+            (pose * nalgebra::Point3::from(self.model.tips[side])).coords
+        })
+    }
+
+    /// Ball centres (red, green, blue) in the torso frame.
+    pub fn ball_positions(&self) -> [Vector3<f64>; 3] {
+        self.ball_positions
+    }
+
+    /// The pose of every collision shape, link by link (as [`ArmModel::shapes`]).
+    pub fn shape_pose(&self, link: usize, shape: usize) -> Isometry3<f64> {
+        let body = from_pose(self.sets.bodies[self.bodies[link]].position());
+        body * self.model.shapes[link][shape].pose
+    }
+
+    /// Pairs of colliders on different links that are in contact now (for self-collision tests):
+    /// `(link a, link b)` with `a < b`, link indices as in [`ArmWorld::link_poses`].
+    pub fn link_contacts(&self) -> Vec<(usize, usize)> {
+        let mut out = Vec::new();
+        let owner = |h: ColliderHandle| self.link_colliders.iter().position(|hs| hs.contains(&h));
+        for pair in self.sets.narrow_phase.contact_pairs() {
+            if !pair.has_any_active_contact() {
+                continue;
+            }
+            if let (Some(a), Some(b)) = (owner(pair.collider1), owner(pair.collider2)) {
+                out.push((a.min(b), a.max(b)));
+            }
+        }
+        out.sort_unstable();
+        out.dedup();
+        out
+    }
+}
+
+impl Sets {
+    fn empty() -> Sets {
+        Sets {
+            pipeline: PhysicsPipeline::new(),
+            islands: IslandManager::new(),
+            broad_phase: DefaultBroadPhase::default(),
+            narrow_phase: NarrowPhase::new(),
+            bodies: RigidBodySet::new(),
+            colliders: ColliderSet::new(),
+            impulse_joints: ImpulseJointSet::new(),
+            multibody_joints: MultibodyJointSet::new(),
+            soft_bodies: SoftBodySet::default(),
+            ccd: CCDSolver::new(),
+        }
+    }
+}
+
+/// nalgebra `f64` pose → rapier pose.
+pub fn to_pose(p: &Isometry3<f64>) -> Pose {
+    let t = p.translation.vector;
+    let q = p.rotation.quaternion().coords; // [x, y, z, w]
+    Pose::from_parts(Vector::new(t.x as Real, t.y as Real, t.z as Real), Rotation::from_xyzw(q.x as Real, q.y as Real, q.z as Real, q.w as Real))
+}
+
+/// rapier pose → nalgebra `f64` pose.
+pub fn from_pose(p: &Pose) -> Isometry3<f64> {
+    let t = p.translation;
+    let q = p.rotation;
+    Isometry3::from_parts(
+        Translation3::new(t.x as f64, t.y as f64, t.z as f64),
+        UnitQuaternion::new_unchecked(Quaternion::new(q.w as f64, q.x as f64, q.y as f64, q.z as f64)),
+    )
+}

@@ -1,0 +1,530 @@
+//! SequentialTouch: the ROBOTIS OP2's two 3-joint arms, simulated in rapier3d
+//! ([`readerlab_sim`]), must touch a red, a green and a blue ball in that order (TASKS.md
+//! section 3). Every constant comes from [`SequentialTouchConfig`].
+//!
+//! # Frames
+//!
+//! Everything is in the torso frame, the reference's `body_link`: origin centred between the
+//! shoulder-pitch axes at their height, x forward, y left, z up. The torso is fixed.
+//!
+//! # Action (6 values)
+//!
+//! In the joint order `l_sho_pitch, l_sho_roll, l_el, r_sho_pitch, r_sho_roll, r_el`. Each
+//! value is clipped to [-1, 1] and moves that servo's goal by `value · max_goal_step`; the goal
+//! is clipped to the joint's limits. The servos then track their goals (speed-limited setpoint,
+//! torque-limited implicit PD; see [`readerlab_sim::world`]) for `control_period` seconds of
+//! simulated time in substeps of `substep`.
+//!
+//! # Observation (24 values)
+//!
+//! The six joint angles as rapier's multibody reports them (same order as the action), then for
+//! each ball (red, green, blue) and each arm (left, right) the ball's centre minus that hand
+//! tip, `[dx, dy, dz]` in the torso frame. The hand tip is the reference's end-effector point of
+//! each lower arm, placed by rapier's link pose. Names: `l_sho_pitch` … `r_el`, then
+//! `red_left_dx`, `red_left_dy`, `red_left_dz`, `red_right_dx`, … `blue_right_dz`.
+//!
+//! # Touches and rewards
+//!
+//! After every physics substep the task asks which hands touch which balls (a hand collider —
+//! the lower-arm capsule — within `touch_tolerance` of a ball; the balls are static sensors and
+//! never move). When the next ball in order is touched by either hand, the stage advances and
+//! the step's reward gains `rewards[stage]` (0.5, 2.0, 1000.0). Touching any other ball gives
+//! nothing. The third touch terminates the episode with success. Several stages can advance in
+//! one control step if the touches happen at successive substeps. `truncated` is set after
+//! `time_limit` steps, independently of `terminated` (Gymnasium's `TimeLimit`).
+//!
+//! # Placement and randomness
+//!
+//! On reset, with `targets` unset, the balls are drawn in the order red, green, blue from the
+//! `seeding::stream(seed, Purpose::Environment)` generator, each uniform in the box
+//! `ball_region_min..ball_region_max` and redrawn until it is at least `min_ball_separation`
+//! from the balls already placed, reachable by at least one hand (the FK helper's inverse
+//! kinematics brings a tip within `reach_tolerance` of the centre, within the joint limits), and
+//! not already touching the arms at the initial pose. With `targets` set, those centres are used
+//! every episode; the task refuses to build if one is unreachable. Fixed targets also reject a
+//! layout whose balls are closer than `min_ball_separation` (scenario validation).
+//!
+//! # Scene snapshot for viewers
+//!
+//! [`SequentialTouch::scene_into`] fills a [`TouchScene`] (and [`SequentialTouch::scene`]
+//! returns a new one): every collision shape of every link in the torso frame (its link and
+//! shape names, [`SceneShapeKind`], translation and rotation quaternion `[x, y, z, w]`), the
+//! three balls (centre, radius, colour index 0 red / 1 green / 2 blue, touched in order yet) and
+//! both hand tips. Filling an existing scene reuses its vector; names are shared `Arc<str>`, so a
+//! refresh does not allocate.
+
+use std::any::Any;
+use std::path::Path;
+use std::sync::Arc;
+
+use nalgebra::Vector3;
+use rand::RngExt;
+use readerlab_scenario::{BALL_NAMES, SequentialTouchConfig};
+use readerlab_sim::model::JOINT_NAMES;
+use readerlab_sim::{ArmModel, ArmWorld, Kinematics, ShapeKind, Side, SimConfig, SimError};
+
+use crate::seeding::{self, Purpose, Rng};
+use crate::{BoxSpec, StepInfo, StepOutcome, Task, TaskSpec};
+
+/// The number of observation elements.
+pub const OBSERVATION_SIZE: usize = 24;
+
+/// Observation element names, in order.
+pub fn observation_names() -> Vec<String> {
+    let mut names: Vec<String> = JOINT_NAMES.iter().map(|n| n.to_string()).collect();
+    for ball in BALL_NAMES {
+        for side in Side::BOTH {
+            for axis in ["dx", "dy", "dz"] {
+                names.push(format!("{ball}_{}_{axis}", side.name()));
+            }
+        }
+    }
+    names
+}
+
+/// Draws of one ball before the whole layout is redrawn, and redraws before reset gives up.
+const PLACEMENT_ATTEMPTS: usize = 2_000;
+const LAYOUT_RESTARTS: usize = 50;
+
+/// A shape in the scene snapshot.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum SceneShapeKind {
+    Box { half_extents: [f32; 3] },
+    /// Along the shape's local z axis.
+    Capsule { half_height: f32, radius: f32 },
+    Ball { radius: f32 },
+}
+
+/// One collision shape of one link, posed in the torso frame.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SceneShape {
+    pub link: Arc<str>,
+    pub name: Arc<str>,
+    pub kind: SceneShapeKind,
+    pub translation: [f32; 3],
+    /// Unit quaternion `[x, y, z, w]`.
+    pub rotation: [f32; 4],
+}
+
+/// One sensor ball.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SceneBall {
+    pub position: [f32; 3],
+    pub radius: f32,
+    /// 0 red, 1 green, 2 blue (also the required order).
+    pub colour: usize,
+    /// Touched in order during this episode.
+    pub touched: bool,
+}
+
+/// A snapshot of the scene for drawing (torso frame, metres).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct TouchScene {
+    pub shapes: Vec<SceneShape>,
+    pub balls: Vec<SceneBall>,
+    /// Left, right.
+    pub hand_tips: [[f32; 3]; 2],
+}
+
+/// Why the task could not be built.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum TouchError {
+    #[error("{0}")]
+    Sim(#[from] SimError),
+    #[error("task.targets: the {ball} ball at {position:?} is out of reach: the nearest hand tip gets {error:.4} m from it (task.reach_tolerance is {tolerance})")]
+    Unreachable { ball: &'static str, position: [f64; 3], error: f64, tolerance: f64 },
+    #[error("task.targets: the {ball} ball at {position:?} already touches the {side} arm at the initial pose")]
+    TouchingAtStart { ball: &'static str, position: [f64; 3], side: &'static str },
+    #[error("task.initial_angles: {0}")]
+    InitialAngles(String),
+    #[error("task.ball_region_min/max: could not place three balls {separation} m apart that a hand can reach in this region after {attempts} draws")]
+    Placement { separation: f64, attempts: usize },
+}
+
+/// The sequential touching task.
+pub struct SequentialTouch {
+    config: SequentialTouchConfig,
+    spec: TaskSpec,
+    world: ArmWorld,
+    kinematics: Kinematics,
+    rng: Rng,
+    balls: [[f64; 3]; 3],
+    link_names: [Arc<str>; 7],
+    shape_names: [Vec<Arc<str>>; 7],
+    stage: usize,
+    elapsed: u32,
+    /// Left, right hand touching red, green, blue after the last step.
+    touching: [[bool; 3]; 2],
+    running: bool,
+}
+
+impl SequentialTouch {
+    /// Build the task: read the URDF (the bundled one or `config.urdf`, a path already resolved
+    /// against the scenario's folder), build the world, check fixed targets.
+    pub fn new(config: SequentialTouchConfig) -> Result<SequentialTouch, TouchError> {
+        let model = if config.uses_bundled_urdf() { ArmModel::bundled() } else { ArmModel::from_urdf_file(Path::new(&config.urdf))? };
+        SequentialTouch::with_model(config, model)
+    }
+
+    /// Build the task on an already loaded model.
+    pub fn with_model(config: SequentialTouchConfig, model: ArmModel) -> Result<SequentialTouch, TouchError> {
+        let limits = model.limits();
+        for (i, q) in config.initial_angles.iter().enumerate() {
+            let [lo, hi] = limits[i];
+            if !(lo..=hi).contains(q) {
+                return Err(TouchError::InitialAngles(format!("{} = {q} is outside the joint's limits [{lo}, {hi}]", JOINT_NAMES[i])));
+            }
+        }
+        let sim = SimConfig {
+            substep: config.substep,
+            control_period: config.control_period,
+            gravity: config.gravity,
+            servo_stiffness: config.servo_stiffness,
+            servo_damping: config.servo_damping,
+            solver_iterations: config.solver_iterations as usize,
+            ball_radius: config.ball_radius,
+            touch_tolerance: config.touch_tolerance,
+            self_collision: config.self_collision,
+        };
+        let kinematics = Kinematics::new(&model);
+        let link_names: [Arc<str>; 7] = std::array::from_fn(|k| Arc::from(if k == 0 { model.root.as_str() } else { model.joints[k - 1].child.as_str() }));
+        let shape_names: [Vec<Arc<str>>; 7] = std::array::from_fn(|k| model.shapes[k].iter().map(|s| Arc::from(s.name.as_str())).collect());
+        let world = ArmWorld::new(model, sim)?;
+
+        let names = observation_names();
+        let mut elements: Vec<(&str, f32, f32)> = Vec::with_capacity(OBSERVATION_SIZE);
+        for (i, name) in names.iter().enumerate() {
+            // Joints may overshoot their limits slightly under load; relative coordinates stay
+            // within the arm's reach plus the ball region, well inside ±1 m.
+            let (lo, hi) = if i < 6 { ((limits[i][0] - 0.1) as f32, (limits[i][1] + 0.1) as f32) } else { (-1.0, 1.0) };
+            elements.push((name, lo, hi));
+        }
+        let actions: Vec<(&str, f32, f32)> = JOINT_NAMES.iter().map(|n| (*n, -1.0, 1.0)).collect();
+        let spec = TaskSpec {
+            name: "sequential-touch",
+            observation: BoxSpec::new(&elements),
+            action: BoxSpec::new(&actions),
+            time_limit: config.time_limit,
+            control_period: config.control_period,
+        };
+        let mut task = SequentialTouch {
+            config,
+            spec,
+            world,
+            kinematics,
+            rng: seeding::stream(0, Purpose::Environment),
+            balls: [[0.0; 3]; 3],
+            link_names,
+            shape_names,
+            stage: 0,
+            elapsed: 0,
+            touching: [[false; 3]; 2],
+            running: false,
+        };
+        if let Some(targets) = task.config.targets.clone() {
+            for (k, t) in targets.iter().enumerate() {
+                let (error, _) = task.nearest_reach(t);
+                if error > task.config.reach_tolerance {
+                    return Err(TouchError::Unreachable { ball: BALL_NAMES[k], position: *t, error, tolerance: task.config.reach_tolerance });
+                }
+            }
+            let balls = [targets[0], targets[1], targets[2]];
+            task.place(&balls)?;
+            for side in Side::BOTH {
+                if let Some(b) = (0..3).find(|&b| task.touching[side.index()][b]) {
+                    return Err(TouchError::TouchingAtStart { ball: BALL_NAMES[b], position: balls[b], side: side.name() });
+                }
+            }
+        }
+        Ok(task)
+    }
+
+    pub fn config(&self) -> &SequentialTouchConfig {
+        &self.config
+    }
+
+    /// The simulation (for tests and viewers).
+    pub fn world(&self) -> &ArmWorld {
+        &self.world
+    }
+
+    /// The rapier-free kinematics of the same model.
+    pub fn kinematics(&self) -> &Kinematics {
+        &self.kinematics
+    }
+
+    /// Ball centres (red, green, blue), torso frame.
+    pub fn balls(&self) -> [[f64; 3]; 3] {
+        self.balls
+    }
+
+    /// Balls touched in order so far (0 to 3).
+    pub fn stage(&self) -> usize {
+        self.stage
+    }
+
+    /// The ball to touch next (0 red, 1 green, 2 blue), or `None` when all are.
+    pub fn next_ball(&self) -> Option<usize> {
+        (self.stage < 3).then_some(self.stage)
+    }
+
+    pub fn elapsed(&self) -> u32 {
+        self.elapsed
+    }
+
+    /// Which hand (left, right) touches which ball at the end of the last step.
+    pub fn touching(&self) -> [[bool; 3]; 2] {
+        self.touching
+    }
+
+    /// The current servo goals.
+    pub fn goals(&self) -> [f64; 6] {
+        self.world.goals()
+    }
+
+    /// The smallest distance a hand tip can get to `point` within the joint limits, and that hand.
+    pub fn nearest_reach(&self, point: &[f64; 3]) -> (f64, Side) {
+        let target = Vector3::from(*point);
+        let mut best = (f64::INFINITY, Side::Left);
+        for side in Side::BOTH {
+            let q = self.config.initial_angles;
+            let start = [q[3 * side.index()], q[3 * side.index() + 1], q[3 * side.index() + 2]];
+            let solution = self.kinematics.solve_ik(side, &target, &start);
+            if solution.error < best.0 {
+                best = (solution.error, side);
+            }
+        }
+        best
+    }
+
+    /// Start a fresh episode with these ball centres (the generator is not touched).
+    pub fn set_layout(&mut self, balls: &[[f64; 3]; 3]) -> Result<(), TouchError> {
+        self.place(balls)
+    }
+
+    fn place(&mut self, balls: &[[f64; 3]; 3]) -> Result<(), TouchError> {
+        self.world.reset(&self.config.initial_angles, balls)?;
+        self.balls = *balls;
+        self.stage = 0;
+        self.elapsed = 0;
+        self.touching = self.world.touching();
+        self.running = true;
+        Ok(())
+    }
+
+    fn draw_layout(&mut self) -> [[f64; 3]; 3] {
+        let (lo, hi) = (self.config.ball_region_min, self.config.ball_region_max);
+        let sep2 = self.config.min_ball_separation.powi(2);
+        for _ in 0..LAYOUT_RESTARTS {
+            let mut balls = [[0.0; 3]; 3];
+            let mut placed = 0;
+            'ball: while placed < 3 {
+                for _ in 0..PLACEMENT_ATTEMPTS {
+                    let u: [f64; 3] = std::array::from_fn(|_| self.rng.random::<f64>());
+                    let p: [f64; 3] = std::array::from_fn(|k| lo[k] + u[k] * (hi[k] - lo[k]));
+                    let apart = balls[..placed].iter().all(|o| (0..3).map(|k| (o[k] - p[k]).powi(2)).sum::<f64>() >= sep2);
+                    if apart && self.nearest_reach(&p).0 <= self.config.reach_tolerance && !self.touches_start_pose(&p) {
+                        balls[placed] = p;
+                        placed += 1;
+                        continue 'ball;
+                    }
+                }
+                break;
+            }
+            if placed == 3 {
+                return balls;
+            }
+        }
+        // Reset cannot return an error (Gymnasium's reset does not fail); a region this poor is
+        // refused by `check_region` when the task is built from a scenario.
+        panic!("{}", TouchError::Placement { separation: self.config.min_ball_separation, attempts: PLACEMENT_ATTEMPTS * LAYOUT_RESTARTS });
+    }
+
+    /// Whether a ball at `p` would touch an arm link in the initial pose (FK, no rapier: the
+    /// distance from the ball centre to every arm capsule's segment or box).
+    fn touches_start_pose(&self, p: &[f64; 3]) -> bool {
+        let poses = self.kinematics.link_poses(&self.config.initial_angles);
+        let centre = nalgebra::Point3::from(*p);
+        let reach = self.config.ball_radius + self.config.touch_tolerance;
+        for (k, pose) in poses.iter().enumerate() {
+            for shape in &self.world.model().shapes[k + 1] {
+                let local = (pose * shape.pose).inverse() * centre;
+                let d = match shape.kind {
+                    ShapeKind::Capsule { half_height, radius } => {
+                        let z = local.z.clamp(-half_height, half_height);
+                        (local.coords - Vector3::new(0.0, 0.0, z)).norm() - radius
+                    }
+                    ShapeKind::Ball { radius } => local.coords.norm() - radius,
+                    ShapeKind::Box { half_extents: h } => {
+                        let outside = Vector3::new((local.x.abs() - h[0]).max(0.0), (local.y.abs() - h[1]).max(0.0), (local.z.abs() - h[2]).max(0.0));
+                        outside.norm()
+                    }
+                };
+                if d <= reach {
+                    return true;
+                }
+            }
+        }
+        false
+    }
+
+    /// Check that random placement can succeed: draw a few layouts from a scratch generator.
+    /// Used when a task is built from a scenario, so a poor region is an error there, not a
+    /// panic at reset.
+    pub fn check_region(&mut self) -> Result<(), TouchError> {
+        if self.config.targets.is_some() {
+            return Ok(());
+        }
+        let saved = self.rng.clone();
+        let (lo, hi) = (self.config.ball_region_min, self.config.ball_region_max);
+        let mut ok = 0;
+        let tries = 400;
+        for _ in 0..tries {
+            let u: [f64; 3] = std::array::from_fn(|_| self.rng.random::<f64>());
+            let p: [f64; 3] = std::array::from_fn(|k| lo[k] + u[k] * (hi[k] - lo[k]));
+            if self.nearest_reach(&p).0 <= self.config.reach_tolerance && !self.touches_start_pose(&p) {
+                ok += 1;
+            }
+        }
+        self.rng = saved;
+        // With under 2% of the region usable, placement would need hundreds of draws per ball.
+        if ok * 50 < tries {
+            return Err(TouchError::Placement { separation: self.config.min_ball_separation, attempts: tries });
+        }
+        Ok(())
+    }
+
+    /// Write the current observation.
+    pub fn observe_into(&self, observation: &mut [f32]) {
+        let len = observation.len();
+        let obs: &mut [f32; OBSERVATION_SIZE] = observation
+            .try_into()
+            .unwrap_or_else(|_| panic!("sequential-touch writes {OBSERVATION_SIZE} observation values, the buffer holds {len}"));
+        let angles = self.world.joint_angles();
+        for i in 0..6 {
+            obs[i] = angles[i] as f32;
+        }
+        let tips = self.world.hand_tips();
+        for (b, ball) in self.balls.iter().enumerate() {
+            for side in 0..2 {
+                for k in 0..3 {
+                    obs[6 + 6 * b + 3 * side + k] = (ball[k] - tips[side][k]) as f32;
+                }
+            }
+        }
+    }
+
+    /// The scene now, as a new snapshot.
+    pub fn scene(&self) -> TouchScene {
+        let mut scene = TouchScene::default();
+        self.scene_into(&mut scene);
+        scene
+    }
+
+    /// Fill `scene` with the scene now, reusing its vectors.
+    pub fn scene_into(&self, scene: &mut TouchScene) {
+        scene.shapes.clear();
+        let model = self.world.model();
+        for (link, shapes) in model.shapes.iter().enumerate() {
+            for (k, shape) in shapes.iter().enumerate() {
+                let pose = self.world.shape_pose(link, k);
+                let t = pose.translation.vector;
+                let q = pose.rotation.quaternion().coords;
+                let kind = match shape.kind {
+                    ShapeKind::Box { half_extents: h } => SceneShapeKind::Box { half_extents: [h[0] as f32, h[1] as f32, h[2] as f32] },
+                    ShapeKind::Capsule { half_height, radius } => SceneShapeKind::Capsule { half_height: half_height as f32, radius: radius as f32 },
+                    ShapeKind::Ball { radius } => SceneShapeKind::Ball { radius: radius as f32 },
+                };
+                scene.shapes.push(SceneShape {
+                    link: self.link_names[link].clone(),
+                    name: self.shape_names[link][k].clone(),
+                    kind,
+                    translation: [t.x as f32, t.y as f32, t.z as f32],
+                    rotation: [q.x as f32, q.y as f32, q.z as f32, q.w as f32],
+                });
+            }
+        }
+        scene.balls.clear();
+        for (b, p) in self.balls.iter().enumerate() {
+            scene.balls.push(SceneBall {
+                position: [p[0] as f32, p[1] as f32, p[2] as f32],
+                radius: self.config.ball_radius as f32,
+                colour: b,
+                touched: b < self.stage,
+            });
+        }
+        let tips = self.world.hand_tips();
+        scene.hand_tips = std::array::from_fn(|s| [tips[s].x as f32, tips[s].y as f32, tips[s].z as f32]);
+    }
+}
+
+impl Task for SequentialTouch {
+    fn spec(&self) -> &TaskSpec {
+        &self.spec
+    }
+
+    fn reset_into(&mut self, seed: Option<u64>, observation: &mut [f32]) {
+        if let Some(seed) = seed {
+            self.rng = seeding::stream(seed, Purpose::Environment);
+        }
+        let balls = match &self.config.targets {
+            Some(t) => [t[0], t[1], t[2]],
+            None => self.draw_layout(),
+        };
+        // The model and constants were accepted when the world was built; rebuilding it from
+        // them cannot fail.
+        self.place(&balls).unwrap_or_else(|e| panic!("sequential-touch reset: {e}"));
+        self.observe_into(observation);
+    }
+
+    fn advance(&mut self, action: &[f32], observation: &mut [f32]) -> StepOutcome {
+        let step = self.config.max_goal_step;
+        let goals = self.world.goals();
+        let next: [f64; 6] = std::array::from_fn(|i| goals[i] + step * (action[i] as f64).clamp(-1.0, 1.0));
+        self.world.set_goals(&next);
+        let mut reward = 0.0;
+        for _ in 0..self.world.substeps_per_step() {
+            self.world.substep();
+            let touching = self.world.touching();
+            if self.stage < 3 && (touching[0][self.stage] || touching[1][self.stage]) {
+                reward += self.config.rewards[self.stage];
+                self.stage += 1;
+            }
+        }
+        self.touching = self.world.touching();
+        self.elapsed += 1;
+        let terminated = self.stage == 3;
+        let truncated = self.elapsed >= self.config.time_limit;
+        self.running = !(terminated || truncated);
+        self.observe_into(observation);
+        StepOutcome { reward, terminated, truncated, info: StepInfo { success: terminated, stage: self.stage as u32 } }
+    }
+
+    fn episode_over(&self) -> bool {
+        !self.running
+    }
+
+    fn extras(&self) -> Vec<(&'static str, f64)> {
+        let tips = self.world.hand_tips();
+        let t = |side: usize, ball: usize| if self.touching[side][ball] { 1.0 } else { 0.0 };
+        vec![
+            ("stage", self.stage as f64),
+            ("left_touch_red", t(0, 0)),
+            ("left_touch_green", t(0, 1)),
+            ("left_touch_blue", t(0, 2)),
+            ("right_touch_red", t(1, 0)),
+            ("right_touch_green", t(1, 1)),
+            ("right_touch_blue", t(1, 2)),
+            ("left_tip_x", tips[0].x),
+            ("left_tip_y", tips[0].y),
+            ("left_tip_z", tips[0].z),
+            ("right_tip_x", tips[1].x),
+            ("right_tip_y", tips[1].y),
+            ("right_tip_z", tips[1].z),
+        ]
+    }
+
+    fn as_any(&self) -> &dyn Any {
+        self
+    }
+}
