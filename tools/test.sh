@@ -6,6 +6,11 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 python=$(tools/python-env.sh)
 export READERLAB_PYTHON="$python"
+# The experiment reports' plots need a TrueType font at run time (DejaVu Sans).
+if [ ! -f /usr/share/fonts/truetype/dejavu/DejaVuSans.ttf ] && [ -z "${READERLAB_FONT:-}" ] && [ "$(id -u)" = 0 ] && command -v apt-get > /dev/null; then
+  DEBIAN_FRONTEND=noninteractive apt-get install -y -q fonts-dejavu-core > /dev/null \
+    || { apt-get update -q > /dev/null && DEBIAN_FRONTEND=noninteractive apt-get install -y -q fonts-dejavu-core > /dev/null; }
+fi
 cargo test --workspace --locked "$@"
 # The OP2 arm model against the reference kinematics (when the reference is beside the checkout).
 if [ -f ../shared/reference/op2/op2_arm_kinematics.json ]; then
