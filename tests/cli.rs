@@ -54,7 +54,7 @@ fn tasks_lists_every_task_with_names_and_sizes() {
     assert!(output.status.success(), "{}", stderr(&output));
     let tasks = stdout_lines(&output);
     let kinds: Vec<&str> = tasks.iter().map(|t| t["kind"].as_str().unwrap()).collect();
-    assert_eq!(kinds, ["mountain-car-continuous", "po-mountain-car-continuous", "sequential-reach"]);
+    assert_eq!(kinds, ["mountain-car-continuous", "po-mountain-car-continuous", "sequential-reach", "sequential-touch"]);
     assert_eq!(tasks[1]["observation"], serde_json::json!(["position"]));
     assert_eq!(tasks[2]["observation"].as_array().unwrap().len(), 12);
     assert_eq!(tasks[2]["action"].as_array().unwrap().len(), 2);
@@ -112,6 +112,42 @@ fn rollout_reads_an_actions_file_for_sequential_reach() {
     assert_eq!(lines.len(), 3);
     assert_eq!(lines[1]["obs"].as_array().unwrap().len(), 12);
     assert!(lines[2]["info"].get("stage").is_some());
+}
+
+#[test]
+fn tasks_lists_sequential_touch_with_its_observation_names() {
+    let output = readerlab(&["tasks", "--json"], "");
+    assert!(output.status.success(), "{}", stderr(&output));
+    let touch = stdout_lines(&output).into_iter().find(|t| t["kind"] == "sequential-touch").expect("sequential-touch is listed");
+    let names: Vec<&str> = touch["observation"].as_array().unwrap().iter().map(|v| v.as_str().unwrap()).collect();
+    assert_eq!(names.len(), 24);
+    assert_eq!(names[..7], ["l_sho_pitch", "l_sho_roll", "l_el", "r_sho_pitch", "r_sho_roll", "r_el", "red_left_dx"]);
+    assert_eq!(names[23], "blue_right_dz");
+    assert_eq!(touch["action"].as_array().unwrap().len(), 6);
+    assert_eq!(touch["time_limit"], 50);
+}
+
+#[test]
+fn rollout_runs_sequential_touch_from_an_actions_file() {
+    let actions = temp_file("touch.jsonl", "[1, 0, 0, 0, 0, 0]\n[0.5, -0.5, 0.2, -1, 0.3, 0]\n[0, 0, 0, 0, 0, 0]\n");
+    let run = || readerlab(&["rollout", "--scenario", "scenarios/sequential_touch.toml", "--seed", "0", "--actions", actions.to_str().unwrap()], "");
+    let output = run();
+    assert!(output.status.success(), "{}", stderr(&output));
+    let lines = stdout_lines(&output);
+    assert_eq!(lines.len(), 4);
+    for line in &lines {
+        assert_eq!(line["obs"].as_array().unwrap().len(), 24);
+    }
+    assert!(lines[3]["info"].get("stage").is_some());
+    assert!(lines[3]["info"].get("left_tip_x").is_some());
+    // Reproducible: the same seed and actions print the same lines.
+    assert_eq!(stdout_lines(&run()), lines);
+}
+
+#[test]
+fn sequential_touch_with_a_missing_urdf_is_an_input_error() {
+    let output = readerlab(&["rollout", "--scenario", "scenarios/sequential_touch.toml", "--set", "task.urdf=\"missing.urdf\"", "--actions", "-"], "");
+    assert_input_error(&output, &["task.urdf", "missing.urdf", "not found"]);
 }
 
 #[test]

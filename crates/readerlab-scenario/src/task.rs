@@ -295,7 +295,7 @@ impl Default for SequentialTouchConfig {
             gravity: 9.81,
             servo_stiffness: 10.0,
             servo_damping: 0.2,
-            solver_iterations: 1,
+            solver_iterations: 2,
             max_goal_step: 0.3,
             initial_angles: [0.0; 6],
             rewards: [0.5, 2.0, 1000.0],

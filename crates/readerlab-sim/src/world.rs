@@ -64,7 +64,7 @@ impl Default for SimConfig {
             gravity: 9.81,
             servo_stiffness: 10.0,
             servo_damping: 0.2,
-            solver_iterations: 1,
+            solver_iterations: 2,
             ball_radius: 0.02,
             touch_tolerance: 1e-4,
             self_collision: true,
@@ -123,6 +123,9 @@ pub struct ArmWorld {
     touched: [[bool; 3]; 2],
     time: f64,
 }
+
+/// Shapes this close count as in contact in [`ArmWorld::link_contacts`] (m).
+pub const CONTACT_GAP: f64 = 0.003;
 
 /// Balls start far from the robot until [`ArmWorld::reset`] places them.
 const PARKED: [f64; 3] = [10.0, 0.0, 0.0];
@@ -414,21 +417,32 @@ impl ArmWorld {
         body * self.model.shapes[link][shape].pose
     }
 
-    /// Pairs of colliders on different links that are in contact now (for self-collision tests):
-    /// `(link a, link b)` with `a < b`, link indices as in [`ArmWorld::link_poses`].
+    /// Pairs of links, not joined by a joint, whose collision shapes are in contact now: within
+    /// `CONTACT_GAP` by parry's exact distance (rapier's soft contacts hold shapes apart by up to
+    /// about its prediction distance). `(a, b)` with `a < b`, link indices as in
+    /// [`ArmWorld::link_poses`].
     pub fn link_contacts(&self) -> Vec<(usize, usize)> {
+        // Joint-connected links (torso–shoulder, shoulder–upper arm, upper arm–forearm) may touch.
+        const ADJACENT: [(usize, usize); 6] = [(0, 1), (1, 2), (2, 3), (0, 4), (4, 5), (5, 6)];
         let mut out = Vec::new();
-        let owner = |h: ColliderHandle| self.link_colliders.iter().position(|hs| hs.contains(&h));
-        for pair in self.sets.narrow_phase.contact_pairs() {
-            if !pair.has_any_active_contact() {
-                continue;
-            }
-            if let (Some(a), Some(b)) = (owner(pair.collider1), owner(pair.collider2)) {
-                out.push((a.min(b), a.max(b)));
+        for a in 0..7 {
+            for b in a + 1..7 {
+                if ADJACENT.contains(&(a, b)) {
+                    continue;
+                }
+                let overlap = self.link_colliders[a].iter().any(|&ha| {
+                    self.link_colliders[b].iter().any(|&hb| {
+                        let (ca, cb) = (&self.sets.colliders[ha], &self.sets.colliders[hb]);
+                        let pa = *self.sets.bodies[self.bodies[a]].position() * *ca.position_wrt_parent().expect("attached");
+                        let pb = *self.sets.bodies[self.bodies[b]].position() * *cb.position_wrt_parent().expect("attached");
+                        parry3d::query::distance(&pa, ca.shape(), &pb, cb.shape()).map(|d| d.distance as f64 <= CONTACT_GAP).unwrap_or(false)
+                    })
+                });
+                if overlap {
+                    out.push((a, b));
+                }
             }
         }
-        out.sort_unstable();
-        out.dedup();
         out
     }
 }

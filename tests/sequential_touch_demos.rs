@@ -1,0 +1,41 @@
+//! The SequentialTouch demonstrators: the expert succeeds in at least 95% of 200 seeded
+//! episodes; the sub-optimal one is slower.
+
+use readerlab_scenario::{DemoSource, DemosConfig, SequentialTouchConfig, TaskConfig};
+use readerlab_tasks::sequential_touch::SequentialTouch;
+
+fn success_rate(source: DemoSource, episodes: u64) -> (f64, f64) {
+    let config = TaskConfig::SequentialTouch(SequentialTouchConfig::default());
+    let demos = DemosConfig { source, count: episodes as u32, ..DemosConfig::default() };
+    let set = readerlab_demos::record_set(&config, &demos).unwrap();
+    let successes = set.iter().filter(|t| t.terminated).count();
+    let mean_length = set.iter().map(|t| t.rewards.len()).sum::<usize>() as f64 / set.len() as f64;
+    (successes as f64 / set.len() as f64, mean_length)
+}
+
+#[test]
+fn expert_succeeds_in_at_least_95_percent_of_200_episodes() {
+    let (rate, length) = success_rate(DemoSource::Scripted, 200);
+    eprintln!("expert: {:.1}% of 200 episodes, mean length {length:.1} steps", rate * 100.0);
+    assert!(rate >= 0.95, "expert success rate {rate}");
+}
+
+#[test]
+fn suboptimal_demonstrator_is_slower_than_the_expert() {
+    let (expert_rate, expert_length) = success_rate(DemoSource::Scripted, 20);
+    let (rate, length) = success_rate(DemoSource::Suboptimal, 20);
+    eprintln!("suboptimal: {:.0}% of 20, mean length {length:.1} (expert {:.0}%, {expert_length:.1})", rate * 100.0, expert_rate * 100.0);
+    assert!(length > expert_length);
+}
+
+#[test]
+fn expert_touches_a_fixed_layout_in_order() {
+    let targets = vec![[0.16, 0.12, -0.06], [0.18, -0.12, -0.04], [0.15, 0.1, 0.02]];
+    let config = SequentialTouchConfig { targets: Some(targets), ..SequentialTouchConfig::default() };
+    let demos = DemosConfig { count: 1, ..DemosConfig::default() };
+    let set = readerlab_demos::record_set(&TaskConfig::SequentialTouch(config.clone()), &demos).unwrap();
+    let rewards: Vec<f64> = set[0].rewards.iter().copied().filter(|r| *r != 0.0).collect();
+    assert_eq!(rewards, [0.5, 2.0, 1000.0]);
+    assert!(set[0].terminated);
+    let _ = SequentialTouch::new(config).unwrap();
+}
