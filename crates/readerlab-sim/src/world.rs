@@ -1,5 +1,6 @@
 //! The rapier3d world: the torso fixed at the origin of the world (so the world frame *is* the
-//! torso frame), the two arms as one multibody, a servo per joint, three static sensor balls.
+//! torso frame), each arm a multibody on a fixed anchor there, a servo per joint, three static
+//! sensor balls.
 //!
 //! # Servo model
 //!
@@ -28,7 +29,7 @@
 
 use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion, Vector3};
 use rapier3d::prelude::*;
-use rapier3d_urdf::{UrdfLoaderOptions, UrdfMultibodyOptions, UrdfRobot};
+use rapier3d_urdf::{UrdfLoaderOptions, UrdfRobot};
 
 use crate::kinematics::Side;
 use crate::model::{ArmModel, ShapeKind};
@@ -208,15 +209,45 @@ impl ArmWorld {
         let limits = self.model.limits();
         let angles: [f64; 6] = std::array::from_fn(|i| angles[i].clamp(limits[i][0], limits[i][1]));
         let mut sets = Sets::empty();
-        let handles = self.template.clone().insert_using_multibody_joints(
-            &mut sets.bodies,
-            &mut sets.colliders,
-            &mut sets.multibody_joints,
-            if self.config.self_collision { UrdfMultibodyOptions::empty() } else { UrdfMultibodyOptions::DISABLE_SELF_CONTACTS },
-        );
+        // One multibody per arm, each rooted at its own fixed anchor at the torso's pose: the
+        // arms are independent chains, and two 3-DoF multibodies cost rapier far less than one
+        // 6-DoF multibody (mass matrix and a factorisation solve per joint constraint). The
+        // torso is a separate fixed body; its contact with the shoulder brackets (the pair a
+        // joint joins) is turned off by collision groups instead.
+        let body_handles: Vec<RigidBodyHandle> = self.template.links.iter().map(|l| sets.bodies.insert(l.body.clone())).collect();
+        let torso = body_handles[self.link_index[0]];
+        let anchors = [sets.bodies.insert(RigidBodyBuilder::fixed()), sets.bodies.insert(RigidBodyBuilder::fixed())];
         for (k, &li) in self.link_index.iter().enumerate() {
-            let body = handles.links[li].body;
-            self.bodies[k] = body;
+            self.bodies[k] = body_handles[li];
+        }
+        for (k, joint) in self.model.joints.iter().enumerate() {
+            let child = self.bodies[k + 1];
+            let template = self
+                .template
+                .joints
+                .iter()
+                .find(|j| body_handles[j.link2] == child)
+                .ok_or_else(|| SimError::Config(format!("joint `{}` is missing from the loaded model", joint.name)))?;
+            let parent = if body_handles[template.link1] == torso { anchors[k / 3] } else { body_handles[template.link1] };
+            let handle = sets
+                .multibody_joints
+                .insert(parent, child, template.joint, false)
+                .ok_or_else(|| SimError::Config(format!("joint `{}` did not become a multibody joint", joint.name)))?;
+            self.joints[k] = handle;
+        }
+        for k in [0, 3] {
+            let (multibody, _) = sets.multibody_joints.get_mut(self.joints[k]).expect("inserted above");
+            multibody.set_self_contacts_enabled(self.config.self_collision);
+        }
+        const TORSO: Group = Group::GROUP_1;
+        const SHOULDERS: Group = Group::GROUP_2;
+        for k in 0..7 {
+            let body = self.bodies[k];
+            let groups = match k {
+                0 => InteractionGroups::new(TORSO, Group::ALL.difference(SHOULDERS), InteractionTestMode::And),
+                1 | 4 => InteractionGroups::new(SHOULDERS, Group::ALL.difference(TORSO), InteractionTestMode::And),
+                _ => InteractionGroups::all(),
+            };
             self.link_colliders[k].clear();
             for shape in &self.model.shapes[k] {
                 let builder = match shape.kind {
@@ -225,19 +256,10 @@ impl ArmWorld {
                     ShapeKind::Ball { radius } => ColliderBuilder::ball(radius as Real),
                 };
                 // The URDF's inertials carry all the mass; colliders add none.
-                let collider = builder.density(0.0).friction(0.5).position(to_pose(&shape.pose)).build();
+                let collider = builder.density(0.0).friction(0.5).collision_groups(groups).position(to_pose(&shape.pose)).build();
                 let handle = sets.colliders.insert_with_parent(collider, body, &mut sets.bodies);
                 self.link_colliders[k].push(handle);
             }
-        }
-        for (k, joint_name) in self.model.joints.iter().map(|j| &j.name).enumerate() {
-            let joint = handles
-                .joints
-                .iter()
-                .find(|j| j.link2 == self.bodies[k + 1])
-                .and_then(|j| j.joint)
-                .ok_or_else(|| SimError::Config(format!("joint `{joint_name}` did not become a multibody joint")))?;
-            self.joints[k] = joint;
         }
         for (k, ball) in balls.iter().enumerate() {
             let collider = ColliderBuilder::ball(self.config.ball_radius as Real)
@@ -258,27 +280,28 @@ impl ArmWorld {
 
     /// Put every joint at its angle with zero velocity, and set its servo, damping and friction.
     fn configure_joints(&mut self, angles: &[f64; 6]) -> Result<(), SimError> {
-        let (multibody, _) = self.sets.multibody_joints.get_mut(self.joints[0]).ok_or_else(|| SimError::Config("the arm multibody is missing".into()))?;
-        let ndofs = multibody.ndofs();
-        let mut displacement = vec![0.0 as Real; ndofs];
         for (k, joint) in self.model.joints.iter().enumerate() {
             let (_, link_id) = self.sets.multibody_joints.get(self.joints[k]).expect("inserted above");
             let (multibody, _) = self.sets.multibody_joints.get_mut(self.joints[k]).expect("inserted above");
             let link = multibody.link_mut(link_id).expect("link of this multibody");
             let dof = link.assembly_id();
-            displacement[dof] = angles[k] as Real - link.joint.coords()[3];
+            let delta = angles[k] as Real - link.joint.coords()[3];
             let data = &mut link.joint.data;
             data.set_motor_model(JointAxis::AngX, MotorModel::ForceBased);
             data.set_motor(JointAxis::AngX, angles[k] as Real, 0.0, self.config.servo_stiffness as Real, self.config.servo_damping as Real);
             data.set_motor_max_force(JointAxis::AngX, joint.effort as Real);
             multibody.damping_mut()[dof] = joint.damping as Real;
             multibody.frictions_mut()[dof] = joint.friction as Real;
+            let mut displacement = vec![0.0 as Real; multibody.ndofs()];
+            displacement[dof] = delta;
+            multibody.apply_displacements(&displacement);
         }
-        let (multibody, _) = self.sets.multibody_joints.get_mut(self.joints[0]).expect("inserted above");
-        multibody.apply_displacements(&displacement);
-        multibody.generalized_velocity_mut().fill(0.0);
-        multibody.forward_kinematics(&self.sets.bodies, false);
-        multibody.update_rigid_bodies(&mut self.sets.bodies, true);
+        for k in [0, 3] {
+            let (multibody, _) = self.sets.multibody_joints.get_mut(self.joints[k]).expect("inserted above");
+            multibody.generalized_velocity_mut().fill(0.0);
+            multibody.forward_kinematics(&self.sets.bodies, false);
+            multibody.update_rigid_bodies(&mut self.sets.bodies, true);
+        }
         // Colliders follow their bodies at the next step; place them now for queries before it.
         for (k, handles) in self.link_colliders.iter().enumerate() {
             let body_pose = *self.sets.bodies[self.bodies[k]].position();
