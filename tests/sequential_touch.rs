@@ -1,6 +1,9 @@
 //! SequentialTouch and its rapier world: the physics-fidelity checks (a)–(h) of issue 4, the
 //! task's rules, bad input, and no allocation in the step loop.
 
+// The fixture angles are the reference JSON's 6-decimal values, deliberately not the constants.
+#![allow(clippy::approx_constant)]
+
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
 use std::path::{Path, PathBuf};
@@ -117,7 +120,8 @@ fn a_settled_hand_tips_match_forward_kinematics() {
 // ----------------------------------------------------------------- (b)
 /// The FK fixtures of op2_arm_kinematics.json (`fk_check.poses`, left and right hand tips,
 /// printed there to 4 decimals). Joint order as the action.
-const FIXTURES: [(&str, [f64; 6], [f64; 3], [f64; 3]); 5] = [
+type Fixture = (&'static str, [f64; 6], [f64; 3], [f64; 3]);
+const FIXTURES: [Fixture; 5] = [
     ("zero", [0.0; 6], [0.145, 0.1414, -0.0641], [0.145, -0.1414, -0.0641]),
     ("arms_straight_down", [0.0, 0.785398, 1.570796, 0.0, -0.785398, -1.570796], [0.0, 0.09, -0.205], [0.0, -0.09, -0.205]),
     ("arms_straight_forward_horizontal", [-1.570796, 0.785398, 1.570796, 1.570796, -0.785398, -1.570796], [0.205, 0.09, 0.0], [0.205, -0.09, 0.0]),
@@ -440,8 +444,8 @@ fn scene_snapshot() {
     assert_eq!(scene.balls.len(), 3);
     assert!(scene.shapes.iter().any(|s| &*s.link == "body_link" && &*s.name == "torso_box"));
     let tips = t.world().hand_tips();
-    for s in 0..2 {
-        assert!((0..3).all(|k| (scene.hand_tips[s][k] as f64 - tips[s][k]).abs() < 1e-6));
+    for (drawn, tip) in scene.hand_tips.iter().zip(&tips) {
+        assert!((0..3).all(|k| (drawn[k] as f64 - tip[k]).abs() < 1e-6));
     }
     for (b, ball) in scene.balls.iter().enumerate() {
         assert_eq!(ball.colour, b);

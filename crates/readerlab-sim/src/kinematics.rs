@@ -101,11 +101,11 @@ impl Kinematics {
         let tip = (poses[2] * Point3::from(self.tips[side.index()])).coords;
         let base = 3 * side.index();
         let mut j = Matrix3::zeros();
-        for k in 0..3 {
+        for (k, pose) in poses.iter().enumerate() {
             // A revolute joint turns everything after it about its axis through its origin;
             // the axis is fixed in the child frame, so it is read from the child's pose.
-            let axis = poses[k].rotation * self.axes[base + k].into_inner();
-            let origin = poses[k].translation.vector;
+            let axis = pose.rotation * self.axes[base + k].into_inner();
+            let origin = pose.translation.vector;
             j.set_column(k, &axis.cross(&(tip - origin)));
         }
         j

@@ -102,7 +102,7 @@ impl ArmModel {
                 }
             }
             let axis = Vector3::from(j.axis.xyz.0);
-            if !(axis.norm() > 1e-9) || !axis.iter().all(|v| v.is_finite()) {
+            if axis.norm() <= 1e-9 || !axis.iter().all(|v| v.is_finite()) {
                 return Err(fail(format!("joint `{name}` has no valid axis ({:?})", j.axis.xyz.0)));
             }
             let (lower, upper) = (j.limit.lower, j.limit.upper);

@@ -292,7 +292,7 @@ impl ArmWorld {
             data.set_motor_max_force(JointAxis::AngX, joint.effort as Real);
             multibody.damping_mut()[dof] = joint.damping as Real;
             multibody.frictions_mut()[dof] = joint.friction as Real;
-            let mut displacement = vec![0.0 as Real; multibody.ndofs()];
+            let mut displacement = vec![Real::default(); multibody.ndofs()];
             displacement[dof] = delta;
             multibody.apply_displacements(&displacement);
         }
