@@ -1,0 +1,205 @@
+"""readerlab's tasks as Gymnasium environments, simulated in Rust.
+
+Importing the package registers one Gymnasium id per readerlab task kind::
+
+    readerlab/MountainCarContinuous-v0     mountain-car-continuous
+    readerlab/POMountainCarContinuous-v0   po-mountain-car-continuous
+    readerlab/SequentialReach-v0           sequential-reach
+    readerlab/SequentialTouch-v0           sequential-touch (where the Rust crate has it)
+
+``gymnasium.make(id, scenario=PATH, **task_keys)`` builds one environment: from a scenario file
+(its ``[task]`` table must be of the id's kind) and/or keyword overrides of any task key
+(``time_limit=300``, ``start_position=[-0.5, -0.5]``), validated by the same code as
+``readerlab rollout --set task.KEY=VALUE``. ``readerlab.make_vec(id, num_envs=N, ...)`` builds a
+``gymnasium.vector.VectorEnv`` that steps all N tasks inside Rust.
+
+The episode's time limit is the task's own (``terminated``/``truncated`` exactly as the Rust task
+sets them), so the ids are registered without Gymnasium's ``TimeLimit`` wrapper.
+"""
+
+from __future__ import annotations
+
+import os
+from typing import Any
+
+import gymnasium
+import numpy as np
+from gymnasium import spaces
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
+
+from . import _readerlab
+
+__version__: str = _readerlab.__version__
+
+__all__ = ["ENV_IDS", "ReaderlabEnv", "ReaderlabVectorEnv", "make_vec", "env_id", "__version__"]
+
+# Words written as acronyms in Gymnasium ids (po-mountain-car-continuous -> POMountainCarContinuous).
+_ACRONYMS = {"po"}
+
+
+def env_id(kind: str) -> str:
+    """The Gymnasium id of a readerlab task kind: ``sequential-reach`` -> ``readerlab/SequentialReach-v0``."""
+    name = "".join(w.upper() if w in _ACRONYMS else w.capitalize() for w in kind.split("-"))
+    return f"readerlab/{name}-v0"
+
+
+#: Every registered id and its task kind, in the Rust crate's order.
+ENV_IDS: dict[str, str] = {env_id(kind): kind for kind, _ in _readerlab.task_kinds()}
+
+
+def _kind_of(id: str) -> str:
+    key = id if id.startswith("readerlab/") else f"readerlab/{id}"
+    try:
+        return ENV_IDS[key]
+    except KeyError:
+        raise ValueError(f"unknown readerlab environment {id!r}; expected one of: {', '.join(ENV_IDS)}") from None
+
+
+def _box(low, high) -> spaces.Box:
+    return spaces.Box(low=np.asarray(low, np.float32), high=np.asarray(high, np.float32), dtype=np.float32)
+
+
+def _path(scenario) -> str | None:
+    return None if scenario is None else os.fspath(scenario)
+
+
+def _no_render(render_mode) -> None:
+    if render_mode is not None:
+        raise ValueError(f"readerlab environments do not render (render_mode={render_mode!r}); use the readerlab viewer or Rerun recordings")
+
+
+class ReaderlabEnv(gymnasium.Env):
+    """One readerlab task. Build it with ``gymnasium.make(id, ...)`` or directly.
+
+    ``ReaderlabEnv(kind, scenario=None, **task_keys)``. Observations and actions are float32
+    ``Box`` spaces with the task's bounds; ``info`` has ``success`` and ``stage`` (targets reached
+    so far) and the task's extras (the car's position and velocity, the robot's pose).
+    ``reset(seed=s)`` gives the same episode on every machine; ``reset()`` before any seed is
+    as if seeded with 0. Actions outside the bounds are passed to the task as they are (it
+    clips them where its dynamics say so); a wrong-sized or non-finite action raises
+    ``ValueError`` and changes nothing.
+    """
+
+    metadata: dict[str, Any] = {"render_modes": []}
+
+    def __init__(self, kind: str, scenario=None, render_mode=None, **task_keys):
+        _no_render(render_mode)
+        self.render_mode = None
+        self._core = _readerlab.Env(kind, env_id(kind), _path(scenario), task_keys)
+        spec = self._core.spec()
+        #: The task's spec: element names, bounds, time limit, control period.
+        self.task_spec: dict[str, Any] = spec
+        #: The resolved ``[task]`` table as TOML (every key written out): what this env runs.
+        self.task_toml: str = self._core.task_toml()
+        self.observation_space = _box(spec["observation_low"], spec["observation_high"])
+        self.action_space = _box(spec["action_low"], spec["action_high"])
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        super().reset(seed=seed)
+        if options:
+            # SyncVectorEnv passes its own reset_mask through to every sub-environment.
+            unknown = sorted(k for k in options if k != "reset_mask")
+            if unknown:
+                raise ValueError(f"readerlab environments take no reset options, got {unknown}")
+        return self._core.reset(seed)
+
+    def step(self, action):
+        return self._core.step(action)
+
+
+class ReaderlabVectorEnv(VectorEnv):
+    """``num_envs`` copies of one readerlab task, all stepped inside Rust with the GIL released.
+
+    Build it with ``readerlab.make_vec(id, num_envs=N, ...)`` or ``gymnasium.make_vec(id, N)``.
+    Autoreset is Gymnasium 1.x's default next-step mode: a sub-environment whose episode ended
+    on one step is reset by the next ``step``, whose action for it is ignored and which returns
+    its first observation with reward 0 and both flags false. ``reset(seed=s)`` seeds
+    sub-environment i with ``s + i`` (a list gives one seed each); unseeded, each continues its
+    own generator, and the very first unseeded reset seeds sub-environment i with i.
+    ``options={"reset_mask": mask}`` resets only where the boolean mask is true. ``info`` holds
+    ``success`` and ``stage`` arrays with their ``_success``/``_stage`` masks (the task's extras
+    are left out here, to keep steps free of per-environment Python work).
+    """
+
+    metadata: dict[str, Any] = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": []}
+
+    def __init__(self, num_envs: int, kind: str, scenario=None, render_mode=None, **task_keys):
+        _no_render(render_mode)
+        self.render_mode = None
+        if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
+            raise ValueError(f"{env_id(kind)}: num_envs must be a positive integer, got {num_envs!r}")
+        self.num_envs = int(num_envs)
+        self._core = _readerlab.VecEnv(kind, env_id(kind), self.num_envs, _path(scenario), task_keys)
+        spec = self._core.spec()
+        self.task_spec: dict[str, Any] = spec
+        self.task_toml: str = self._core.task_toml()
+        self.single_observation_space = _box(spec["observation_low"], spec["observation_high"])
+        self.single_action_space = _box(spec["action_low"], spec["action_high"])
+        self.observation_space = batch_space(self.single_observation_space, self.num_envs)
+        self.action_space = batch_space(self.single_action_space, self.num_envs)
+        # Every sub-environment reports success and stage on every step: one shared, read-only mask.
+        self._all = np.ones(self.num_envs, dtype=np.bool_)
+        self._all.flags.writeable = False
+
+    def reset(self, *, seed: int | list[int | None] | None = None, options: dict[str, Any] | None = None):
+        if seed is None:
+            seeds = [None] * self.num_envs
+        elif isinstance(seed, (int, np.integer)) and not isinstance(seed, bool):
+            super().reset(seed=int(seed))
+            seeds = [int(seed) + i for i in range(self.num_envs)]
+        else:
+            seeds = list(seed)
+            if len(seeds) != self.num_envs:
+                raise ValueError(f"a list of seeds needs one per environment ({self.num_envs}), got {len(seeds)}")
+        mask = None
+        if options:
+            unknown = sorted(k for k in options if k != "reset_mask")
+            if unknown:
+                raise ValueError(f"readerlab vector environments take only the reset option 'reset_mask', got {unknown}")
+            mask = options["reset_mask"]
+            if not isinstance(mask, np.ndarray) or mask.dtype != np.bool_ or mask.shape != (self.num_envs,):
+                raise ValueError(f"options['reset_mask'] must be a boolean NumPy array of shape ({self.num_envs},)")
+            if not mask.any():
+                raise ValueError("options['reset_mask'] must have at least one True value")
+            mask = np.ascontiguousarray(mask)
+        observations = self._core.reset(seeds, mask)
+        shown = self._all if mask is None else mask.copy()
+        info = {
+            "success": np.zeros(self.num_envs, dtype=np.bool_),
+            "_success": shown,
+            "stage": np.zeros(self.num_envs, dtype=np.int64),
+            "_stage": shown,
+        }
+        return observations, info
+
+    def step(self, actions):
+        observations, rewards, terminated, truncated, success, stage = self._core.step(actions)
+        info = {"success": success, "_success": self._all, "stage": stage, "_stage": self._all}
+        return observations, rewards, terminated, truncated, info
+
+
+def make_vec(id: str, num_envs: int = 1, scenario=None, **task_keys) -> ReaderlabVectorEnv:
+    """``num_envs`` copies of a registered readerlab environment as one vector environment.
+
+    ``id`` is a readerlab id (``"readerlab/MountainCarContinuous-v0"``; the ``readerlab/``
+    prefix may be left out); ``scenario`` and ``task_keys`` as for ``gymnasium.make``.
+    """
+    return ReaderlabVectorEnv(num_envs, _kind_of(id), scenario=scenario, **task_keys)
+
+
+def _register() -> None:
+    for id, kind in ENV_IDS.items():
+        if id in gymnasium.registry:
+            continue
+        gymnasium.register(
+            id=id,
+            entry_point="readerlab:ReaderlabEnv",
+            vector_entry_point="readerlab:ReaderlabVectorEnv",
+            kwargs={"kind": kind},
+            # The task truncates itself at its (configurable) time limit.
+            max_episode_steps=None,
+        )
+
+
+_register()

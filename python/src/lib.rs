@@ -1,0 +1,514 @@
+//! The native half of the `readerlab` Python package (`readerlab._readerlab`).
+//!
+//! Two classes, both thin layers over [`readerlab_tasks::build`], so every task kind the Rust
+//! crate has is available here without code of its own:
+//! * [`Env`]: one task, with Gymnasium's `reset`/`step` return values. The Python class
+//!   `readerlab.ReaderlabEnv` (a `gymnasium.Env`) delegates to it.
+//! * [`VecEnv`]: N tasks stepped together with the GIL released, NumPy arrays in and out, and
+//!   Gymnasium 1.x's next-step autoreset. `readerlab.ReaderlabVectorEnv` delegates to it.
+//!
+//! Tasks are configured through readerlab-scenario exactly as on the command line: a scenario
+//! file and/or keyword arguments, which become `--set task.KEY=VALUE` overrides, so a bad key
+//! gets the same one-line error as `readerlab rollout --set` gives.
+
+use std::path::{Path, PathBuf};
+use std::sync::{Mutex, MutexGuard};
+
+use numpy::ndarray::Array2;
+use numpy::{IntoPyArray, PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray1, PyUntypedArray, PyUntypedArrayMethods};
+use pyo3::exceptions::{PyFileNotFoundError, PyOSError, PyRuntimeError, PyValueError};
+use pyo3::prelude::*;
+use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyList, PyString, PyTuple};
+use pyo3::intern;
+use readerlab_scenario::{Override, Scenario, ScenarioError};
+use readerlab_tasks::{ActionError, StepInfo, Task, TaskConfig, TaskSpec, validate_action};
+
+// ---------------------------------------------------------------------------------------------
+// Configuration
+
+/// The task that a scenario file (or, without one, the kind's defaults) and keyword overrides
+/// describe. `origin` names the environment in errors ("readerlab/SequentialReach-v0").
+fn task_config(kind: &str, origin: &str, scenario: Option<PathBuf>, overrides: Option<&Bound<'_, PyDict>>) -> PyResult<TaskConfig> {
+    let mut sets = Vec::new();
+    if let Some(dict) = overrides {
+        for (key, value) in dict.iter() {
+            let key: String = key.extract().map_err(|_| PyValueError::new_err(format!("{origin}: task keys are strings, found {key}")))?;
+            if key == "kind" {
+                return Err(PyValueError::new_err(format!("{origin}: `kind` is fixed by the environment id (here `{kind}`); make another id instead")));
+            }
+            let value = to_toml(&value).map_err(|message| PyValueError::new_err(format!("{origin}: key `task.{key}`: {message}")))?;
+            sets.push(Override { key: format!("task.{key}"), value });
+        }
+    }
+    let loaded = match &scenario {
+        Some(path) => Scenario::load(path, &sets),
+        // The same parse as a file holding only `[task] kind = ...`: defaults, overrides and
+        // validation are the scenario crate's, not a second copy here.
+        None => Scenario::parse(&format!("[task]\nkind = \"{kind}\"\n"), Path::new(origin), &sets),
+    };
+    let scenario_task = loaded.map_err(scenario_error)?.task;
+    if scenario_task.kind() != kind {
+        let file = scenario.map(|p| p.display().to_string()).unwrap_or_default();
+        return Err(PyValueError::new_err(format!(
+            "{file}: key `task.kind`: the scenario's task is `{}`, but {origin} is `{kind}`",
+            scenario_task.kind()
+        )));
+    }
+    Ok(scenario_task)
+}
+
+fn scenario_error(e: ScenarioError) -> PyErr {
+    match &e {
+        ScenarioError::Io { source, .. } if source.kind() == std::io::ErrorKind::NotFound => PyFileNotFoundError::new_err(e.to_string()),
+        ScenarioError::Io { .. } => PyOSError::new_err(e.to_string()),
+        _ => PyValueError::new_err(e.to_string()),
+    }
+}
+
+/// A keyword argument's value as the TOML value `--set` would have parsed.
+fn to_toml(value: &Bound<'_, PyAny>) -> Result<toml::Value, String> {
+    // bool before int: Python's bool is an int.
+    if let Ok(b) = value.cast::<PyBool>() {
+        return Ok(toml::Value::Boolean(b.is_true()));
+    }
+    if value.is_instance_of::<PyInt>() {
+        return value.extract::<i64>().map(toml::Value::Integer).map_err(|_| format!("{value} does not fit a 64-bit integer"));
+    }
+    if value.is_instance_of::<PyFloat>() {
+        return value.extract::<f64>().map(toml::Value::Float).map_err(|e| e.to_string());
+    }
+    if value.is_instance_of::<PyString>() {
+        return value.extract::<String>().map(toml::Value::String).map_err(|e| e.to_string());
+    }
+    if value.is_instance_of::<PyList>() || value.is_instance_of::<PyTuple>() {
+        let items = value.try_iter().map_err(|e| e.to_string())?;
+        return items.map(|item| item.map_err(|e| e.to_string()).and_then(|i| to_toml(&i))).collect::<Result<Vec<_>, _>>().map(toml::Value::Array);
+    }
+    // NumPy scalars and arrays: their Python equivalents.
+    if value.hasattr("dtype").unwrap_or(false) {
+        let plain = value.call_method0("tolist").map_err(|e| e.to_string())?;
+        return to_toml(&plain);
+    }
+    let type_name = value.get_type().name().map(|n| n.to_string()).unwrap_or_else(|_| "?".into());
+    Err(format!("expected a number, a boolean, a string or a list, found a {type_name}"))
+}
+
+/// The task's spec as a dict of plain values and float32 arrays.
+fn spec_dict<'py>(py: Python<'py>, spec: &TaskSpec) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    d.set_item("kind", spec.name)?;
+    d.set_item("observation_names", spec.observation.names.clone())?;
+    d.set_item("observation_low", PyArray1::from_slice(py, &spec.observation.low))?;
+    d.set_item("observation_high", PyArray1::from_slice(py, &spec.observation.high))?;
+    d.set_item("action_names", spec.action.names.clone())?;
+    d.set_item("action_low", PyArray1::from_slice(py, &spec.action.low))?;
+    d.set_item("action_high", PyArray1::from_slice(py, &spec.action.high))?;
+    d.set_item("time_limit", spec.time_limit)?;
+    d.set_item("control_period", spec.control_period)?;
+    Ok(d)
+}
+
+fn task_toml(config: &TaskConfig) -> String {
+    let mut document = toml::Table::new();
+    document.insert("task".into(), toml::Value::Table(config.to_table()));
+    toml::to_string(&document).expect("a task table serializes to TOML")
+}
+
+// ---------------------------------------------------------------------------------------------
+// Actions in
+
+/// `numpy.asarray(value, dtype=numpy.float32)`: how anything that is not already a float32
+/// array becomes one (lists, float64 policy outputs, NumPy scalars).
+fn as_float32_array<'py>(value: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyUntypedArray>> {
+    let py = value.py();
+    let kwargs = PyDict::new(py);
+    kwargs.set_item(intern!(py, "dtype"), intern!(py, "float32"))?;
+    let array = py.import(intern!(py, "numpy"))?.getattr(intern!(py, "asarray"))?.call((value,), Some(&kwargs))?;
+    Ok(array.cast_into::<PyUntypedArray>()?)
+}
+
+fn shape_text(shape: &[usize]) -> String {
+    match shape {
+        [n] => format!("({n},)"),
+        _ => format!("({})", shape.iter().map(|d| d.to_string()).collect::<Vec<_>>().join(", ")),
+    }
+}
+
+/// A single action as float32 values: a contiguous 1-D float32 array is read in place, anything
+/// else is converted first. Only the rank is checked here; length and finiteness are the task's
+/// own checks (`readerlab_tasks::validate_action`), so the messages are the Rust ones.
+enum ActionValues<'py> {
+    Borrowed(PyReadonlyArray1<'py, f32>),
+    Owned(Vec<f32>),
+}
+
+impl<'py> ActionValues<'py> {
+    fn from_py(value: &Bound<'py, PyAny>, spec: &TaskSpec) -> PyResult<Self> {
+        let array = match value.cast::<PyArray1<f32>>() {
+            Ok(a) => a.clone(),
+            Err(_) => {
+                let any = as_float32_array(value)?;
+                if any.ndim() != 1 {
+                    return Err(PyValueError::new_err(format!(
+                        "action has shape {}, but {} takes a 1-D array of length {}",
+                        shape_text(any.shape()),
+                        spec.name,
+                        spec.action.size()
+                    )));
+                }
+                any.cast_into::<PyArray1<f32>>()?
+            }
+        };
+        if array.is_contiguous() { Ok(ActionValues::Borrowed(array.readonly())) } else { Ok(ActionValues::Owned(array.to_vec()?)) }
+    }
+
+    fn as_slice(&self) -> &[f32] {
+        match self {
+            ActionValues::Borrowed(a) => a.as_slice().expect("checked contiguous"),
+            ActionValues::Owned(v) => v,
+        }
+    }
+}
+
+fn action_error(e: ActionError) -> PyErr {
+    match e {
+        ActionError::EpisodeOver => PyRuntimeError::new_err(e.to_string()),
+        _ => PyValueError::new_err(e.to_string()),
+    }
+}
+
+fn poisoned() -> PyErr {
+    PyRuntimeError::new_err("this environment is unusable: an earlier call panicked inside the task")
+}
+
+// ---------------------------------------------------------------------------------------------
+// One environment
+
+struct EnvState {
+    task: Box<dyn Task>,
+    observation: Vec<f32>,
+    /// Python strings for the task's extras, made once (dict keys are the hot part of `info`).
+    extra_keys: Vec<(&'static str, Py<PyString>)>,
+}
+
+impl EnvState {
+    fn info<'py>(&mut self, py: Python<'py>, info: StepInfo) -> PyResult<Bound<'py, PyDict>> {
+        let d = PyDict::new(py);
+        d.set_item(intern!(py, "success"), info.success)?;
+        d.set_item(intern!(py, "stage"), info.stage)?;
+        for (name, value) in self.task.extras() {
+            let key = match self.extra_keys.iter().find(|(n, _)| *n == name) {
+                Some((_, k)) => k.bind(py).clone(),
+                None => {
+                    let k = PyString::new(py, name);
+                    self.extra_keys.push((name, k.clone().unbind()));
+                    k
+                }
+            };
+            d.set_item(key, value)?;
+        }
+        Ok(d)
+    }
+}
+
+/// One readerlab task with Gymnasium's `reset`/`step`.
+///
+/// `Env(kind, origin, scenario=None, overrides=None)`: `kind` as in a scenario's `[task] kind`,
+/// `origin` the name errors use, `scenario` a TOML file whose task must be of that kind,
+/// `overrides` a dict of task keys.
+#[pyclass(frozen, module = "readerlab._readerlab")]
+struct Env {
+    // A mutex, not `&mut self`: pyclasses must be Sync, and a task is only Send.
+    state: Mutex<EnvState>,
+    config: TaskConfig,
+}
+
+impl Env {
+    fn lock(&self) -> PyResult<MutexGuard<'_, EnvState>> {
+        self.state.lock().map_err(|_| poisoned())
+    }
+}
+
+#[pymethods]
+impl Env {
+    #[new]
+    #[pyo3(signature = (kind, origin, scenario=None, overrides=None))]
+    fn new(kind: &str, origin: &str, scenario: Option<PathBuf>, overrides: Option<&Bound<'_, PyDict>>) -> PyResult<Self> {
+        let config = task_config(kind, origin, scenario, overrides)?;
+        let task = readerlab_tasks::build(&config);
+        let observation = vec![0.0; task.spec().observation.size()];
+        Ok(Env { state: Mutex::new(EnvState { task, observation, extra_keys: Vec::new() }), config })
+    }
+
+    /// Sizes, bounds, element names, time limit and control period.
+    fn spec<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        spec_dict(py, self.lock()?.task.spec())
+    }
+
+    /// The resolved `[task]` table as TOML, every key written out (what ran).
+    fn task_toml(&self) -> String {
+        task_toml(&self.config)
+    }
+
+    /// Start an episode: `(observation, info)`. A seed gives the same episode on every machine;
+    /// `None` continues the task's generator (seeded with 0 at construction).
+    #[pyo3(signature = (seed=None))]
+    fn reset<'py>(&self, py: Python<'py>, seed: Option<u64>) -> PyResult<(Bound<'py, PyArray1<f32>>, Bound<'py, PyDict>)> {
+        let mut guard = self.lock()?;
+        let state = &mut *guard;
+        state.task.reset_into(seed, &mut state.observation);
+        let observation = PyArray1::from_slice(py, &state.observation);
+        Ok((observation, state.info(py, StepInfo::default())?))
+    }
+
+    /// One step: `(observation, reward, terminated, truncated, info)`. A wrong-sized or
+    /// non-finite action is a `ValueError` and changes nothing; stepping a finished episode is a
+    /// `RuntimeError`.
+    #[allow(clippy::type_complexity)]
+    fn step<'py>(&self, py: Python<'py>, action: &Bound<'py, PyAny>) -> PyResult<(Bound<'py, PyArray1<f32>>, f64, bool, bool, Bound<'py, PyDict>)> {
+        let mut guard = self.lock()?;
+        let state = &mut *guard;
+        let values = ActionValues::from_py(action, state.task.spec())?;
+        let outcome = state.task.step_into(values.as_slice(), &mut state.observation).map_err(action_error)?;
+        let observation = PyArray1::from_slice(py, &state.observation);
+        let info = state.info(py, outcome.info)?;
+        Ok((observation, outcome.reward, outcome.terminated, outcome.truncated, info))
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// N environments
+
+/// What one vector step returns, built while the GIL is released and handed to NumPy without
+/// copying.
+struct StepArrays {
+    observations: Vec<f32>,
+    rewards: Vec<f64>,
+    terminated: Vec<bool>,
+    truncated: Vec<bool>,
+    success: Vec<bool>,
+    stage: Vec<i64>,
+}
+
+struct Batch {
+    tasks: Vec<Box<dyn Task>>,
+    observation_size: usize,
+    action_size: usize,
+    /// The current observation of every task, task-major.
+    observations: Vec<f32>,
+    /// The task's episode ended on the previous step: the next step resets it (next-step mode).
+    autoreset: Vec<bool>,
+    /// The task has been reset at least once.
+    started: Vec<bool>,
+}
+
+impl Batch {
+    fn reset(&mut self, seeds: &[Option<u64>], mask: Option<&[bool]>) {
+        let o = self.observation_size;
+        for (i, task) in self.tasks.iter_mut().enumerate() {
+            if mask.is_some_and(|m| !m[i]) {
+                continue;
+            }
+            // Unseeded first resets: task i as if seeded with i, so that the N tasks do not all
+            // start from the same stream (a single task's unseeded start is seed 0).
+            let seed = if seeds[i].is_none() && !self.started[i] { Some(i as u64) } else { seeds[i] };
+            task.reset_into(seed, &mut self.observations[i * o..(i + 1) * o]);
+            self.started[i] = true;
+            self.autoreset[i] = false;
+        }
+    }
+
+    /// Step every task whose episode is running with its action, and reset those whose episode
+    /// ended on the previous step (their action is ignored, their reward 0 and both flags false,
+    /// as Gymnasium's next-step autoreset). Every action is checked before any task moves, so an
+    /// error changes nothing.
+    fn step(&mut self, actions: &[f32]) -> Result<StepArrays, String> {
+        let (o, a) = (self.observation_size, self.action_size);
+        for (i, task) in self.tasks.iter().enumerate() {
+            if self.autoreset[i] {
+                continue;
+            }
+            if !self.started[i] {
+                return Err("call reset before step".into());
+            }
+            validate_action(task.spec(), &actions[i * a..(i + 1) * a]).map_err(|e| format!("env {i}: {e}"))?;
+        }
+        let n = self.tasks.len();
+        let mut out = StepArrays {
+            observations: Vec::new(),
+            rewards: vec![0.0; n],
+            terminated: vec![false; n],
+            truncated: vec![false; n],
+            success: vec![false; n],
+            stage: vec![0; n],
+        };
+        for (i, task) in self.tasks.iter_mut().enumerate() {
+            let observation = &mut self.observations[i * o..(i + 1) * o];
+            if self.autoreset[i] {
+                task.reset_into(None, observation);
+                self.autoreset[i] = false;
+            } else {
+                // Checked above: a well-formed action for a running episode.
+                let outcome = task.advance(&actions[i * a..(i + 1) * a], observation);
+                out.rewards[i] = outcome.reward;
+                out.terminated[i] = outcome.terminated;
+                out.truncated[i] = outcome.truncated;
+                out.success[i] = outcome.info.success;
+                out.stage[i] = i64::from(outcome.info.stage);
+                self.autoreset[i] = outcome.done();
+            }
+        }
+        out.observations = self.observations.clone();
+        Ok(out)
+    }
+}
+
+/// N copies of one readerlab task, stepped together.
+///
+/// `VecEnv(kind, origin, num_envs, scenario=None, overrides=None)`. Each task has its own
+/// generator; all share one configuration.
+#[pyclass(frozen, module = "readerlab._readerlab")]
+struct VecEnv {
+    batch: Mutex<Batch>,
+    config: TaskConfig,
+    spec: TaskSpec,
+    num_envs: usize,
+}
+
+impl VecEnv {
+    fn lock(&self) -> Result<MutexGuard<'_, Batch>, PyErr> {
+        self.batch.lock().map_err(|_| poisoned())
+    }
+
+    /// The actions as a `(num_envs, action size)` float32 array, copied (the GIL is released
+    /// while they are used, and Python code may change the caller's array meanwhile).
+    fn actions(&self, value: &Bound<'_, PyAny>) -> PyResult<Vec<f32>> {
+        let expected = [self.num_envs, self.spec.action.size()];
+        let array = match value.cast::<PyArray2<f32>>() {
+            Ok(a) => a.clone(),
+            Err(_) => {
+                let any = as_float32_array(value)?;
+                if any.shape() != expected {
+                    return Err(self.shape_error(any.shape()));
+                }
+                any.cast_into::<PyArray2<f32>>()?
+            }
+        };
+        if array.shape() != expected {
+            return Err(self.shape_error(array.shape()));
+        }
+        Ok(array.to_vec()?)
+    }
+
+    fn shape_error(&self, got: &[usize]) -> PyErr {
+        PyValueError::new_err(format!(
+            "actions have shape {}, but this vector environment of {} takes ({}, {}) (num_envs, action size)",
+            shape_text(got),
+            self.spec.name,
+            self.num_envs,
+            self.spec.action.size()
+        ))
+    }
+}
+
+#[pymethods]
+impl VecEnv {
+    #[new]
+    #[pyo3(signature = (kind, origin, num_envs, scenario=None, overrides=None))]
+    fn new(kind: &str, origin: &str, num_envs: usize, scenario: Option<PathBuf>, overrides: Option<&Bound<'_, PyDict>>) -> PyResult<Self> {
+        if num_envs == 0 {
+            return Err(PyValueError::new_err(format!("{origin}: num_envs must be at least 1")));
+        }
+        let config = task_config(kind, origin, scenario, overrides)?;
+        let tasks: Vec<Box<dyn Task>> = (0..num_envs).map(|_| readerlab_tasks::build(&config)).collect();
+        let spec = tasks[0].spec().clone();
+        let (observation_size, action_size) = (spec.observation.size(), spec.action.size());
+        let batch = Batch {
+            tasks,
+            observation_size,
+            action_size,
+            observations: vec![0.0; num_envs * observation_size],
+            autoreset: vec![false; num_envs],
+            started: vec![false; num_envs],
+        };
+        Ok(VecEnv { batch: Mutex::new(batch), config, spec, num_envs })
+    }
+
+    #[getter]
+    fn num_envs(&self) -> usize {
+        self.num_envs
+    }
+
+    /// The single task's spec (as `Env.spec`).
+    fn spec<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        spec_dict(py, &self.spec)
+    }
+
+    fn task_toml(&self) -> String {
+        task_toml(&self.config)
+    }
+
+    /// Reset the tasks where `mask` is true (all without a mask), task i with `seeds[i]`
+    /// (`None`: continue its generator; on its very first reset, seed i). Returns every task's
+    /// current observation, `(num_envs, observation size)`.
+    #[pyo3(signature = (seeds, mask=None))]
+    fn reset<'py>(&self, py: Python<'py>, seeds: Vec<Option<u64>>, mask: Option<PyReadonlyArray1<'py, bool>>) -> PyResult<Bound<'py, PyArray2<f32>>> {
+        if seeds.len() != self.num_envs {
+            return Err(PyValueError::new_err(format!("{} seeds for {} environments", seeds.len(), self.num_envs)));
+        }
+        let mask = match &mask {
+            None => None,
+            Some(m) => {
+                let m = m.as_slice().map_err(|_| PyValueError::new_err("reset_mask must be a contiguous boolean array"))?;
+                if m.len() != self.num_envs {
+                    return Err(PyValueError::new_err(format!("reset_mask has {} values for {} environments", m.len(), self.num_envs)));
+                }
+                Some(m.to_vec())
+            }
+        };
+        let observations = py.detach(|| {
+            let mut batch = self.batch.lock().ok()?;
+            batch.reset(&seeds, mask.as_deref());
+            Some(batch.observations.clone())
+        });
+        let observations = observations.ok_or_else(poisoned)?;
+        let shape = (self.num_envs, self.spec.observation.size());
+        Ok(Array2::from_shape_vec(shape, observations).expect("sized at construction").into_pyarray(py))
+    }
+
+    /// Step all tasks with the GIL released: `(observations, rewards, terminated, truncated,
+    /// success, stage)`, NumPy arrays with the environments along the first axis.
+    #[allow(clippy::type_complexity)]
+    fn step<'py>(
+        &self,
+        py: Python<'py>,
+        actions: &Bound<'py, PyAny>,
+    ) -> PyResult<(Bound<'py, PyArray2<f32>>, Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<bool>>, Bound<'py, PyArray1<bool>>, Bound<'py, PyArray1<bool>>, Bound<'py, PyArray1<i64>>)> {
+        let actions = self.actions(actions)?;
+        let result = py.detach(|| self.batch.lock().ok().map(|mut batch| batch.step(&actions)));
+        let out = result.ok_or_else(poisoned)?.map_err(PyValueError::new_err)?;
+        let shape = (self.num_envs, self.spec.observation.size());
+        let observations = Array2::from_shape_vec(shape, out.observations).expect("sized at construction").into_pyarray(py);
+        Ok((observations, out.rewards.into_pyarray(py), out.terminated.into_pyarray(py), out.truncated.into_pyarray(py), out.success.into_pyarray(py), out.stage.into_pyarray(py)))
+    }
+
+    /// Whether each task will be reset by the next step (its episode ended on the last one).
+    fn autoreset<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<bool>>> {
+        Ok(self.lock()?.autoreset.clone().into_pyarray(py))
+    }
+}
+
+/// Every task kind readerlab has: `[(kind, summary), ...]`.
+#[pyfunction]
+fn task_kinds() -> Vec<(&'static str, &'static str)> {
+    readerlab_tasks::TASK_KINDS.to_vec()
+}
+
+#[pymodule]
+fn _readerlab(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<Env>()?;
+    m.add_class::<VecEnv>()?;
+    m.add_function(wrap_pyfunction!(task_kinds, m)?)?;
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    Ok(())
+}
