@@ -58,11 +58,19 @@ fn task_config(kind: &str, origin: &str, scenario: Option<PathBuf>, overrides: O
 }
 
 fn scenario_error(e: ScenarioError) -> PyErr {
+    let message = one_line(&e.to_string());
     match &e {
-        ScenarioError::Io { source, .. } if source.kind() == std::io::ErrorKind::NotFound => PyFileNotFoundError::new_err(e.to_string()),
-        ScenarioError::Io { .. } => PyOSError::new_err(e.to_string()),
-        _ => PyValueError::new_err(e.to_string()),
+        ScenarioError::Io { source, .. } if source.kind() == std::io::ErrorKind::NotFound => PyFileNotFoundError::new_err(message),
+        ScenarioError::Io { .. } => PyOSError::new_err(message),
+        _ => PyValueError::new_err(message),
     }
+}
+
+/// Parser messages can span lines (TOML quotes the offending line); fold them into one, by the
+/// same rule as the `readerlab` binary, so Python and the command line say the same thing.
+fn one_line(message: &str) -> String {
+    let keep = |l: &&str| !l.is_empty() && !l.chars().all(|c| c == '|' || c == '^' || c.is_whitespace());
+    message.lines().map(str::trim).filter(keep).collect::<Vec<_>>().join(" ")
 }
 
 /// A keyword argument's value as the TOML value `--set` would have parsed.
@@ -322,16 +330,16 @@ impl Batch {
     /// ended on the previous step (their action is ignored, their reward 0 and both flags false,
     /// as Gymnasium's next-step autoreset). Every action is checked before any task moves, so an
     /// error changes nothing.
-    fn step(&mut self, actions: &[f32]) -> Result<StepArrays, String> {
+    fn step(&mut self, actions: &[f32]) -> PyResult<StepArrays> {
         let (o, a) = (self.observation_size, self.action_size);
         for (i, task) in self.tasks.iter().enumerate() {
             if self.autoreset[i] {
                 continue;
             }
             if !self.started[i] {
-                return Err("call reset before step".into());
+                return Err(PyRuntimeError::new_err("call reset before step"));
             }
-            validate_action(task.spec(), &actions[i * a..(i + 1) * a]).map_err(|e| format!("env {i}: {e}"))?;
+            validate_action(task.spec(), &actions[i * a..(i + 1) * a]).map_err(|e| PyValueError::new_err(format!("env {i}: {e}")))?;
         }
         let n = self.tasks.len();
         let mut out = StepArrays {
@@ -486,7 +494,7 @@ impl VecEnv {
     ) -> PyResult<(Bound<'py, PyArray2<f32>>, Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<bool>>, Bound<'py, PyArray1<bool>>, Bound<'py, PyArray1<bool>>, Bound<'py, PyArray1<i64>>)> {
         let actions = self.actions(actions)?;
         let result = py.detach(|| self.batch.lock().ok().map(|mut batch| batch.step(&actions)));
-        let out = result.ok_or_else(poisoned)?.map_err(PyValueError::new_err)?;
+        let out = result.ok_or_else(poisoned)??;
         let shape = (self.num_envs, self.spec.observation.size());
         let observations = Array2::from_shape_vec(shape, out.observations).expect("sized at construction").into_pyarray(py);
         Ok((observations, out.rewards.into_pyarray(py), out.terminated.into_pyarray(py), out.truncated.into_pyarray(py), out.success.into_pyarray(py), out.stage.into_pyarray(py)))
