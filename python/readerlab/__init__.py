@@ -14,7 +14,9 @@ Importing the package registers one Gymnasium id per readerlab task kind::
 ``gymnasium.vector.VectorEnv`` that steps all N tasks inside Rust.
 
 The episode's time limit is the task's own (``terminated``/``truncated`` exactly as the Rust task
-sets them), so the ids are registered without Gymnasium's ``TimeLimit`` wrapper.
+sets them), so the ids are registered without Gymnasium's ``TimeLimit`` wrapper; they are also
+registered without ``OrderEnforcing`` and ``PassiveEnvChecker`` (see ``_register``), so
+``gymnasium.make`` returns the environment itself.
 """
 
 from __future__ import annotations
@@ -199,6 +201,11 @@ def _register() -> None:
             kwargs={"kind": kind},
             # The task truncates itself at its (configurable) time limit.
             max_episode_steps=None,
+            # Each of these wrappers would add a Python call to every step for nothing: the
+            # task refuses steps outside an episode itself (RuntimeError), and every id passes
+            # gymnasium.utils.env_checker.check_env in the test suite.
+            order_enforce=False,
+            disable_env_checker=True,
         )
 
 

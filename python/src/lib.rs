@@ -142,40 +142,37 @@ fn shape_text(shape: &[usize]) -> String {
     }
 }
 
-/// A single action as float32 values: a contiguous 1-D float32 array is read in place, anything
-/// else is converted first. Only the rank is checked here; length and finiteness are the task's
-/// own checks (`readerlab_tasks::validate_action`), so the messages are the Rust ones.
-enum ActionValues<'py> {
-    Borrowed(PyReadonlyArray1<'py, f32>),
-    Owned(Vec<f32>),
+/// A single action as a contiguous 1-D float32 array: the caller's own when it is one, else a
+/// converted copy. Only the rank is checked here; length and finiteness are the task's own checks
+/// (`readerlab_tasks::validate_action`), so the messages are the Rust ones.
+fn action_array<'py>(value: &Bound<'py, PyAny>, spec: &TaskSpec) -> PyResult<Bound<'py, PyArray1<f32>>> {
+    if let Ok(a) = value.cast::<PyArray1<f32>>()
+        && a.is_c_contiguous()
+    {
+        return Ok(a.clone());
+    }
+    let any = as_float32_array(value)?;
+    if any.ndim() != 1 {
+        return Err(PyValueError::new_err(format!(
+            "action has shape {}, but {} takes a 1-D array of length {}",
+            shape_text(any.shape()),
+            spec.name,
+            spec.action.size()
+        )));
+    }
+    let array = any.cast_into::<PyArray1<f32>>()?;
+    // asarray keeps a non-contiguous float32 view as it is.
+    if array.is_c_contiguous() { Ok(array) } else { Ok(PyArray1::from_vec(value.py(), array.to_vec()?)) }
 }
 
-impl<'py> ActionValues<'py> {
-    fn from_py(value: &Bound<'py, PyAny>, spec: &TaskSpec) -> PyResult<Self> {
-        let array = match value.cast::<PyArray1<f32>>() {
-            Ok(a) => a.clone(),
-            Err(_) => {
-                let any = as_float32_array(value)?;
-                if any.ndim() != 1 {
-                    return Err(PyValueError::new_err(format!(
-                        "action has shape {}, but {} takes a 1-D array of length {}",
-                        shape_text(any.shape()),
-                        spec.name,
-                        spec.action.size()
-                    )));
-                }
-                any.cast_into::<PyArray1<f32>>()?
-            }
-        };
-        if array.is_contiguous() { Ok(ActionValues::Borrowed(array.readonly())) } else { Ok(ActionValues::Owned(array.to_vec()?)) }
-    }
-
-    fn as_slice(&self) -> &[f32] {
-        match self {
-            ActionValues::Borrowed(a) => a.as_slice().expect("checked contiguous"),
-            ActionValues::Owned(v) => v,
-        }
-    }
+/// Step `task` with the values of a contiguous float32 array.
+fn step_with(task: &mut dyn Task, action: &Bound<'_, PyArray1<f32>>, observation: &mut [f32]) -> Result<readerlab_tasks::StepOutcome, ActionError> {
+    // SAFETY: the array is contiguous (checked by `action_array`), and the slice lives only for
+    // this call, during which the GIL is held and no Python code runs, so nothing can write to
+    // the array meanwhile. Reading it directly skips rust-numpy's dynamic borrow tracking, the
+    // largest fixed cost of a single step.
+    let values = unsafe { action.as_slice() }.expect("a contiguous array");
+    task.step_into(values, observation)
 }
 
 fn action_error(e: ActionError) -> PyErr {
@@ -276,8 +273,8 @@ impl Env {
     fn step<'py>(&self, py: Python<'py>, action: &Bound<'py, PyAny>) -> PyResult<(Bound<'py, PyArray1<f32>>, f64, bool, bool, Bound<'py, PyDict>)> {
         let mut guard = self.lock()?;
         let state = &mut *guard;
-        let values = ActionValues::from_py(action, state.task.spec())?;
-        let outcome = state.task.step_into(values.as_slice(), &mut state.observation).map_err(action_error)?;
+        let action = action_array(action, state.task.spec())?;
+        let outcome = step_with(state.task.as_mut(), &action, &mut state.observation).map_err(action_error)?;
         let observation = PyArray1::from_slice(py, &state.observation);
         let info = state.info(py, outcome.info)?;
         Ok((observation, outcome.reward, outcome.terminated, outcome.truncated, info))

@@ -37,6 +37,8 @@ def test_every_task_kind_is_registered():
         spec = gymnasium.spec(id)
         assert spec.kwargs == {"kind": readerlab.ENV_IDS[id]}
         assert spec.max_episode_steps is None  # the task truncates itself
+        # No wrapper: the task checks the order of calls itself, and check_env passes below.
+        assert isinstance(gymnasium.make(id), readerlab.ReaderlabEnv)
     if "sequential-touch" in kinds:
         assert readerlab.ENV_IDS["readerlab/SequentialTouch-v0"] == "sequential-touch"
 
