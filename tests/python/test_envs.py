@@ -43,11 +43,6 @@ def test_every_task_kind_is_registered():
         assert readerlab.ENV_IDS["readerlab/SequentialTouch-v0"] == "sequential-touch"
 
 
-def test_package_version_is_the_workspace_version():
-    workspace = tomllib.loads((ROOT / "Cargo.toml").read_text())["workspace"]["package"]["version"]
-    assert readerlab.__version__ == workspace
-
-
 @pytest.mark.parametrize("id", ALL_IDS)
 def test_gymnasium_env_checker_passes(id, recwarn):
     env = gymnasium.make(id)

@@ -1,9 +1,8 @@
 """readerlab's vector environment: Gymnasium's VectorEnv contract, next-step autoreset, equality
 with SyncVectorEnv over the single environments, errors, and steps without the GIL."""
 
-import statistics
+import sys
 import threading
-import time
 
 import gymnasium
 import numpy as np
@@ -141,36 +140,40 @@ def test_returned_arrays_are_fresh():
     assert not np.array_equal(kept, second)
 
 
-def test_vector_steps_run_without_the_gil():
-    """While one thread is inside a long vector step, another keeps running Python code.
+def _main_thread_runs_during(step, steps=50):
+    """Whether the main thread gets to run Python code while a worker thread is still inside
+    its `steps` calls of `step`.
 
-    The main thread samples the clock in a tight Python loop while a worker steps a large
-    vector environment. If the step held the GIL, the main thread could not run at all during
-    it, and the longest pause between two samples would be at least as long as a step.
+    With forced GIL hand-overs switched off (a huge switch interval), a thread gives the GIL up
+    only when it blocks or when C code releases it. `Thread.start` blocks the main thread until
+    the worker has started and let go of the GIL; if `step` keeps the GIL, that happens only
+    when the worker has finished all its calls; if `step` releases it, the main thread takes it
+    during the first call and keeps it (the worker cannot get back into Python meanwhile).
     """
-    n = 200_000
+    state = {"done": 0}
+
+    def worker():
+        for _ in range(steps):
+            step()
+            state["done"] += 1
+
+    old = sys.getswitchinterval()
+    sys.setswitchinterval(100.0)
+    try:
+        thread = threading.Thread(target=worker)
+        thread.start()
+        seen = state["done"]
+    finally:
+        thread.join()
+        sys.setswitchinterval(old)
+    return seen < steps
+
+
+def test_vector_steps_run_without_the_gil():
+    n = 5000
     env = readerlab.make_vec("SequentialReach-v0", num_envs=n)
     env.reset(seed=0)
     actions = np.random.default_rng(0).uniform(-1, 1, size=(n, 2)).astype(np.float32)
-    env.step(actions)  # warm up
-    durations = []
-    entered = threading.Event()
-
-    def worker():
-        entered.set()
-        for _ in range(6):
-            t0 = time.perf_counter()
-            env.step(actions)
-            durations.append(time.perf_counter() - t0)
-
-    thread = threading.Thread(target=worker)
-    thread.start()
-    entered.wait()
-    samples = []
-    while thread.is_alive():
-        samples.append(time.perf_counter())
-    thread.join()
-    gaps = np.diff(samples)
-    step = statistics.median(durations)
-    assert step > 0.01, f"a step of {n} tasks should take well over 10 ms, took {step * 1e3:.1f} ms"
-    assert gaps.max() < 0.5 * step, f"the main thread stalled {gaps.max() * 1e3:.1f} ms during {step * 1e3:.1f} ms steps"
+    assert _main_thread_runs_during(lambda: env.step(actions))
+    # The check itself: a call that holds the GIL (a C loop) keeps the main thread out.
+    assert not _main_thread_runs_during(lambda: sum(range(20_000)))
