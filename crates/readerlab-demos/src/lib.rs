@@ -11,9 +11,20 @@
 //!
 //! Each can add Gaussian action noise and a reaction delay (it acts on what it saw some steps
 //! earlier), to make weaker demonstrators on purpose.
+//!
+//! Recorded sets live on disk in the LeRobot layout ([`dataset`]); humans record them through an
+//! [`teleop::InputDevice`] (keyboard, gamepad) in the real-time loop of [`teleop`].
 
+pub mod dataset;
 pub mod mountain_car;
 pub mod sequential_reach;
+pub mod draw;
+pub mod teleop;
+pub mod terminal;
+#[cfg(feature = "gamepad")]
+pub mod gamepad;
+
+use std::path::Path;
 
 use rand::RngExt;
 use readerlab_scenario::{DemoSource, DemosConfig, TaskConfig};
@@ -34,6 +45,25 @@ pub enum DemoError {
     NoDemonstrator { which: &'static str, kind: &'static str },
     #[error("the demonstrator produced an action the task refused: {0}")]
     BadAction(#[from] readerlab_tasks::ActionError),
+    #[error(transparent)]
+    Dataset(#[from] dataset::DatasetError),
+}
+
+/// The demonstrations a scenario's `[demos]` table asks for: the first `count` episodes of the
+/// set at `path` (relative to `base`, the scenario file's folder), checked against the task, or
+/// else `count` episodes of its scripted demonstrator.
+pub fn demonstrations(task_config: &TaskConfig, demos: &DemosConfig, base: &Path) -> Result<Vec<Trajectory>, DemoError> {
+    match &demos.path {
+        None => record_set(task_config, demos),
+        Some(path) => {
+            if demos.count == 0 {
+                return Ok(Vec::new());
+            }
+            let set = dataset::Dataset::open(&base.join(path))?;
+            set.check_features(readerlab_tasks::build(task_config).spec())?;
+            Ok(set.trajectories(Some(demos.count as usize))?)
+        }
+    }
 }
 
 /// The scripted demonstrator a scenario's `[demos] source` names for its task.
@@ -65,17 +95,42 @@ pub fn demonstrator(task: &TaskConfig, demos: &DemosConfig) -> Result<Box<dyn De
 /// Record `demos.count` episodes with the scenario's demonstrator. Episode `i` starts from
 /// `reset(demos.seed + i)`, so a set is reproducible and a longer set extends a shorter one.
 pub fn record_set(task_config: &TaskConfig, demos: &DemosConfig) -> Result<Vec<Trajectory>, DemoError> {
+    let mut set = Vec::with_capacity(demos.count as usize);
+    record_each(task_config, demos, None, |trajectory, _seed| {
+        set.push(trajectory);
+        Ok::<(), DemoError>(())
+    })?;
+    Ok(set)
+}
+
+/// [`record_set`], handing each episode and its reset seed to `save` as soon as it ends. With
+/// `pace`, every step waits for its slot in real time (start + k · pace), as a human's would.
+pub fn record_each<E: From<DemoError>>(task_config: &TaskConfig, demos: &DemosConfig, pace: Option<std::time::Duration>, mut save: impl FnMut(Trajectory, u64) -> Result<(), E>) -> Result<(), E> {
     if demos.count == 0 {
-        return Ok(Vec::new());
+        return Ok(());
     }
     let mut demonstrator = demonstrator(task_config, demos)?;
     let mut task = readerlab_tasks::build(task_config);
-    (0..demos.count as u64)
-        .map(|i| {
-            demonstrator.reset();
-            readerlab_tasks::record(task.as_mut(), Some(demos.seed.wrapping_add(i)), |task, obs| demonstrator.act(task, obs)).map_err(DemoError::from)
+    for i in 0..demos.count as u64 {
+        demonstrator.reset();
+        let seed = demos.seed.wrapping_add(i);
+        let start = std::time::Instant::now();
+        let mut step = 0u32;
+        let trajectory = readerlab_tasks::record(task.as_mut(), Some(seed), |task, obs| {
+            if let Some(pace) = pace {
+                let due = start + pace * step;
+                let now = std::time::Instant::now();
+                if due > now {
+                    std::thread::sleep(due - now);
+                }
+            }
+            step += 1;
+            demonstrator.act(task, obs)
         })
-        .collect()
+        .map_err(DemoError::from)?;
+        save(trajectory, seed)?;
+    }
+    Ok(())
 }
 
 /// Wraps a demonstrator with Gaussian action noise and a reaction delay.

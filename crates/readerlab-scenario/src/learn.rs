@@ -30,11 +30,15 @@ pub struct DemosConfig {
     pub reaction_delay: u32,
     /// Mountain car, sub-optimal demonstrator: full swings around the start before going up.
     pub suboptimal_circles: u32,
+    /// A recorded set (`readerlab demos record`) to take the first `count` episodes from instead
+    /// of running a demonstrator; relative to the scenario file's folder.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub path: Option<String>,
 }
 
 impl Default for DemosConfig {
     fn default() -> Self {
-        DemosConfig { source: DemoSource::Scripted, count: 1, seed: 1_000_000, noise: 0.0, reaction_delay: 0, suboptimal_circles: 3 }
+        DemosConfig { source: DemoSource::Scripted, count: 1, seed: 1_000_000, noise: 0.0, reaction_delay: 0, suboptimal_circles: 3, path: None }
     }
 }
 
@@ -211,7 +215,8 @@ impl TrainConfig {
 
 impl DemosConfig {
     pub(crate) fn validate(&self) -> Result<(), (String, String)> {
-        check(self.noise.is_finite() && self.noise >= 0.0, "noise", format!("expected a standard deviation >= 0, found {}", self.noise))
+        check(self.noise.is_finite() && self.noise >= 0.0, "noise", format!("expected a standard deviation >= 0, found {}", self.noise))?;
+        check(self.path.as_ref().is_none_or(|p| !p.trim().is_empty()), "path", "expected the folder of a demonstration set, found an empty string".into())
     }
 }
 

@@ -20,6 +20,7 @@ struct Cli {
 enum Command {
     Tasks(commands::tasks::Args),
     Rollout(commands::rollout::Args),
+    Demos(commands::demos::Args),
     Train(commands::train::Args),
     Eval(commands::eval::Args),
     Bench(commands::bench::Args),
@@ -30,6 +31,7 @@ fn main() {
     let result = match cli.command {
         Command::Tasks(args) => commands::tasks::run(args),
         Command::Rollout(args) => commands::rollout::run(args),
+        Command::Demos(args) => commands::demos::run(args),
         Command::Train(args) => commands::train::run(args),
         Command::Eval(args) => commands::eval::run(args),
         Command::Bench(args) => commands::bench::run(args),

@@ -1,4 +1,5 @@
 pub mod bench;
+pub mod demos;
 pub mod eval;
 pub mod rollout;
 pub mod tasks;

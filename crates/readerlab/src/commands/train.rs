@@ -87,10 +87,15 @@ fn create(args: &Args) -> Result<Trainer, Failure> {
     if let Some(n) = args.demos {
         scenario.demos.count = n;
     }
-    if scenario.demos.count > 0 && scenario.demos.source == DemoSource::None {
+    if scenario.demos.count > 0 && scenario.demos.source == DemoSource::None && scenario.demos.path.is_none() {
         return Err(Failure::input(format!("{}: demos.count is {} but demos.source is \"none\"; set demos.source = \"scripted\" or use --demos 0", path.display(), scenario.demos.count)));
     }
-    let demos: Vec<Trajectory> = readerlab_demos::record_set(&scenario.task, &scenario.demos).map_err(Failure::input)?;
+    // A recorded set is named relative to the scenario file; the run records where it was read.
+    let base = path.parent().unwrap_or(std::path::Path::new(""));
+    if let Some(set) = &scenario.demos.path {
+        scenario.demos.path = Some(base.join(set).display().to_string());
+    }
+    let demos: Vec<Trajectory> = readerlab_demos::demonstrations(&scenario.task, &scenario.demos, std::path::Path::new("")).map_err(Failure::input)?;
     let name = if scenario.meta.name.is_empty() { path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "run".into()) } else { scenario.meta.name.clone() };
     let dir = args.out.clone().unwrap_or_else(|| PathBuf::from("runs").join(format!("{name}-{}-{}", args.seed, timestamp())));
     Trainer::create(scenario, args.seed, &dir, &demos).map_err(Failure::input)

@@ -1,0 +1,190 @@
+//! The keyboard as an input device (through crossterm, in the terminal) and the terminal display.
+//!
+//! Keys (a virtual gamepad; see [`crate::teleop`] for how its controls drive each task):
+//!
+//! | keys | control |
+//! |---|---|
+//! | `A` / `D` or `←` / `→` | left stick x −1 / +1 |
+//! | `W` / `S` or `↑` / `↓` | left stick y +1 / −1 |
+//! | `J` / `L` | right stick x −1 / +1 |
+//! | `I` / `K` | right stick y +1 / −1 |
+//! | `Q` / `E` | left trigger: flex / extend (left elbow) |
+//! | `U` / `O` | right trigger: flex / extend (right elbow) |
+//! | `Space` | let go of everything |
+//! | `Enter` | start an episode / keep the finished one |
+//! | `Backspace` or `R` | discard the episode and redo it |
+//! | `Esc` or `Ctrl-C` | quit (kept episodes stay saved) |
+//!
+//! Most terminals report key presses but not releases, so a key *latches* its axis at full
+//! deflection until the opposite key or `Space`. Terminals with the kitty keyboard protocol
+//! report releases, and there an axis springs back to 0 when its key is let go.
+
+use std::io::Write;
+
+use crossterm::event::{self, Event, KeyCode, KeyEvent, KeyEventKind, KeyModifiers, KeyboardEnhancementFlags, PopKeyboardEnhancementFlags, PushKeyboardEnhancementFlags};
+use crossterm::{cursor, execute, queue, terminal};
+
+use crate::teleop::{Command, Controls, Display, InputDevice, Reading, Status, TeleopError};
+use readerlab_tasks::Task;
+
+/// The keyboard, with the terminal in raw mode while it lives.
+pub struct Keyboard {
+    controls: Controls,
+    releases: bool,
+}
+
+impl Keyboard {
+    /// Put the terminal in raw mode (restored on drop). Fails when there is no terminal.
+    pub fn open() -> Result<Keyboard, TeleopError> {
+        let device = |e: std::io::Error| TeleopError::Device(format!("keyboard: {e}"));
+        terminal::enable_raw_mode().map_err(device)?;
+        let releases = terminal::supports_keyboard_enhancement().unwrap_or(false);
+        if releases {
+            let _ = execute!(std::io::stdout(), PushKeyboardEnhancementFlags(KeyboardEnhancementFlags::REPORT_EVENT_TYPES));
+        }
+        Ok(Keyboard { controls: Controls::default(), releases })
+    }
+
+    /// Apply one key event; a command if the key is one.
+    fn key(&mut self, key: KeyEvent) -> Option<Command> {
+        let pressed = matches!(key.kind, KeyEventKind::Press | KeyEventKind::Repeat);
+        if !pressed && !self.releases {
+            return None;
+        }
+        if pressed {
+            match key.code {
+                KeyCode::Enter => return Some(Command::Keep),
+                KeyCode::Backspace | KeyCode::Char('r') | KeyCode::Char('R') => return Some(Command::Discard),
+                KeyCode::Esc => return Some(Command::Quit),
+                KeyCode::Char('c') if key.modifiers.contains(KeyModifiers::CONTROL) => return Some(Command::Quit),
+                KeyCode::Char(' ') => self.controls = Controls::default(),
+                _ => {}
+            }
+        }
+        let c = &mut self.controls;
+        // (axis, value while pressed)
+        let target: Option<(&mut f32, f32)> = match key.code {
+            KeyCode::Left | KeyCode::Char('a') => Some((&mut c.left[0], -1.0)),
+            KeyCode::Right | KeyCode::Char('d') => Some((&mut c.left[0], 1.0)),
+            KeyCode::Up | KeyCode::Char('w') => Some((&mut c.left[1], 1.0)),
+            KeyCode::Down | KeyCode::Char('s') => Some((&mut c.left[1], -1.0)),
+            KeyCode::Char('j') => Some((&mut c.right[0], -1.0)),
+            KeyCode::Char('l') => Some((&mut c.right[0], 1.0)),
+            KeyCode::Char('i') => Some((&mut c.right[1], 1.0)),
+            KeyCode::Char('k') => Some((&mut c.right[1], -1.0)),
+            _ => None,
+        };
+        if let Some((axis, value)) = target {
+            *axis = if pressed { value } else { 0.0 };
+        }
+        // Triggers: flex pulls the trigger, extend pulls it with the bumper held.
+        let trigger = match key.code {
+            KeyCode::Char('q') => Some((false, false)),
+            KeyCode::Char('e') => Some((false, true)),
+            KeyCode::Char('u') => Some((true, false)),
+            KeyCode::Char('o') => Some((true, true)),
+            _ => None,
+        };
+        if let Some((right, reverse)) = trigger {
+            let (value, bumper) = if right { (&mut c.right_trigger, &mut c.right_bumper) } else { (&mut c.left_trigger, &mut c.left_bumper) };
+            *value = if pressed { 1.0 } else { 0.0 };
+            *bumper = pressed && reverse;
+        }
+        None
+    }
+}
+
+impl InputDevice for Keyboard {
+    fn poll(&mut self) -> Result<Reading, TeleopError> {
+        let mut command = None;
+        let device = |e: std::io::Error| TeleopError::Device(format!("keyboard: {e}"));
+        while event::poll(std::time::Duration::ZERO).map_err(device)? {
+            if let Event::Key(key) = event::read().map_err(device)?
+                && let Some(c) = self.key(key)
+            {
+                command = Some(c);
+            }
+        }
+        Ok(Reading { controls: self.controls, command })
+    }
+
+    fn interactive(&self) -> bool {
+        true
+    }
+
+    fn reset(&mut self) {
+        self.controls = Controls::default();
+    }
+}
+
+impl Drop for Keyboard {
+    fn drop(&mut self) {
+        if self.releases {
+            let _ = execute!(std::io::stdout(), PopKeyboardEnhancementFlags);
+        }
+        let _ = terminal::disable_raw_mode();
+    }
+}
+
+/// Draws the scene (for the 2-D tasks) and the status line in the terminal, in place; news lines
+/// go below. Works in raw mode (explicit carriage returns).
+pub struct TerminalDisplay {
+    last_message: String,
+    drawn: bool,
+}
+
+impl TerminalDisplay {
+    pub fn new() -> Self {
+        TerminalDisplay { last_message: String::new(), drawn: false }
+    }
+}
+
+impl Default for TerminalDisplay {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl Display for TerminalDisplay {
+    fn frame(&mut self, task: &dyn Task, status: &Status) {
+        let (columns, rows) = terminal::size().unwrap_or((80, 24));
+        let width = (columns as usize).clamp(20, 100);
+        let height = (rows as usize).saturating_sub(4).clamp(6, 24);
+        let mut out = std::io::stdout().lock();
+        if !self.drawn {
+            let _ = queue!(out, terminal::Clear(terminal::ClearType::All));
+            self.drawn = true;
+        }
+        let _ = queue!(out, cursor::MoveTo(0, 0));
+        if let Some(lines) = crate::draw::draw(task, width, height) {
+            for line in lines {
+                let _ = write!(out, "{line}");
+                let _ = queue!(out, terminal::Clear(terminal::ClearType::UntilNewLine));
+                let _ = write!(out, "\r\n");
+            }
+        }
+        let _ = write!(out, "{}", status.line());
+        let _ = queue!(out, terminal::Clear(terminal::ClearType::UntilNewLine));
+        let _ = write!(out, "\r\n{}", self.last_message);
+        let _ = queue!(out, terminal::Clear(terminal::ClearType::FromCursorDown));
+        let _ = out.flush();
+    }
+
+    fn message(&mut self, text: &str) {
+        self.last_message = text.to_string();
+        let mut out = std::io::stdout().lock();
+        let _ = write!(out, "\r\n{text}");
+        let _ = queue!(out, terminal::Clear(terminal::ClearType::UntilNewLine));
+        let _ = out.flush();
+    }
+}
+
+/// For a non-terminal output (a pipe, a log): news lines and one status line per episode end on
+/// standard error.
+pub struct LogDisplay;
+
+impl Display for LogDisplay {
+    fn message(&mut self, text: &str) {
+        eprintln!("{text}");
+    }
+}

@@ -1,0 +1,312 @@
+//! `readerlab demos`: record demonstration sets (scripted, sub-optimal, or a human on the
+//! keyboard or a gamepad), inspect and merge them, and make the bundled sets.
+
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+use std::time::Duration;
+
+use readerlab_demos::dataset::{self, Dataset, DatasetWriter, Header};
+use readerlab_demos::teleop::{self, Display, InputDevice, LineDevice, Mapping, Options, ReachMode};
+use readerlab_scenario::{DemoSource, DemosConfig, LearnerConfig, Meta, Override, Scenario, TaskConfig, TrainConfig};
+use serde_json::json;
+
+use crate::{CommandResult, commands::load_scenario, failure::Failure};
+
+/// Record, inspect and merge demonstration sets (LeRobot v2.1 layout: meta/*.json*, data/chunk-000/*.parquet).
+#[derive(clap::Args)]
+pub struct Args {
+    #[command(subcommand)]
+    command: Sub,
+}
+
+#[derive(clap::Subcommand)]
+enum Sub {
+    Record(Record),
+    Info(Info),
+    Merge(Merge),
+    Bundle(Bundle),
+}
+
+/// Record episodes into a set; each finished episode is on disk at once.
+#[derive(clap::Args)]
+struct Record {
+    /// The scenario file (TOML) describing the task.
+    #[arg(long, value_name = "FILE")]
+    scenario: PathBuf,
+    /// Who demonstrates. `keyboard` reads text lines instead when standard input is not a terminal.
+    #[arg(long, value_enum)]
+    source: Source,
+    /// Episodes to keep.
+    #[arg(long, value_name = "N")]
+    episodes: u32,
+    /// The set's folder (created).
+    #[arg(long, value_name = "DIR")]
+    out: PathBuf,
+    /// Episode i starts from reset(seed + i) (default: the scenario's demos.seed).
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Add to an existing set (human sources): its episodes are kept, new ones numbered after them.
+    #[arg(long)]
+    append: bool,
+    /// Scripted sources: step in real time at the task's control period, as a human would.
+    #[arg(long)]
+    realtime: bool,
+    /// SequentialReach: `tank` (one stick per wheel) or `arcade` (one stick: forward and turn).
+    #[arg(long, value_enum, default_value_t = Mode::Tank)]
+    mode: Mode,
+    /// Override a scenario key, e.g. `--set task.control_period=0.05` (repeatable).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    overrides: Vec<Override>,
+}
+
+#[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum Source {
+    Scripted,
+    Suboptimal,
+    Keyboard,
+    Gamepad,
+}
+
+impl Source {
+    fn name(self) -> &'static str {
+        match self {
+            Source::Scripted => "scripted",
+            Source::Suboptimal => "suboptimal",
+            Source::Keyboard => "keyboard",
+            Source::Gamepad => "gamepad",
+        }
+    }
+}
+
+#[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum Mode {
+    Tank,
+    Arcade,
+}
+
+/// Episodes, steps, return and success of a set, per episode and overall (every file is read).
+#[derive(clap::Args)]
+struct Info {
+    /// The set's folder.
+    dir: PathBuf,
+    /// One JSON object per episode, then one for the set.
+    #[arg(long)]
+    json: bool,
+}
+
+/// Write the episodes of A, then those of B, into a new set C.
+#[derive(clap::Args)]
+struct Merge {
+    a: PathBuf,
+    b: PathBuf,
+    #[arg(long, value_name = "DIR")]
+    out: PathBuf,
+}
+
+/// Make the bundled sets: for every task, its scripted expert's first 1, 8, 16 and 64 episodes
+/// (from the default scenario, demos.seed 1000000), and the sub-optimal mountain-car episode.
+/// Byte for byte the same on every run and machine.
+#[derive(clap::Args)]
+struct Bundle {
+    #[arg(long, value_name = "DIR", default_value = "assets/demos")]
+    out: PathBuf,
+    /// Replace sets that are already there.
+    #[arg(long)]
+    force: bool,
+}
+
+pub fn run(args: Args) -> CommandResult {
+    match args.command {
+        Sub::Record(a) => record(a),
+        Sub::Info(a) => info(a),
+        Sub::Merge(a) => {
+            let (first, second) = (Dataset::open(&a.a).map_err(Failure::input)?, Dataset::open(&a.b).map_err(Failure::input)?);
+            dataset::merge(&first, &second, &a.out).map_err(Failure::input)?;
+            eprintln!("{}: {} + {} episodes", a.out.display(), first.len(), second.len());
+            Ok(())
+        }
+        Sub::Bundle(a) => bundle(a),
+    }
+}
+
+fn header(scenario: &Scenario, source: &str, seed: u64) -> Header {
+    let spec = readerlab_tasks::build(&scenario.task).spec().clone();
+    let description = readerlab_tasks::TASK_KINDS.iter().find(|k| k.0 == spec.name).map(|k| k.1.to_string()).unwrap_or_else(|| spec.name.to_string());
+    Header { spec, scenario: scenario.to_toml(), source: source.into(), seed, description }
+}
+
+fn record(args: Record) -> CommandResult {
+    let mut scenario = load_scenario(&args.scenario, &args.overrides)?;
+    let seed = args.seed.unwrap_or(scenario.demos.seed);
+    scenario.demos.seed = seed;
+    let human = matches!(args.source, Source::Keyboard | Source::Gamepad);
+    if args.append && !human {
+        return Err(Failure::input("--append is for human sources: a scripted set is remade whole (episode i always starts from seed + i)"));
+    }
+    let mut writer = if args.append && args.out.join("meta/info.json").exists() {
+        let writer = DatasetWriter::append_to(&args.out).map_err(Failure::input)?;
+        let set = Dataset::open(&args.out).map_err(Failure::input)?;
+        set.check_features(readerlab_tasks::build(&scenario.task).spec()).map_err(Failure::input)?;
+        writer
+    } else {
+        DatasetWriter::create(&args.out, &header(&scenario, args.source.name(), seed)).map_err(Failure::input)?
+    };
+    // A human's episodes cannot be remade: flush each to the disk before it counts.
+    writer.sync = human;
+    let save_error = |e: dataset::DatasetError| Failure::internal(e);
+    match args.source {
+        Source::Scripted | Source::Suboptimal => {
+            let demos = DemosConfig { source: if args.source == Source::Scripted { DemoSource::Scripted } else { DemoSource::Suboptimal }, count: args.episodes, ..scenario.demos.clone() };
+            let pace = args.realtime.then(|| Duration::from_secs_f64(readerlab_tasks::build(&scenario.task).spec().control_period));
+            readerlab_demos::record_each(&scenario.task, &demos, pace, |trajectory, seed| {
+                writer.append(&trajectory, Some(seed)).map_err(save_error)?;
+                eprintln!("episode {}: {} steps, return {:.3}, {}", writer.len() - 1, trajectory.len(), trajectory.episode_return(), if trajectory.success() { "success" } else { "no success" });
+                Ok::<(), Failure>(())
+            })?;
+        }
+        Source::Keyboard | Source::Gamepad => {
+            let mut task = readerlab_tasks::build(&scenario.task);
+            let spec = task.spec().clone();
+            let mode = if args.mode == Mode::Tank { ReachMode::Tank } else { ReachMode::Arcade };
+            let mapping = Mapping::for_spec(&spec, mode).map_err(Failure::input)?;
+            let options = Options { episodes: args.episodes as usize, seed, first_index: writer.len(), period: Some(Duration::from_secs_f64(spec.control_period)) };
+            let terminal = std::io::stdin().is_terminal() && std::io::stdout().is_terminal();
+            let mut device: Box<dyn InputDevice> = match args.source {
+                Source::Keyboard if terminal => Box::new(readerlab_demos::terminal::Keyboard::open().map_err(Failure::input)?),
+                Source::Keyboard => Box::new(LineDevice::new(std::io::BufReader::new(std::io::stdin()))),
+                _ => gamepad()?,
+            };
+            let mut display: Box<dyn Display> = if terminal { Box::new(readerlab_demos::terminal::TerminalDisplay::new()) } else { Box::new(readerlab_demos::terminal::LogDisplay) };
+            let result = teleop::teleoperate(task.as_mut(), device.as_mut(), mapping, &options, display.as_mut(), |trajectory, seed| writer.append(trajectory, Some(seed)).map_err(|e| e.to_string()));
+            // Leave raw mode before printing anything else.
+            drop(device);
+            if terminal {
+                println!();
+            }
+            let summary = result.map_err(Failure::input)?;
+            eprintln!("kept {} episodes, discarded {}{}", summary.kept, summary.discarded, if summary.quit { " (quit)" } else { "" });
+        }
+    }
+    eprintln!("{}: {} episodes", args.out.display(), writer.len());
+    Ok(())
+}
+
+#[cfg(feature = "gamepad")]
+fn gamepad() -> Result<Box<dyn InputDevice>, Failure> {
+    Ok(Box::new(readerlab_demos::gamepad::Gamepad::open().map_err(Failure::input)?))
+}
+
+#[cfg(not(feature = "gamepad"))]
+fn gamepad() -> Result<Box<dyn InputDevice>, Failure> {
+    Err(Failure::input("this readerlab was built without gamepad support: rebuild with `cargo build --release --features gamepad` (needs libudev-dev and pkg-config)"))
+}
+
+fn info(args: Info) -> CommandResult {
+    let set = Dataset::open(&args.dir).map_err(Failure::input)?;
+    let r = &set.info.readerlab;
+    let mut out = String::new();
+    if !args.json {
+        out += &format!(
+            "{}: task {}, source {}, {} episodes, {} steps, {} fps (control period {} s), LeRobot {} / readerlab format {} (written by readerlab {})\n",
+            args.dir.display(),
+            r.task,
+            r.source,
+            set.len(),
+            set.info.total_frames,
+            set.info.fps,
+            r.control_period,
+            set.info.codebase_version,
+            r.format_version,
+            r.crate_version
+        );
+        out += &format!("{:>7} {:>6} {:>10} {:>8} {:>5} {:>10}\n", "episode", "steps", "return", "success", "stage", "seed");
+    }
+    let (mut steps, mut total_return, mut successes) = (0usize, 0.0f64, 0usize);
+    for (i, meta) in set.episodes.iter().enumerate() {
+        // Read the data, not only the metadata: a damaged file shows here.
+        let t = set.episode(i).map_err(Failure::input)?;
+        let ret = t.episode_return();
+        steps += t.len();
+        total_return += ret;
+        successes += usize::from(t.success());
+        let seed = meta.seed.map(|s| s.to_string()).unwrap_or_else(|| "-".into());
+        if args.json {
+            out += &format!("{}\n", json!({"episode": i, "steps": t.len(), "return": ret, "success": t.success(), "stage": t.final_info.stage, "terminated": t.terminated, "truncated": t.truncated, "seed": meta.seed}));
+        } else {
+            out += &format!("{i:>7} {:>6} {ret:>10.3} {:>8} {:>5} {seed:>10}\n", t.len(), if t.success() { "yes" } else { "no" }, t.final_info.stage);
+        }
+    }
+    let n = set.len().max(1) as f64;
+    if args.json {
+        out += &format!("{}\n", json!({"task": r.task, "source": r.source, "episodes": set.len(), "steps": steps, "mean_return": total_return / n, "success_rate": successes as f64 / n}));
+    } else {
+        out += &format!("overall: {} episodes, {steps} steps, mean return {:.3}, success {}/{} ({:.0}%)\n", set.len(), total_return / n, successes, set.len(), 100.0 * successes as f64 / n);
+    }
+    use std::io::Write;
+    std::io::stdout().lock().write_all(out.as_bytes()).map_err(Failure::output)
+}
+
+/// Sizes of the bundled scripted sets (each a prefix of the next: episode i starts from seed + i).
+pub const BUNDLED_SIZES: [usize; 4] = [1, 8, 16, 64];
+
+/// A default scenario for a task kind, as `to_toml` writes it.
+fn default_scenario(task: TaskConfig, demos: DemosConfig) -> Scenario {
+    let kind = task.kind();
+    Scenario { meta: Meta { name: format!("{kind}-bundled"), description: "readerlab demos bundle".into() }, task, demos, learner: LearnerConfig::paper_for(kind), train: TrainConfig::paper_for(kind) }
+}
+
+fn bundle(args: Bundle) -> CommandResult {
+    for &(kind, _) in readerlab_tasks::TASK_KINDS {
+        let task = TaskConfig::default_for(kind).ok_or_else(|| Failure::internal(format!("no default configuration for {kind}")))?;
+        let mut sets: Vec<(String, DemoSource, usize)> = BUNDLED_SIZES.iter().map(|&n| (format!("scripted-{n}"), DemoSource::Scripted, n)).collect();
+        if matches!(task, TaskConfig::MountainCarContinuous(_) | TaskConfig::PoMountainCarContinuous(_)) {
+            sets.push(("suboptimal-1".into(), DemoSource::Suboptimal, 1));
+        }
+        for source in [DemoSource::Scripted, DemoSource::Suboptimal] {
+            let largest = sets.iter().filter(|s| s.1 == source).map(|s| s.2).max();
+            let Some(largest) = largest else { continue };
+            let demos = DemosConfig { source, count: largest as u32, ..DemosConfig::default() };
+            let episodes = match readerlab_demos::record_set(&task, &demos) {
+                Ok(e) => e,
+                Err(readerlab_demos::DemoError::NoDemonstrator { .. }) => {
+                    eprintln!("{kind}: no {source:?} demonstrator, no bundled set");
+                    continue;
+                }
+                Err(e) => return Err(Failure::internal(e)),
+            };
+            let seeds: Vec<Option<u64>> = (0..largest as u64).map(|i| Some(demos.seed + i)).collect();
+            for (name, _, n) in sets.iter().filter(|s| s.1 == source) {
+                let dir = args.out.join(kind).join(name);
+                if dir.join("meta/info.json").exists() {
+                    if !args.force {
+                        eprintln!("{}: already there (--force remakes it)", dir.display());
+                        continue;
+                    }
+                    remove_set(&dir)?;
+                }
+                let scenario = default_scenario(task.clone(), DemosConfig { count: *n as u32, ..demos.clone() });
+                let source_name = if source == DemoSource::Scripted { "scripted" } else { "suboptimal" };
+                dataset::write_set(&dir, &header(&scenario, source_name, demos.seed), &episodes[..*n], &seeds[..*n]).map_err(Failure::internal)?;
+                eprintln!("{}: {n} episodes", dir.display());
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Remove a set's own files (meta/ and data/), nothing else in its folder.
+fn remove_set(dir: &Path) -> Result<(), Failure> {
+    for sub in ["meta", "data"] {
+        let path = dir.join(sub);
+        if path.exists() {
+            std::fs::remove_dir_all(&path).map_err(|e| Failure::internal(format!("{}: cannot remove: {e}", path.display())))?;
+        }
+    }
+    Ok(())
+}
+
+impl From<readerlab_demos::DemoError> for Failure {
+    fn from(e: readerlab_demos::DemoError) -> Failure {
+        Failure::input(e)
+    }
+}

@@ -1,0 +1,191 @@
+//! `readerlab demos` as a user meets it: record, info, merge, bundle, train from a set, bad
+//! input, and a recording killed mid-episode.
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output, Stdio};
+use std::time::{Duration, Instant};
+
+fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
+}
+
+fn command(args: &[&str]) -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_readerlab"));
+    c.args(args).current_dir(root()).stdin(Stdio::piped()).stdout(Stdio::piped()).stderr(Stdio::piped());
+    c
+}
+
+fn readerlab(args: &[&str]) -> Output {
+    let child = command(args).spawn().expect("the readerlab binary runs");
+    child.wait_with_output().unwrap()
+}
+
+fn stderr(output: &Output) -> String {
+    String::from_utf8_lossy(&output.stderr).into_owned()
+}
+
+fn temp(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("readerlab-cli-demos-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    dir
+}
+
+fn assert_input_error(output: &Output, must_contain: &[&str]) {
+    let err = stderr(output);
+    assert_eq!(output.status.code(), Some(2), "stderr: {err}");
+    assert!(!err.contains("panicked"), "{err}");
+    assert_eq!(err.trim_end().lines().count(), 1, "one line expected: {err}");
+    for needle in must_contain {
+        assert!(err.contains(needle), "`{needle}` missing from: {err}");
+    }
+}
+
+fn info_json(dir: &Path) -> Vec<serde_json::Value> {
+    let output = readerlab(&["demos", "info", dir.to_str().unwrap(), "--json"]);
+    assert!(output.status.success(), "{}", stderr(&output));
+    String::from_utf8_lossy(&output.stdout).lines().map(|l| serde_json::from_str(l).unwrap()).collect()
+}
+
+#[test]
+fn record_info_merge_and_train_from_a_set() {
+    let (a, b, c) = (temp("a"), temp("b"), temp("c"));
+    let out = readerlab(&["demos", "record", "--scenario", "scenarios/po_mountain_car.toml", "--source", "scripted", "--episodes", "3", "--out", a.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let lines = info_json(&a);
+    assert_eq!(lines.len(), 4);
+    assert!(lines[..3].iter().all(|l| l["success"] == true && l["terminated"] == true));
+    assert_eq!(lines[0]["seed"], 1_000_000);
+    assert_eq!(lines[3]["episodes"], 3);
+    assert_eq!(lines[3]["success_rate"], 1.0);
+    let text = readerlab(&["demos", "info", a.to_str().unwrap()]);
+    let text = String::from_utf8_lossy(&text.stdout).into_owned();
+    assert!(text.contains("task po-mountain-car-continuous, source scripted, 3 episodes") && text.contains("overall: 3 episodes"), "{text}");
+
+    let out = readerlab(&["demos", "record", "--scenario", "scenarios/po_mountain_car.toml", "--source", "suboptimal", "--episodes", "1", "--seed", "7", "--out", b.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let out = readerlab(&["demos", "merge", a.to_str().unwrap(), b.to_str().unwrap(), "--out", c.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let merged = info_json(&c);
+    assert_eq!(merged[4]["episodes"], 4);
+    assert_eq!(merged[3]["seed"], 7);
+    assert_eq!(merged[4]["source"], "merged");
+
+    // A scenario that names the set, relative to its own folder.
+    let scenario = std::fs::read_to_string(root().join("scenarios/po_mountain_car.toml")).unwrap().replace("count = 1  ", "count = 4  ").replace("[demos]\n", "[demos]\npath = \"c\"\n");
+    let scenario_path = c.parent().unwrap().join(format!("readerlab-cli-demos-{}-scenario.toml", std::process::id()));
+    std::fs::write(&scenario_path, scenario.replace("path = \"c\"", &format!("path = \"{}\"", c.file_name().unwrap().to_str().unwrap()))).unwrap();
+    let run = temp("run");
+    let mut args = vec!["train", scenario_path.to_str().unwrap(), "--out", run.to_str().unwrap(), "--quiet"];
+    for s in ["train.episodes=2", "learner.hidden_size=8", "learner.lstm_size=8", "learner.batch_size=2", "learner.advantage_samples=2", "learner.learning_steps=1", "learner.start_episodes=1", "train.eval_every=0"] {
+        args.extend(["--set", s]);
+    }
+    let out = readerlab(&args);
+    assert!(out.status.success(), "{}", stderr(&out));
+    assert!(stderr(&out).contains("4 demonstrations"), "{}", stderr(&out));
+    let resolved = std::fs::read_to_string(run.join("scenario.toml")).unwrap();
+    assert!(resolved.contains(c.to_str().unwrap()), "the run records the set it read: {resolved}");
+
+    // The set does not fit another task: every difference is named.
+    let args = ["train", "scenarios/sequential_reach.toml", "--out", "/tmp/readerlab-never", "--set", &format!("demos.path=\"{}\"", c.display()), "--set", "demos.count=1"];
+    let out = readerlab(&args);
+    assert_input_error(&out, &["does not fit", "observation.state: the set has 1 elements [position], the task 12", "action: the set has 1 elements [force]"]);
+    for dir in [a, b, c, run] {
+        let _ = std::fs::remove_dir_all(dir);
+    }
+}
+
+#[test]
+fn bad_input_is_one_line_naming_the_file() {
+    let dir = temp("bad");
+    let out = readerlab(&["demos", "info", dir.to_str().unwrap()]);
+    assert_input_error(&out, &[dir.to_str().unwrap(), "no such demonstration set"]);
+    let out = readerlab(&["demos", "record", "--scenario", "scenarios/sequential_reach.toml", "--source", "scripted", "--episodes", "2", "--out", dir.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let out = readerlab(&["demos", "record", "--scenario", "scenarios/sequential_reach.toml", "--source", "scripted", "--episodes", "2", "--out", dir.to_str().unwrap()]);
+    assert_input_error(&out, &["info.json", "already there"]);
+    let file = dir.join("data/chunk-000/episode_000001.parquet");
+    let bytes = std::fs::read(&file).unwrap();
+    std::fs::write(&file, &bytes[..bytes.len() - 10]).unwrap();
+    let out = readerlab(&["demos", "info", dir.to_str().unwrap()]);
+    assert_input_error(&out, &["episode_000001.parquet", "corrupt or truncated"]);
+    let out = readerlab(&["demos", "record", "--scenario", "scenarios/sequential_reach.toml", "--source", "gamepad", "--episodes", "1", "--out", temp("pad").to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(2), "{}", stderr(&out));
+    let _ = std::fs::remove_dir_all(dir);
+}
+
+#[test]
+fn keyboard_lines_from_a_pipe_record_in_real_time() {
+    let dir = temp("keyboard");
+    let mut child = command(&[
+        "demos", "record", "--scenario", "scenarios/po_mountain_car.toml", "--source", "keyboard", "--episodes", "2", "--out", dir.to_str().unwrap(),
+        "--set", "task.control_period=0.002", "--set", "task.time_limit=40",
+    ])
+    .spawn()
+    .unwrap();
+    let mut stdin = child.stdin.take().unwrap();
+    writeln!(stdin, "1").unwrap();
+    // Keep the pipe open until the two episodes are recorded (its end would be a quit).
+    let status = child.wait().unwrap();
+    drop(stdin);
+    assert!(status.success());
+    let lines = info_json(&dir);
+    assert_eq!(lines[2]["episodes"], 2);
+    assert!(lines[..2].iter().all(|l| l["steps"] == 40 && l["truncated"] == true));
+    let _ = std::fs::remove_dir_all(dir);
+}
+
+/// A recording process killed (SIGKILL) in the middle of an episode leaves a readable set of its
+/// finished episodes and nothing half-written in it.
+#[test]
+fn a_killed_recording_leaves_a_readable_set() {
+    let dir = temp("killed");
+    // 30 episodes of ~100 steps at 1 ms per step: long enough to be killed mid-way.
+    let mut child = command(&[
+        "demos", "record", "--scenario", "scenarios/po_mountain_car.toml", "--source", "scripted", "--realtime", "--episodes", "30", "--out", dir.to_str().unwrap(),
+        "--set", "task.control_period=0.001",
+    ])
+    .spawn()
+    .unwrap();
+    let info = dir.join("meta/info.json");
+    let deadline = Instant::now() + Duration::from_secs(60);
+    loop {
+        let committed = std::fs::read_to_string(&info).ok().and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok()).and_then(|v| v["total_episodes"].as_u64()).unwrap_or(0);
+        if committed >= 2 {
+            break;
+        }
+        assert!(Instant::now() < deadline, "the recording never committed two episodes");
+        std::thread::sleep(Duration::from_millis(2));
+    }
+    // Into the next episode, then kill.
+    std::thread::sleep(Duration::from_millis(37));
+    child.kill().unwrap();
+    let status = child.wait().unwrap();
+    assert!(!status.success(), "killed before it finished");
+    let lines = info_json(&dir);
+    let n = lines.last().unwrap()["episodes"].as_u64().unwrap();
+    assert!((2..30).contains(&n), "{n} episodes");
+    assert!(lines[..n as usize].iter().all(|l| l["success"] == true));
+    let _ = std::fs::remove_dir_all(dir);
+}
+
+#[test]
+fn bundled_sets_are_reproducible() {
+    let (a, b) = (temp("bundle-a"), temp("bundle-b"));
+    for dir in [&a, &b] {
+        let out = readerlab(&["demos", "bundle", "--out", dir.to_str().unwrap()]);
+        assert!(out.status.success(), "{}", stderr(&out));
+    }
+    for set in ["sequential-reach/scripted-64", "po-mountain-car-continuous/suboptimal-1", "mountain-car-continuous/scripted-8"] {
+        for file in ["meta/info.json", "meta/episodes.jsonl", "data/chunk-000/episode_000000.parquet"] {
+            assert_eq!(std::fs::read(a.join(set).join(file)).unwrap(), std::fs::read(b.join(set).join(file)).unwrap(), "{set}/{file}");
+        }
+    }
+    let lines = info_json(&a.join("po-mountain-car-continuous/scripted-16"));
+    assert_eq!(lines.last().unwrap()["episodes"], 16);
+    let again = readerlab(&["demos", "bundle", "--out", a.to_str().unwrap()]);
+    assert!(again.status.success() && stderr(&again).contains("already there"));
+    for dir in [a, b] {
+        let _ = std::fs::remove_dir_all(dir);
+    }
+}
