@@ -34,7 +34,7 @@ from . import _readerlab
 
 __version__: str = _readerlab.__version__
 
-__all__ = ["ENV_IDS", "ReaderlabEnv", "ReaderlabVectorEnv", "make_vec", "env_id", "__version__"]
+__all__ = ["ENV_IDS", "ReaderlabEnv", "ReaderlabVectorEnv", "make_vec", "load_demos", "env_id", "__version__"]
 
 # Words written as acronyms in Gymnasium ids (po-mountain-car-continuous -> POMountainCarContinuous).
 _ACRONYMS = {"po"}
@@ -188,6 +188,20 @@ def make_vec(id: str, num_envs: int = 1, scenario=None, **task_keys) -> Readerla
     prefix may be left out); ``scenario`` and ``task_keys`` as for ``gymnasium.make``.
     """
     return ReaderlabVectorEnv(num_envs, _kind_of(id), scenario=scenario, **task_keys)
+
+
+def load_demos(path, count: int | None = None) -> list[dict[str, Any]]:
+    """The episodes of a demonstration set written by ``readerlab demos`` (LeRobot v2.1 layout).
+
+    One dict per episode: ``observations`` (L + 1, obs) float32, the last being the final
+    observation; ``actions`` (L, act) float32, exactly as passed to the task; ``rewards`` (L,)
+    float64; ``terminated``, ``truncated``, ``success`` (bools), ``stage``, ``seed`` (the
+    episode's reset seed, or None) and ``episode_index``. ``count`` reads only the first
+    episodes. The set's task, scenario and source are in ``PATH/meta/info.json``
+    (``["readerlab"]``). A missing set raises ``FileNotFoundError``, a malformed one
+    ``ValueError`` naming the file.
+    """
+    return _readerlab.load_demos(os.fspath(path), count)
 
 
 def _register() -> None:

@@ -503,6 +503,46 @@ impl VecEnv {
     }
 }
 
+// ---------------------------------------------------------------------------------------------
+// Demonstration sets
+
+/// The episodes of a demonstration set (the LeRobot v2.1 layout `readerlab demos` writes), as a
+/// list of dicts: `observations` (L + 1, obs) float32 including the final observation, `actions`
+/// (L, act) float32 exactly as they were passed to the task, `rewards` (L,) float64,
+/// `terminated`, `truncated`, `success`, `stage`, `seed` (the episode's reset seed, or None) and
+/// `episode_index`. `count` reads only the first episodes. The files are read with the GIL
+/// released.
+#[pyfunction]
+#[pyo3(signature = (path, count=None))]
+fn load_demos<'py>(py: Python<'py>, path: PathBuf, count: Option<usize>) -> PyResult<Bound<'py, PyList>> {
+    use readerlab_demos::dataset::Dataset;
+    let read = py.detach(|| {
+        let set = Dataset::open(&path)?;
+        let trajectories = set.trajectories(count)?;
+        Ok::<_, readerlab_demos::dataset::DatasetError>((set.episodes, trajectories))
+    });
+    let (metas, trajectories) = read.map_err(|e| {
+        let message = one_line(&e.to_string());
+        if path.exists() { PyValueError::new_err(message) } else { PyFileNotFoundError::new_err(message) }
+    })?;
+    let episodes = PyList::empty(py);
+    for (meta, t) in metas.iter().zip(trajectories) {
+        let (l, o, a) = (t.len(), t.observation_size, t.action_size);
+        let d = PyDict::new(py);
+        d.set_item("observations", Array2::from_shape_vec((l + 1, o), t.observations).expect("L + 1 observations").into_pyarray(py))?;
+        d.set_item("actions", Array2::from_shape_vec((l, a), t.actions).expect("L actions").into_pyarray(py))?;
+        d.set_item("rewards", t.rewards.into_pyarray(py))?;
+        d.set_item("terminated", t.terminated)?;
+        d.set_item("truncated", t.truncated)?;
+        d.set_item("success", t.final_info.success)?;
+        d.set_item("stage", t.final_info.stage)?;
+        d.set_item("seed", meta.seed)?;
+        d.set_item("episode_index", meta.episode_index)?;
+        episodes.append(d)?;
+    }
+    Ok(episodes)
+}
+
 /// Every task kind readerlab has: `[(kind, summary), ...]`.
 #[pyfunction]
 fn task_kinds() -> Vec<(&'static str, &'static str)> {
@@ -514,6 +554,7 @@ fn _readerlab(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<Env>()?;
     m.add_class::<VecEnv>()?;
     m.add_function(wrap_pyfunction!(task_kinds, m)?)?;
+    m.add_function(wrap_pyfunction!(load_demos, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }
