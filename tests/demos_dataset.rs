@@ -19,7 +19,7 @@ fn task(kind: &str) -> TaskConfig {
 }
 
 fn header(config: &TaskConfig, source: &str) -> Header {
-    let spec = readerlab_tasks::build(config).spec().clone();
+    let spec = readerlab_tasks::build(config).unwrap().spec().clone();
     Header { spec, scenario: format!("[task]\nkind = \"{}\"\n", config.kind()), source: source.into(), seed: 1_000_000, description: "test task".into() }
 }
 
@@ -170,13 +170,13 @@ fn a_set_for_another_task_is_refused_with_every_difference() {
     let dir = temp_dir("mismatch");
     write(&dir, &config, &set(&config, DemoSource::Scripted, 2));
     let set = Dataset::open(&dir).unwrap();
-    assert!(set.check_features(readerlab_tasks::build(&config).spec()).is_ok());
-    let po = readerlab_tasks::build(&task("po-mountain-car-continuous"));
+    assert!(set.check_features(readerlab_tasks::build(&config).unwrap().spec()).is_ok());
+    let po = readerlab_tasks::build(&task("po-mountain-car-continuous")).unwrap();
     let differences = set.differences(po.spec());
     assert_eq!(differences.len(), 2, "{differences:?}");
     assert!(differences[0].contains("mountain-car-continuous") && differences[0].contains("po-mountain-car-continuous"));
     assert_eq!(differences[1], "observation.state: the set has 2 elements [position, velocity], the task 1 [position]");
-    let reach = readerlab_tasks::build(&task("sequential-reach"));
+    let reach = readerlab_tasks::build(&task("sequential-reach")).unwrap();
     let message = set.check_features(reach.spec()).unwrap_err().to_string();
     assert!(message.contains("action: the set has 1 elements [force], the task 2 [left_wheel, right_wheel]"), "{message}");
     // Through the scenario's [demos] path.
@@ -233,7 +233,7 @@ fn pyarrow_reads_a_written_set() {
         let config = task(kind);
         let episodes = set(&config, source, 3);
         write(&dir.join(kind), &config, &episodes);
-        let spec = readerlab_tasks::build(&config).spec().clone();
+        let spec = readerlab_tasks::build(&config).unwrap().spec().clone();
         expected.push(serde_json::json!({
             "dir": dir.join(kind),
             "observation_names": spec.observation.names,

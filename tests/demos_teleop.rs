@@ -8,7 +8,7 @@ use readerlab_scenario::TaskConfig;
 use readerlab_tasks::{Task, Trajectory};
 
 fn task(kind: &str) -> Box<dyn Task> {
-    readerlab_tasks::build(&TaskConfig::default_for(kind).unwrap())
+    readerlab_tasks::build(&TaskConfig::default_for(kind).unwrap()).unwrap()
 }
 
 fn push(x: f32) -> Reading {

@@ -57,6 +57,11 @@ fn task_config(kind: &str, origin: &str, scenario: Option<PathBuf>, overrides: O
     Ok(scenario_task)
 }
 
+/// The task, through the one constructor every readerlab front end uses.
+fn build(config: &TaskConfig, origin: &str) -> PyResult<Box<dyn Task>> {
+    readerlab_tasks::build(config).map_err(|e| PyValueError::new_err(one_line(&format!("{origin}: {e}"))))
+}
+
 fn scenario_error(e: ScenarioError) -> PyErr {
     let message = one_line(&e.to_string());
     match &e {
@@ -240,7 +245,7 @@ impl Env {
     #[pyo3(signature = (kind, origin, scenario=None, overrides=None))]
     fn new(kind: &str, origin: &str, scenario: Option<PathBuf>, overrides: Option<&Bound<'_, PyDict>>) -> PyResult<Self> {
         let config = task_config(kind, origin, scenario, overrides)?;
-        let task = readerlab_tasks::build(&config);
+        let task = build(&config, origin)?;
         let observation = vec![0.0; task.spec().observation.size()];
         Ok(Env { state: Mutex::new(EnvState { task, observation, extra_keys: Vec::new() }), config })
     }
@@ -425,7 +430,7 @@ impl VecEnv {
             return Err(PyValueError::new_err(format!("{origin}: num_envs must be at least 1")));
         }
         let config = task_config(kind, origin, scenario, overrides)?;
-        let tasks: Vec<Box<dyn Task>> = (0..num_envs).map(|_| readerlab_tasks::build(&config)).collect();
+        let tasks: Vec<Box<dyn Task>> = (0..num_envs).map(|_| build(&config, origin)).collect::<PyResult<_>>()?;
         let spec = tasks[0].spec().clone();
         let (observation_size, action_size) = (spec.observation.size(), spec.action.size());
         let batch = Batch {

@@ -129,10 +129,15 @@ pub fn run(args: Args) -> CommandResult {
     }
 }
 
-fn header(scenario: &Scenario, source: &str, seed: u64) -> Header {
-    let spec = readerlab_tasks::build(&scenario.task).spec().clone();
+/// The scenario's task, or an input failure naming the scenario.
+fn build_task(scenario: &Scenario) -> Result<Box<dyn readerlab_tasks::Task>, Failure> {
+    readerlab_tasks::build(&scenario.task).map_err(|e| Failure::input(format!("{}: {e}", scenario.meta.name)))
+}
+
+fn header(scenario: &Scenario, source: &str, seed: u64) -> Result<Header, Failure> {
+    let spec = build_task(scenario)?.spec().clone();
     let description = readerlab_tasks::TASK_KINDS.iter().find(|k| k.0 == spec.name).map(|k| k.1.to_string()).unwrap_or_else(|| spec.name.to_string());
-    Header { spec, scenario: scenario.to_toml(), source: source.into(), seed, description }
+    Ok(Header { spec, scenario: scenario.to_toml(), source: source.into(), seed, description })
 }
 
 fn record(args: Record) -> CommandResult {
@@ -146,10 +151,10 @@ fn record(args: Record) -> CommandResult {
     let mut writer = if args.append && args.out.join("meta/info.json").exists() {
         let writer = DatasetWriter::append_to(&args.out).map_err(Failure::input)?;
         let set = Dataset::open(&args.out).map_err(Failure::input)?;
-        set.check_features(readerlab_tasks::build(&scenario.task).spec()).map_err(Failure::input)?;
+        set.check_features(build_task(&scenario)?.spec()).map_err(Failure::input)?;
         writer
     } else {
-        DatasetWriter::create(&args.out, &header(&scenario, args.source.name(), seed)).map_err(Failure::input)?
+        DatasetWriter::create(&args.out, &header(&scenario, args.source.name(), seed)?).map_err(Failure::input)?
     };
     // A human's episodes cannot be remade: flush each to the disk before it counts.
     writer.sync = human;
@@ -157,7 +162,8 @@ fn record(args: Record) -> CommandResult {
     match args.source {
         Source::Scripted | Source::Suboptimal => {
             let demos = DemosConfig { source: if args.source == Source::Scripted { DemoSource::Scripted } else { DemoSource::Suboptimal }, count: args.episodes, ..scenario.demos.clone() };
-            let pace = args.realtime.then(|| Duration::from_secs_f64(readerlab_tasks::build(&scenario.task).spec().control_period));
+            let period = build_task(&scenario)?.spec().control_period;
+            let pace = args.realtime.then(|| Duration::from_secs_f64(period));
             readerlab_demos::record_each(&scenario.task, &demos, pace, |trajectory, seed| {
                 writer.append(&trajectory, Some(seed)).map_err(save_error)?;
                 eprintln!("episode {}: {} steps, return {:.3}, {}", writer.len() - 1, trajectory.len(), trajectory.episode_return(), if trajectory.success() { "success" } else { "no success" });
@@ -165,7 +171,7 @@ fn record(args: Record) -> CommandResult {
             })?;
         }
         Source::Keyboard | Source::Gamepad => {
-            let mut task = readerlab_tasks::build(&scenario.task);
+            let mut task = build_task(&scenario)?;
             let spec = task.spec().clone();
             let mode = if args.mode == Mode::Tank { ReachMode::Tank } else { ReachMode::Arcade };
             let mapping = Mapping::for_spec(&spec, mode).map_err(Failure::input)?;
@@ -286,7 +292,7 @@ fn bundle(args: Bundle) -> CommandResult {
                 }
                 let scenario = default_scenario(task.clone(), DemosConfig { count: *n as u32, ..demos.clone() });
                 let source_name = if source == DemoSource::Scripted { "scripted" } else { "suboptimal" };
-                dataset::write_set(&dir, &header(&scenario, source_name, demos.seed), &episodes[..*n], &seeds[..*n]).map_err(Failure::internal)?;
+                dataset::write_set(&dir, &header(&scenario, source_name, demos.seed)?, &episodes[..*n], &seeds[..*n]).map_err(Failure::internal)?;
                 eprintln!("{}: {n} episodes", dir.display());
             }
         }
