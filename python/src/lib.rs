@@ -207,6 +207,10 @@ impl EnvState {
         d.set_item(intern!(py, "success"), info.success)?;
         d.set_item(intern!(py, "stage"), info.stage)?;
         for (name, value) in self.task.extras() {
+            // The step's own success and stage stay authoritative (and a bool and an int).
+            if name == "success" || name == "stage" {
+                continue;
+            }
             let key = match self.extra_keys.iter().find(|(n, _)| *n == name) {
                 Some((_, k)) => k.bind(py).clone(),
                 None => {
