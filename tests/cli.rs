@@ -54,7 +54,7 @@ fn tasks_lists_every_task_with_names_and_sizes() {
     assert!(output.status.success(), "{}", stderr(&output));
     let tasks = stdout_lines(&output);
     let kinds: Vec<&str> = tasks.iter().map(|t| t["kind"].as_str().unwrap()).collect();
-    assert_eq!(kinds, ["mountain-car-continuous", "po-mountain-car-continuous", "sequential-reach"]);
+    assert_eq!(kinds, ["mountain-car-continuous", "po-mountain-car-continuous", "sequential-reach", "sequential-touch"]);
     assert_eq!(tasks[1]["observation"], serde_json::json!(["position"]));
     assert_eq!(tasks[2]["observation"].as_array().unwrap().len(), 12);
     assert_eq!(tasks[2]["action"].as_array().unwrap().len(), 2);
