@@ -343,7 +343,9 @@ pub fn write_set(dir: &Path, header: &Header, episodes: &[Trajectory], seeds: &[
 }
 
 fn list_field() -> Arc<Field> {
-    Arc::new(Field::new("item", DataType::Float32, false))
+    // Nullable items, as pyarrow and Hugging Face datasets make them (`pa.list_(pa.float32(), n)`):
+    // the types then compare equal; the reader still refuses missing values.
+    Arc::new(Field::new("item", DataType::Float32, true))
 }
 
 fn schema(obs: usize, act: usize) -> Schema {

@@ -6,7 +6,8 @@ use readerlab_scenario::TaskConfig;
 
 use crate::{CommandResult, failure::Failure};
 
-/// Time readerlab's hot paths. `tasks`: environment steps per second for every task.
+/// Time readerlab's hot paths. `tasks`: environment steps per second for every task; `learner`:
+/// one learning step; `demos`: writing and reading a 64-episode demonstration set.
 #[derive(clap::Args)]
 pub struct Args {
     /// What to time.
@@ -41,6 +42,8 @@ enum What {
     Tasks,
     /// Milliseconds per READER learning step at the paper's sizes (batch 32, n = 16, widths 64).
     Learner,
+    /// Milliseconds to write and to read a 64-episode scripted demonstration set, per task.
+    Demos,
 }
 
 pub fn run(args: Args) -> CommandResult {
@@ -59,6 +62,28 @@ pub fn run(args: Args) -> CommandResult {
                     println!("{}", serde_json::json!({"bench": "learner", "T": t, "obs": obs, "act": act, "threads": args.threads, "median_ms": median, "min_ms": min}));
                 } else {
                     println!("readerlab T={t} obs={obs} act={act} batch=32 threads={}: median {median:.1} ms per learning step (min {min:.1})", args.threads);
+                }
+            }
+        }
+        What::Demos => {
+            for &(kind, _) in readerlab_tasks::TASK_KINDS {
+                let config = TaskConfig::default_for(kind).ok_or_else(|| Failure::internal(format!("no default for {kind}")))?;
+                let Some(timing) = demos_write_read(&config, 64, args.seconds)? else {
+                    eprintln!("{kind}: no scripted demonstrator, skipped");
+                    continue;
+                };
+                if args.json {
+                    println!("{}", serde_json::json!({"bench": "demos", "task": kind, "episodes": 64, "steps": timing.steps, "bytes": timing.bytes, "write_median_ms": timing.write.0, "write_min_ms": timing.write.1, "read_median_ms": timing.read.0, "read_min_ms": timing.read.1}));
+                } else {
+                    println!(
+                        "{kind:<28} 64 episodes ({} steps, {} KiB): write median {:.1} ms (min {:.1}), read median {:.1} ms (min {:.1})",
+                        timing.steps,
+                        timing.bytes / 1024,
+                        timing.write.0,
+                        timing.write.1,
+                        timing.read.0,
+                        timing.read.1
+                    );
                 }
             }
         }
@@ -110,4 +135,59 @@ fn steps_per_second(config: &TaskConfig, seconds: f64) -> f64 {
             return steps as f64 / elapsed;
         }
     }
+}
+
+struct SetTiming {
+    steps: usize,
+    bytes: u64,
+    /// (median, min) in milliseconds.
+    write: (f64, f64),
+    read: (f64, f64),
+}
+
+/// Write a set of `episodes` scripted episodes into a fresh folder and read it back (open,
+/// every episode decoded and checked), repeatedly for about `seconds`; `None` without a
+/// scripted demonstrator for the task.
+fn demos_write_read(config: &TaskConfig, episodes: u32, seconds: f64) -> Result<Option<SetTiming>, Failure> {
+    use readerlab_demos::dataset::{self, Dataset, Header};
+    let demos = readerlab_scenario::DemosConfig { count: episodes, ..readerlab_scenario::DemosConfig::default() };
+    let set = match readerlab_demos::record_set(config, &demos) {
+        Ok(set) => set,
+        Err(readerlab_demos::DemoError::NoDemonstrator { .. }) => return Ok(None),
+        Err(e) => return Err(Failure::internal(e)),
+    };
+    let spec = readerlab_tasks::build(config).spec().clone();
+    let header = Header { spec, scenario: String::new(), source: "scripted".into(), seed: demos.seed, description: config.kind().into() };
+    let seeds: Vec<Option<u64>> = (0..episodes as u64).map(|i| Some(demos.seed + i)).collect();
+    let root = std::env::temp_dir().join(format!("readerlab-bench-demos-{}", std::process::id()));
+    let (mut writes, mut reads) = (Vec::new(), Vec::new());
+    let start = Instant::now();
+    let mut bytes = 0;
+    while writes.len() < 3 || (start.elapsed().as_secs_f64() < seconds && writes.len() < 200) {
+        let dir = root.join(writes.len().to_string());
+        let t = Instant::now();
+        dataset::write_set(&dir, &header, &set, &seeds).map_err(Failure::internal)?;
+        writes.push(t.elapsed().as_secs_f64() * 1e3);
+        let t = Instant::now();
+        let read = Dataset::open(&dir).and_then(|d| d.trajectories(None)).map_err(Failure::internal)?;
+        reads.push(t.elapsed().as_secs_f64() * 1e3);
+        if read != set {
+            return Err(Failure::internal("the set read back differs from the one written"));
+        }
+        bytes = folder_size(&dir);
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+    let _ = std::fs::remove_dir_all(&root);
+    let stats = |v: &mut Vec<f64>| {
+        v.sort_by(f64::total_cmp);
+        (v[v.len() / 2], v[0])
+    };
+    Ok(Some(SetTiming { steps: set.iter().map(|t| t.len()).sum(), bytes, write: stats(&mut writes), read: stats(&mut reads) }))
+}
+
+fn folder_size(dir: &std::path::Path) -> u64 {
+    std::fs::read_dir(dir).into_iter().flatten().flatten().map(|e| match e.file_type() {
+        Ok(t) if t.is_dir() => folder_size(&e.path()),
+        _ => e.metadata().map(|m| m.len()).unwrap_or(0),
+    }).sum()
 }
