@@ -169,3 +169,16 @@ fn overrides_are_validated_like_the_file() {
     assert!("time_limit".parse::<Override>().is_err());
     assert!("task..x=1".parse::<Override>().is_err());
 }
+
+#[test]
+fn demos_path_names_a_recorded_set() {
+    let scenario = parse("[task]\nkind = \"sequential-reach\"\n[demos]\npath = \"sets/reach\"\ncount = 4\n").unwrap();
+    assert_eq!(scenario.demos.path.as_deref(), Some("sets/reach"));
+    assert_eq!(scenario.demos.count, 4);
+    let again = Scenario::parse(&scenario.to_toml(), Path::new("resolved.toml"), &[]).unwrap();
+    assert_eq!(again.demos, scenario.demos, "the resolved scenario keeps the path");
+    assert_eq!(parse("[task]\nkind = \"sequential-reach\"\n").unwrap().demos.path, None);
+    let (key, message) = key_error("[task]\nkind = \"sequential-reach\"\n[demos]\npath = \" \"\n");
+    assert_eq!(key, "demos.path");
+    assert!(message.contains("empty"), "{message}");
+}
