@@ -253,3 +253,18 @@ fn pyarrow_reads_a_written_set() {
     let output = std::process::Command::new(python).arg(script).arg(&expected_path).output().unwrap();
     assert!(output.status.success(), "{}{}", String::from_utf8_lossy(&output.stdout), String::from_utf8_lossy(&output.stderr));
 }
+
+/// SequentialTouch's 24 observations and 6 joint actions, through the same format.
+#[test]
+fn a_sequential_touch_set_reads_back_bit_for_bit() {
+    let config = task("sequential-touch");
+    let episodes = set(&config, DemoSource::Scripted, 2);
+    let dir = temp_dir("touch");
+    write(&dir, &config, &episodes);
+    let read = Dataset::open(&dir).unwrap();
+    assert_eq!(read.observation_size(), 24);
+    assert_eq!(read.info.features["action"].names.as_deref().unwrap(), ["l_sho_pitch", "l_sho_roll", "l_el", "r_sho_pitch", "r_sho_roll", "r_el"]);
+    assert_eq!(read.info.fps, 5.0);
+    assert_eq!(read.trajectories(None).unwrap(), episodes);
+    assert!(read.check_features(readerlab_tasks::build(&config).unwrap().spec()).is_ok());
+}

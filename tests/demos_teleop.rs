@@ -156,3 +156,18 @@ fn terminal_drawings_show_the_scene() {
     }
     assert!(lines.iter().all(|l| l.chars().count() == 40));
 }
+
+#[test]
+fn sequential_touch_is_driven_by_two_sticks_and_the_triggers() {
+    let mut touch = task("sequential-touch");
+    let spec = touch.spec().clone();
+    assert_eq!(Mapping::for_spec(&spec, ReachMode::Tank).unwrap(), Mapping::SixJoints);
+    // Left stick up and the right trigger: left shoulder pitch and right elbow move.
+    let controls = Controls { left: [0.0, 1.0], right_trigger: 0.5, ..Controls::default() };
+    assert_eq!(Mapping::SixJoints.action(&controls, &spec), [1.0, 0.0, 0.0, 0.0, 0.0, 0.5]);
+    let mut device = ScriptedDevice::new(move |_, _| Reading { controls, command: None });
+    let (summary, saved) = run(touch.as_mut(), &mut device, Mapping::SixJoints, &options(1));
+    assert_eq!(summary.kept, 1);
+    assert_eq!(saved[0].0.len(), spec.time_limit as usize);
+    assert!(saved[0].0.actions.chunks(6).all(|a| a == [1.0, 0.0, 0.0, 0.0, 0.0, 0.5]));
+}
