@@ -20,8 +20,8 @@
 pub mod dataset;
 pub mod mountain_car;
 pub mod sequential_reach;
-pub mod draw;
 pub mod sequential_touch;
+pub mod draw;
 pub mod teleop;
 pub mod terminal;
 #[cfg(feature = "gamepad")]
@@ -48,10 +48,10 @@ pub enum DemoError {
     NoDemonstrator { which: &'static str, kind: &'static str },
     #[error("the demonstrator produced an action the task refused: {0}")]
     BadAction(#[from] readerlab_tasks::ActionError),
-    #[error(transparent)]
-    Dataset(#[from] dataset::DatasetError),
     #[error("{0}")]
     Task(#[from] readerlab_tasks::BuildError),
+    #[error(transparent)]
+    Dataset(#[from] dataset::DatasetError),
 }
 
 /// The demonstrations a scenario's `[demos]` table asks for: the first `count` episodes of the

@@ -113,6 +113,9 @@ struct Bundle {
     /// Replace sets that are already there.
     #[arg(long)]
     force: bool,
+    /// Only these tasks (repeatable; default: every task).
+    #[arg(long = "task", value_name = "KIND")]
+    tasks: Vec<String>,
 }
 
 pub fn run(args: Args) -> CommandResult {
@@ -129,13 +132,12 @@ pub fn run(args: Args) -> CommandResult {
     }
 }
 
-/// The scenario's task, or an input failure naming the scenario.
-fn build_task(scenario: &Scenario) -> Result<Box<dyn readerlab_tasks::Task>, Failure> {
-    readerlab_tasks::build(&scenario.task).map_err(|e| Failure::input(format!("{}: {e}", scenario.meta.name)))
+fn build(config: &TaskConfig) -> Result<Box<dyn readerlab_tasks::Task>, Failure> {
+    readerlab_tasks::build(config).map_err(|e| Failure::input(format!("{}: {e}", config.kind())))
 }
 
 fn header(scenario: &Scenario, source: &str, seed: u64) -> Result<Header, Failure> {
-    let spec = build_task(scenario)?.spec().clone();
+    let spec = build(&scenario.task)?.spec().clone();
     let description = readerlab_tasks::TASK_KINDS.iter().find(|k| k.0 == spec.name).map(|k| k.1.to_string()).unwrap_or_else(|| spec.name.to_string());
     Ok(Header { spec, scenario: scenario.to_toml(), source: source.into(), seed, description })
 }
@@ -151,7 +153,7 @@ fn record(args: Record) -> CommandResult {
     let mut writer = if args.append && args.out.join("meta/info.json").exists() {
         let writer = DatasetWriter::append_to(&args.out).map_err(Failure::input)?;
         let set = Dataset::open(&args.out).map_err(Failure::input)?;
-        set.check_features(build_task(&scenario)?.spec()).map_err(Failure::input)?;
+        set.check_features(build(&scenario.task)?.spec()).map_err(Failure::input)?;
         writer
     } else {
         DatasetWriter::create(&args.out, &header(&scenario, args.source.name(), seed)?).map_err(Failure::input)?
@@ -162,7 +164,7 @@ fn record(args: Record) -> CommandResult {
     match args.source {
         Source::Scripted | Source::Suboptimal => {
             let demos = DemosConfig { source: if args.source == Source::Scripted { DemoSource::Scripted } else { DemoSource::Suboptimal }, count: args.episodes, ..scenario.demos.clone() };
-            let period = build_task(&scenario)?.spec().control_period;
+            let period = build(&scenario.task)?.spec().control_period;
             let pace = args.realtime.then(|| Duration::from_secs_f64(period));
             readerlab_demos::record_each(&scenario.task, &demos, pace, |trajectory, seed| {
                 writer.append(&trajectory, Some(seed)).map_err(save_error)?;
@@ -171,7 +173,7 @@ fn record(args: Record) -> CommandResult {
             })?;
         }
         Source::Keyboard | Source::Gamepad => {
-            let mut task = build_task(&scenario)?;
+            let mut task = build(&scenario.task)?;
             let spec = task.spec().clone();
             let mode = if args.mode == Mode::Tank { ReachMode::Tank } else { ReachMode::Arcade };
             let mapping = Mapping::for_spec(&spec, mode).map_err(Failure::input)?;
@@ -262,7 +264,11 @@ fn default_scenario(task: TaskConfig, demos: DemosConfig) -> Scenario {
 }
 
 fn bundle(args: Bundle) -> CommandResult {
-    for &(kind, _) in readerlab_tasks::TASK_KINDS {
+    if let Some(unknown) = args.tasks.iter().find(|t| !readerlab_tasks::TASK_KINDS.iter().any(|k| k.0 == t.as_str())) {
+        let kinds: Vec<&str> = readerlab_tasks::TASK_KINDS.iter().map(|k| k.0).collect();
+        return Err(Failure::input(format!("--task {unknown}: expected one of {}", kinds.join(", "))));
+    }
+    for &(kind, _) in readerlab_tasks::TASK_KINDS.iter().filter(|k| args.tasks.is_empty() || args.tasks.iter().any(|t| t == k.0)) {
         let task = TaskConfig::default_for(kind).ok_or_else(|| Failure::internal(format!("no default configuration for {kind}")))?;
         let mut sets: Vec<(String, DemoSource, usize)> = BUNDLED_SIZES.iter().map(|&n| (format!("scripted-{n}"), DemoSource::Scripted, n)).collect();
         if matches!(task, TaskConfig::MountainCarContinuous(_) | TaskConfig::PoMountainCarContinuous(_)) {
