@@ -110,6 +110,10 @@ impl EpisodeRow {
 pub trait Observer {
     fn on_start(&mut self, _run: &RunInfo) {}
     fn on_pretrain_epoch(&mut self, _epoch: u32, _loss: f64) {}
+    /// Before episode `episode` (1-based) is rolled out from `reset(Some(reset_seed))`: with the
+    /// episode's actions this determines every state it passes through, so a viewer can replay
+    /// the task's full state (hidden from the observation) without the loop carrying it.
+    fn on_episode_start(&mut self, _episode: u32, _reset_seed: u64) {}
     fn on_learning_step(&mut self, _step: u64, _stats: &StepStats) {}
     fn on_episode(&mut self, _row: &EpisodeRow, _trajectory: &Trajectory) {}
     fn on_checkpoint(&mut self, _episode: u32) {}
@@ -368,6 +372,7 @@ impl Trainer {
     /// One iteration of Algorithm 1's outer loop.
     fn train_episode(&mut self, observer: &mut dyn Observer) -> Result<EpisodeRow, TrainError> {
         let reset_seed = rand::Rng::next_u64(&mut self.streams.environment);
+        observer.on_episode_start(self.episode + 1, reset_seed);
         let (trajectory, episode) = self.actor.explore(&self.reader, self.task.as_mut(), reset_seed, &mut self.streams.exploration);
         self.episode += 1;
         self.env_steps += trajectory.len() as u64;
@@ -524,7 +529,13 @@ pub fn evaluate_saved(path: &Path, episodes: u32, seed: u64) -> Result<(Scenario
     let mut reader: Reader<f32> = Reader::new(scenario.learner.clone(), spec.observation.size(), spec.action.size(), &spec.action.low, &spec.action.high, &mut init);
     reader.policy.load_safetensors(checkpoint.policy_bytes()).map_err(|e| resume_error(format!("checkpoint/policy.safetensors: {e}")))?;
     let mut actor = Actor::new(&reader);
-    let mut seeds = stream(seed, Purpose::Evaluation);
-    let trajectories = (0..episodes).map(|_| actor.greedy(&reader, task.as_mut(), rand::Rng::next_u64(&mut seeds))).collect();
+    let trajectories = evaluation_seeds(seed, episodes).into_iter().map(|s| actor.greedy(&reader, task.as_mut(), s)).collect();
     Ok((scenario, checkpoint.state.episode, trajectories))
+}
+
+/// The reset seeds [`evaluate_saved`] uses for `episodes` episodes under `seed`, in order (for
+/// replaying an evaluation episode's full state, e.g. in a recording).
+pub fn evaluation_seeds(seed: u64, episodes: u32) -> Vec<u64> {
+    let mut seeds = stream(seed, Purpose::Evaluation);
+    (0..episodes).map(|_| rand::Rng::next_u64(&mut seeds)).collect()
 }

@@ -4,6 +4,9 @@ use std::path::PathBuf;
 
 use serde_json::json;
 
+use readerlab_viz::EpisodeRecorder;
+
+use crate::commands::record::{RecordArgs, run_text};
 use crate::{CommandResult, failure::Failure};
 
 /// Evaluate a run's policy (its last checkpoint) acting with the mean action. Prints one JSON
@@ -18,13 +21,25 @@ pub struct Args {
     /// Seed of the evaluation resets.
     #[arg(long, default_value_t = 0)]
     seed: u64,
+    #[command(flatten)]
+    recording: RecordArgs,
 }
 
 pub fn run(args: Args) -> CommandResult {
     if args.episodes == 0 {
         return Err(Failure::input("--episodes must be at least 1"));
     }
+    // Opened first, so a bad recording path is refused before the evaluation runs.
+    let recording = args.recording.open("readerlab eval")?;
     let (scenario, trained, trajectories) = readerlab_learn::train::evaluate_saved(&args.run, args.episodes, args.seed).map_err(Failure::input)?;
+    if let Some(recording) = recording {
+        let mut recorder = EpisodeRecorder::new(recording, &scenario.task, &run_text(&scenario, args.seed)).map_err(Failure::internal)?;
+        let seeds = readerlab_learn::train::evaluation_seeds(args.seed, args.episodes);
+        for (i, (t, seed)) in trajectories.iter().zip(seeds).enumerate() {
+            recorder.episode(i as u32, seed, t).map_err(Failure::internal)?;
+        }
+        recorder.finish().map_err(Failure::internal)?;
+    }
     let mut total = 0.0;
     let mut successes = 0;
     for (i, t) in trajectories.iter().enumerate() {

@@ -1,5 +1,6 @@
 pub mod bench;
 pub mod eval;
+pub mod record;
 pub mod rollout;
 pub mod tasks;
 pub mod train;

@@ -4,9 +4,10 @@ use std::io::{BufRead, BufReader, Write};
 use std::path::PathBuf;
 
 use readerlab_scenario::Override;
-use readerlab_tasks::Task;
+use readerlab_tasks::{Task, Trajectory};
 use serde_json::{Map, Value, json};
 
+use crate::commands::record::RecordArgs;
 use crate::{CommandResult, commands::load_scenario, failure::Failure};
 
 /// Run one episode of a scenario's task with actions read from a file, printing JSON Lines.
@@ -30,10 +31,13 @@ pub struct Args {
     /// Override a scenario key, e.g. `--set task.time_limit=300` (repeatable).
     #[arg(long = "set", value_name = "KEY=VALUE")]
     overrides: Vec<Override>,
+    #[command(flatten)]
+    recording: RecordArgs,
 }
 
 pub fn run(args: Args) -> CommandResult {
     let scenario = load_scenario(&args.scenario, &args.overrides)?;
+    let mut recorder = args.recording.episode_recorder("readerlab rollout", &scenario, args.seed)?;
     let (reader, source): (Box<dyn BufRead>, String) = if args.actions.as_os_str() == "-" {
         (Box::new(std::io::stdin().lock()), "standard input".into())
     } else {
@@ -46,6 +50,9 @@ pub fn run(args: Args) -> CommandResult {
     let mut out = std::io::stdout().lock();
     let mut observation = task.reset(Some(args.seed));
     writeln!(out, "{}", json!({"t": 0, "obs": observation})).map_err(Failure::output)?;
+    // What was run, for the recording (kept only when one was asked for).
+    let spec = task.spec().clone();
+    let mut trajectory = recorder.as_ref().map(|_| Trajectory::new(spec.observation.size(), spec.action.size(), &observation));
 
     let mut t = 0u64;
     for (index, line) in reader.lines().enumerate() {
@@ -59,6 +66,12 @@ pub fn run(args: Args) -> CommandResult {
             .step_into(&action, &mut observation)
             .map_err(|e| Failure::input(format!("{source} line {line_number}: {e}")))?;
         t += 1;
+        if let Some(trajectory) = trajectory.as_mut() {
+            trajectory.actions.extend_from_slice(&action);
+            trajectory.rewards.push(outcome.reward);
+            trajectory.observations.extend_from_slice(&observation);
+            trajectory.final_info = outcome.info;
+        }
         let record = json!({
             "t": t,
             "obs": observation,
@@ -72,7 +85,12 @@ pub fn run(args: Args) -> CommandResult {
             break;
         }
     }
-    out.flush().map_err(Failure::output)
+    out.flush().map_err(Failure::output)?;
+    if let (Some(mut recorder), Some(trajectory)) = (recorder, trajectory) {
+        recorder.episode(0, args.seed, &trajectory).map_err(Failure::internal)?;
+        recorder.finish().map_err(Failure::internal)?;
+    }
+    Ok(())
 }
 
 /// One line of the actions file: a JSON array of finite numbers.

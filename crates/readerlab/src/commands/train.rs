@@ -9,8 +9,13 @@ use indicatif::{ProgressBar, ProgressStyle};
 use readerlab_learn::train::{EpisodeRow, Observer, RunInfo, Trainer};
 use readerlab_scenario::{DemoSource, Override};
 use readerlab_tasks::Trajectory;
+use readerlab_viz::TrainingRecorder;
 
+use crate::commands::record::{RecordArgs, run_text};
 use crate::{CommandResult, commands::load_scenario, failure::Failure};
+
+/// Scenes recorded during training by default: every 10th episode.
+const DEFAULT_RECORD_EVERY: u32 = 10;
 
 /// Train READER on a scenario. Writes a run folder: the resolved scenario, metrics.csv (one row
 /// per episode) and a checkpoint that `--resume` continues bit for bit. Ctrl-C writes a
@@ -41,12 +46,30 @@ pub struct Args {
     /// Threads for the learning step (results do not depend on it). Default: up to 2.
     #[arg(long)]
     threads: Option<usize>,
+    #[command(flatten)]
+    recording: RecordArgs,
+    /// With a recording: log the scene of every K-th episode (default 10; 0 logs the learning
+    /// curves only, which are always logged).
+    #[arg(long, value_name = "K")]
+    record_every: Option<u32>,
 }
 
 pub fn run(args: Args) -> CommandResult {
+    if args.record_every.is_some() && !args.recording.any() {
+        return Err(Failure::input("--record-every needs a recording: add --record FILE.rrd, --spawn or --connect"));
+    }
+    // Checked before a run folder is made, so a bad recording path leaves nothing behind.
+    let recording = args.recording.open("readerlab train")?;
     let mut trainer = match &args.resume {
         Some(dir) => Trainer::resume(dir).map_err(Failure::input)?,
         None => create(&args)?,
+    };
+    let mut recorder = match recording {
+        Some(recording) => Some(
+            TrainingRecorder::new(recording, &trainer.scenario.task, args.record_every.unwrap_or(DEFAULT_RECORD_EVERY), &run_text(&trainer.scenario, trainer.seed))
+                .map_err(Failure::internal)?,
+        ),
+        None => None,
     };
     trainer.reader.threads = args.threads.unwrap_or_else(|| std::thread::available_parallelism().map(|n| n.get().min(2)).unwrap_or(1)).max(1);
     let stop = Arc::new(AtomicBool::new(false));
@@ -62,13 +85,21 @@ pub fn run(args: Args) -> CommandResult {
             eprintln!("\nstopping after the current episode, then writing a checkpoint (Ctrl-C again to exit at once)");
         });
     }
-    let mut observer = Progress::new(args.quiet);
-    let result = trainer.run(&mut observer, &stop);
-    observer.finish();
+    let mut progress = Progress::new(args.quiet);
+    let result = match recorder.as_mut() {
+        Some(recorder) => trainer.run(&mut Tee(&mut progress, recorder), &stop),
+        None => trainer.run(&mut progress, &stop),
+    };
+    progress.finish();
+    // The recording of a run that failed is complete up to the failure, and kept.
+    let recorded = recorder.map(TrainingRecorder::finish);
     result.map_err(|e| match e {
         readerlab_learn::train::TrainError::Io { .. } => Failure::internal(e),
         _ => Failure::input(e),
     })?;
+    if let Some(recorded) = recorded {
+        recorded.map_err(Failure::internal)?;
+    }
     let interrupted = stop.load(Ordering::SeqCst);
     eprintln!(
         "{} after episode {} of {}: {} (resume with `readerlab train --resume {}`)",
@@ -111,6 +142,36 @@ fn timestamp() -> String {
     let month = if mp < 10 { mp + 3 } else { mp - 9 };
     let year = yoe + era * 400 + i64::from(month <= 2);
     format!("{year:04}{month:02}{day:02}-{:02}{:02}{:02}", rest / 3600, rest / 60 % 60, rest % 60)
+}
+
+/// Both observers hear every event.
+struct Tee<'a>(&'a mut dyn Observer, &'a mut dyn Observer);
+
+impl Observer for Tee<'_> {
+    fn on_start(&mut self, run: &RunInfo) {
+        self.0.on_start(run);
+        self.1.on_start(run);
+    }
+    fn on_pretrain_epoch(&mut self, epoch: u32, loss: f64) {
+        self.0.on_pretrain_epoch(epoch, loss);
+        self.1.on_pretrain_epoch(epoch, loss);
+    }
+    fn on_episode_start(&mut self, episode: u32, reset_seed: u64) {
+        self.0.on_episode_start(episode, reset_seed);
+        self.1.on_episode_start(episode, reset_seed);
+    }
+    fn on_learning_step(&mut self, step: u64, stats: &readerlab_learn::reader::StepStats) {
+        self.0.on_learning_step(step, stats);
+        self.1.on_learning_step(step, stats);
+    }
+    fn on_episode(&mut self, row: &EpisodeRow, trajectory: &Trajectory) {
+        self.0.on_episode(row, trajectory);
+        self.1.on_episode(row, trajectory);
+    }
+    fn on_checkpoint(&mut self, episode: u32) {
+        self.0.on_checkpoint(episode);
+        self.1.on_checkpoint(episode);
+    }
 }
 
 /// The progress bar: episode, return, success rate, learning steps per second, ETA.

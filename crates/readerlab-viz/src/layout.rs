@@ -1,0 +1,67 @@
+//! The viewer's layout for readerlab recordings (a Rerun blueprint stored with the recording):
+//! the scene beside the agent's signals, and for training the curves grouped as the paper plots
+//! them (returns, success, the priority figure, losses). Without it the viewer guesses one view
+//! per entity, which puts a return of 100 and a priority of 0.01 on one axis.
+
+use rerun::RecordingStream;
+use rerun::blueprint::{Blueprint, BlueprintActivation, ContainerLike, Grid, Horizontal, Spatial2DView, TextDocumentView, TimePanel, TimeSeriesView, Vertical};
+
+use crate::paths::{RUN_INFO, episodes, learn, signals, timeline, train};
+
+/// What a recording holds.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Kind {
+    /// A training run: curves, learning steps, scenes of some episodes.
+    Training,
+    /// Whole episodes one after another: rollouts, evaluations, replays.
+    Episodes,
+}
+
+fn series(name: &str, contents: &[&str]) -> ContainerLike {
+    TimeSeriesView::new(name).with_contents(contents.iter().map(|c| format!("+ {c}"))).into()
+}
+
+/// The scene and the signals of recorded frames.
+fn frames(scene: ContainerLike) -> ContainerLike {
+    Vertical::new([
+        scene,
+        series("observation", &[signals::OBSERVATION]),
+        series("action, reward, stage", &[signals::ACTION, signals::REWARD, signals::STAGE]),
+        series("task state", &[signals::STATE]),
+    ])
+    .with_row_shares([3.0, 1.0, 1.0, 1.0])
+    .into()
+}
+
+/// The scene view for a 2-D task.
+pub fn scene_2d() -> ContainerLike {
+    Spatial2DView::new("scene").with_origin("/scene").into()
+}
+
+/// Send the layout for a recording of `kind` with `scene` as its scene view.
+pub fn send(rec: &RecordingStream, kind: Kind, scene: ContainerLike) -> Result<(), rerun::RecordingStreamError> {
+    let right: ContainerLike = match kind {
+        Kind::Training => Grid::new([
+            series("return", &[train::RETURN, train::EVAL_RETURN]),
+            series("success", &[train::SUCCESS, train::EVAL_SUCCESS]),
+            series("replay priority: demonstration vs experience", &[train::PRIORITY_DEMONSTRATION, train::PRIORITY_EXPERIENCE]),
+            series("losses (episode means)", &[train::CRITIC_LOSS, train::POLICY_LOSS]),
+            series("mean |δ|", &[train::MEAN_ABS_TD]),
+            series("mean ρ̄", &[train::RHO_EXPERIENCE, train::RHO_DEMONSTRATION]),
+            series("every learning step", &[learn::CRITIC_LOSS, learn::POLICY_LOSS, learn::MEAN_ABS_TD]),
+            TextDocumentView::new("run").with_origin(RUN_INFO).into(),
+        ])
+        .with_grid_columns(2)
+        .into(),
+        Kind::Episodes => Vertical::new([
+            series("episode return", &[episodes::RETURN]),
+            series("success, length", &[episodes::SUCCESS, episodes::LENGTH]),
+            TextDocumentView::new("run").with_origin(RUN_INFO).into(),
+        ])
+        .into(),
+    };
+    let root = Horizontal::new([frames(scene), right]).with_column_shares([1.2, 1.0]);
+    Blueprint::new(root)
+        .with_time_panel(TimePanel::new().with_timeline(timeline::STEP))
+        .send(rec, BlueprintActivation { make_active: true, make_default: true })
+}

@@ -1,0 +1,193 @@
+//! The training observer: learning curves every episode (the metrics.csv row), every learning
+//! step's losses, and the scene of every K-th episode.
+
+use readerlab_learn::reader::StepStats;
+use readerlab_learn::train::{EpisodeRow, Observer};
+use readerlab_tasks::{Task, TaskConfig, Trajectory};
+use rerun::Scalars;
+
+use crate::episode::{Clock, log_episode};
+use crate::paths::{learn, timeline, train};
+use crate::scene::Scene;
+use crate::sink::{Recording, VizError};
+use crate::{RunText, log_run_text};
+
+/// Records a training run. The learner calls it through [`Observer`]; nothing here changes
+/// the run.
+pub struct TrainingRecorder {
+    recording: Recording,
+    scene: Scene,
+    /// A task of the run's configuration, for replaying recorded episodes.
+    task: Box<dyn Task>,
+    clock: Clock,
+    /// Log the scene of episodes `every`, `2·every`, ... (0: never).
+    every: u32,
+    /// The episode being rolled out or learned from, and its reset seed.
+    current: Option<(u32, u64)>,
+    /// Learning steps since the last episode, sent as one chunk per entity when the episode
+    /// ends: logged one by one, each would become a chunk of its own (a learning step takes
+    /// longer than the batcher waits), which multiplies the file's size.
+    pending: LearningColumns,
+    /// Problems that did not stop the run, reported by [`TrainingRecorder::finish`].
+    problems: Vec<String>,
+}
+
+#[derive(Default)]
+struct LearningColumns {
+    steps: Vec<i64>,
+    episodes: Vec<i64>,
+    critic_loss: Vec<f64>,
+    policy_loss: Vec<f64>,
+    mean_abs_td: Vec<f64>,
+    policy_grad_norm: Vec<f64>,
+    value_grad_norm: Vec<f64>,
+}
+
+impl LearningColumns {
+    fn push(&mut self, step: u64, episode: u32, stats: &StepStats) {
+        self.steps.push(step as i64);
+        self.episodes.push(i64::from(episode));
+        self.critic_loss.push(stats.critic_loss);
+        self.policy_loss.push(stats.policy_loss);
+        self.mean_abs_td.push(stats.mean_abs_td);
+        self.policy_grad_norm.push(stats.policy_grad_norm);
+        self.value_grad_norm.push(stats.value_grad_norm);
+    }
+
+    fn send(&mut self, rec: &rerun::RecordingStream) -> Result<(), rerun::RecordingStreamError> {
+        if self.steps.is_empty() {
+            return Ok(());
+        }
+        let taken = std::mem::take(self);
+        let indexes = [rerun::TimeColumn::new_sequence(timeline::LEARNING_STEP, taken.steps), rerun::TimeColumn::new_sequence(timeline::EPISODE, taken.episodes)];
+        for (path, values) in [
+            (learn::CRITIC_LOSS, taken.critic_loss),
+            (learn::POLICY_LOSS, taken.policy_loss),
+            (learn::MEAN_ABS_TD, taken.mean_abs_td),
+            (learn::POLICY_GRAD_NORM, taken.policy_grad_norm),
+            (learn::VALUE_GRAD_NORM, taken.value_grad_norm),
+        ] {
+            rec.send_columns(path, indexes.clone(), Scalars::new(values).columns_of_unit_batches()?)?;
+        }
+        Ok(())
+    }
+}
+
+impl TrainingRecorder {
+    pub fn new(recording: Recording, task: &TaskConfig, every: u32, run: &RunText) -> Result<Self, VizError> {
+        let task = readerlab_tasks::build(task);
+        let scene = Scene::for_task(task.as_ref());
+        let rec = recording.stream();
+        crate::layout::send(rec, crate::layout::Kind::Training, scene.view())
+            .and_then(|()| log_run_text(rec, run))
+            .and_then(|()| scene.log_static(rec, task.as_ref()))
+            .map_err(|e| VizError::Stream(e.to_string()))?;
+        let priority = rerun::SeriesLines::new();
+        rec.log_static(train::PRIORITY_DEMONSTRATION, &priority.clone().with_names(["demonstration"]).with_colors([rerun::Color::from_rgb(220, 120, 20)]))
+            .and_then(|()| rec.log_static(train::PRIORITY_EXPERIENCE, &priority.with_names(["experience"]).with_colors([rerun::Color::from_rgb(40, 110, 220)])))
+            .map_err(|e| VizError::Stream(e.to_string()))?;
+        let clock = Clock { control_period: task.spec().control_period };
+        Ok(TrainingRecorder { recording, scene, task, clock, every, current: None, pending: LearningColumns::default(), problems: Vec::new() })
+    }
+
+    /// Flush and close the recording; problems met on the way (a recorded episode that did not
+    /// replay, a failed log call) are reported here, after the run.
+    pub fn finish(mut self) -> Result<(), VizError> {
+        // Learning steps of an episode that did not end (the run failed in its learning).
+        if let Err(e) = self.pending.send(self.recording.stream()) {
+            self.note(e);
+        }
+        self.recording.finish()?;
+        match self.problems.first() {
+            None => Ok(()),
+            Some(first) => Err(VizError::Stream(format!("{first} ({} problem(s) in all; the rest of the recording is complete)", self.problems.len()))),
+        }
+    }
+
+    fn note(&mut self, problem: impl std::fmt::Display) {
+        if self.problems.len() < 100 {
+            self.problems.push(problem.to_string());
+        }
+    }
+
+    fn log_row(&self, row: &EpisodeRow, last_frame: u64) -> Result<(), rerun::RecordingStreamError> {
+        let rec = self.recording.stream();
+        rec.reset_time();
+        rec.set_time_sequence(timeline::EPISODE, i64::from(row.episode));
+        rec.set_time_sequence(timeline::LEARNING_STEP, row.learning_steps as i64);
+        self.clock.set(rec, last_frame);
+        let scalar = |path: &str, v: f64| rec.log(path, &Scalars::single(v));
+        scalar(train::RETURN, row.episode_return)?;
+        scalar(train::DISCOUNTED_RETURN, row.discounted_return)?;
+        scalar(train::SUCCESS, if row.success { 1.0 } else { 0.0 })?;
+        scalar(train::LENGTH, row.length as f64)?;
+        if let Some(v) = row.eval_return {
+            scalar(train::EVAL_RETURN, v)?;
+        }
+        if let Some(v) = row.eval_success {
+            scalar(train::EVAL_SUCCESS, v)?;
+        }
+        if let Some(l) = &row.learning {
+            scalar(train::CRITIC_LOSS, l.critic_loss)?;
+            scalar(train::POLICY_LOSS, l.policy_loss)?;
+            scalar(train::MEAN_ABS_TD, l.mean_abs_td)?;
+            // A batch without experience (or demonstration) steps has no mean ρ̄: no point.
+            if l.mean_rho_experience.is_finite() {
+                scalar(train::RHO_EXPERIENCE, l.mean_rho_experience)?;
+            }
+            if l.mean_rho_demonstration.is_finite() {
+                scalar(train::RHO_DEMONSTRATION, l.mean_rho_demonstration)?;
+            }
+        }
+        if let Some(v) = row.demo_priority {
+            scalar(train::PRIORITY_DEMONSTRATION, v)?;
+        }
+        if let Some(v) = row.experience_priority {
+            scalar(train::PRIORITY_EXPERIENCE, v)?;
+        }
+        Ok(())
+    }
+}
+
+impl Observer for TrainingRecorder {
+    fn on_pretrain_epoch(&mut self, epoch: u32, loss: f64) {
+        let rec = self.recording.stream();
+        rec.reset_time();
+        rec.set_time_sequence(learn::PRETRAIN_EPOCH_TIMELINE, i64::from(epoch));
+        if let Err(e) = rec.log(learn::PRETRAIN_LOSS, &Scalars::single(loss)) {
+            self.note(e);
+        }
+    }
+
+    fn on_episode_start(&mut self, episode: u32, reset_seed: u64) {
+        self.current = Some((episode, reset_seed));
+    }
+
+    fn on_learning_step(&mut self, step: u64, stats: &StepStats) {
+        let episode = self.current.map_or(0, |(e, _)| e);
+        self.pending.push(step, episode, stats);
+    }
+
+    fn on_episode(&mut self, row: &EpisodeRow, trajectory: &Trajectory) {
+        if let Err(e) = self.pending.send(self.recording.stream()) {
+            self.note(e);
+        }
+        // Frames: every episode before this one contributed its reset and its steps.
+        let last_frame = row.env_steps + u64::from(row.episode) - 1;
+        let first_frame = last_frame - trajectory.len() as u64;
+        if self.every > 0 && row.episode.is_multiple_of(self.every) {
+            match self.current {
+                Some((episode, seed)) if episode == row.episode => {
+                    let rec = self.recording.stream().clone();
+                    if let Err(e) = log_episode(&rec, &mut self.scene, self.task.as_mut(), self.clock, row.episode, first_frame, seed, trajectory) {
+                        self.note(e);
+                    }
+                }
+                _ => self.note(format!("episode {}: no reset seed was announced, so its scene is not recorded", row.episode)),
+            }
+        }
+        if let Err(e) = self.log_row(row, last_frame) {
+            self.note(e);
+        }
+    }
+}
