@@ -26,7 +26,8 @@ fn readerlab(args: &[&str], stdin: &str) -> Output {
         .stderr(Stdio::piped())
         .spawn()
         .expect("the readerlab binary runs");
-    child.stdin.take().unwrap().write_all(stdin.as_bytes()).unwrap();
+    // A command that refuses its arguments exits before reading its input.
+    let _ = child.stdin.take().unwrap().write_all(stdin.as_bytes());
     child.wait_with_output().unwrap()
 }
 
@@ -145,6 +146,26 @@ fn training_recordings_match_metrics_csv_and_eval_recordings_match_eval() {
     std::fs::write(&jsonl, out).unwrap();
     if let Some(python) = python {
         check_rrd(&python, &[rrd.to_str().unwrap(), "--task", "po-mountain-car-continuous", "--eval", jsonl.to_str().unwrap(), "--seed", "9"]);
+    }
+}
+
+#[test]
+fn demonstration_set_replays_are_recorded() {
+    let python = python("demonstration replay recordings");
+    let dir = temp_dir("demos");
+    let set = dir.join("set");
+    ok(&readerlab(&["demos", "record", "--scenario", "scenarios/sequential_reach.toml", "--source", "scripted", "--episodes", "2", "--out", set.to_str().unwrap()], ""));
+    // Without a recording flag: only the bit-for-bit check, one line per episode.
+    let checked = ok(&readerlab(&["demos", "replay", set.to_str().unwrap()], ""));
+    assert_eq!(checked.lines().count(), 2, "{checked}");
+    assert!(checked.lines().all(|l| l.contains("\"replayed\":true")), "{checked}");
+    let rrd = dir.join("replay.rrd");
+    let out = ok(&readerlab(&["demos", "replay", set.to_str().unwrap(), "--record", rrd.to_str().unwrap()], ""));
+    assert_eq!(out, checked);
+    let jsonl = dir.join("replay.jsonl");
+    std::fs::write(&jsonl, out).unwrap();
+    if let Some(python) = python {
+        check_rrd(&python, &[rrd.to_str().unwrap(), "--task", "sequential-reach", "--eval", jsonl.to_str().unwrap()]);
     }
 }
 

@@ -12,8 +12,8 @@
    is; the targets turn opaque as the stage counts them; paths grow by one point a frame).
 3. With --metrics: every training curve equals metrics.csv, row by row (values exactly, as both
    come from the same f64); scenes exist for exactly the episodes K, 2K, ...
-4. With --rollout / --eval: the logged observations and rewards (rollout) or episode returns and
-   successes (eval) equal the command's JSON output.
+4. With --rollout / --eval: the logged observations and rewards (rollout) or episode returns,
+   successes and lengths (eval, demos replay) equal the command's JSON output.
 
 Exits 0 when everything holds; otherwise prints what did not and exits 1. Whole files are
 never compared byte for byte (identical runs differ in recording ids and log times).
@@ -228,6 +228,8 @@ def check_eval(store, path):
     episodes = [l for l in lines if "episode" in l]
     results = read(store, "episode", "/episodes/**")
     check(len(results) == len(episodes), f"{len(results)} episode results, eval printed {len(episodes)}")
+    for line in episodes:
+        line.setdefault("length", line.get("steps"))
     for line, (_, row) in zip(episodes, results.iterrows()):
         check(int(row["episode"]) == line["episode"], "episode numbers differ")
         check(first(row[scalar_col("/episodes/return")]) == line["return"], f"episode {line['episode']}: return differs")
@@ -243,7 +245,7 @@ def main():
     parser.add_argument("--metrics")
     parser.add_argument("--record-every", type=int, default=10)
     parser.add_argument("--rollout")
-    parser.add_argument("--eval")
+    parser.add_argument("--eval", help="JSON Lines of `readerlab eval` or `readerlab demos replay`")
     parser.add_argument("--seed", type=int)
     args = parser.parse_args()
 

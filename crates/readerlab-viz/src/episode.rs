@@ -71,6 +71,29 @@ pub fn log_episode(rec: &RecordingStream, scene: &mut Scene, task: &mut dyn Task
     Ok(trajectory.len() as u64 + 1)
 }
 
+/// Replay `trajectory` from `reset(Some(seed))` without logging anything: whether the task
+/// reproduces it bit for bit (a recorded set's integrity check).
+pub fn check_replay(task: &mut dyn Task, episode: u32, seed: u64, trajectory: &Trajectory) -> Result<(), ReplayError> {
+    let size = task.spec().observation.size();
+    if trajectory.observation_size != size {
+        return Err(ReplayError::Shape { episode, got: trajectory.observation_size, expected: size });
+    }
+    let mut observation = task.reset(Some(seed));
+    if !same_bits(&observation, trajectory.observation(0)) {
+        return Err(ReplayError::Diverged { episode, seed, step: 0 });
+    }
+    for t in 0..trajectory.len() {
+        if task.episode_over() {
+            return Err(ReplayError::EndedEarly { episode, step: t, length: trajectory.len() });
+        }
+        let outcome = task.step_into(trajectory.action(t), &mut observation).map_err(|e| ReplayError::Action { episode, step: t, message: e.to_string() })?;
+        if !same_bits(&observation, trajectory.observation(t + 1)) || outcome.reward.to_bits() != trajectory.rewards[t].to_bits() {
+            return Err(ReplayError::Diverged { episode, seed, step: t + 1 });
+        }
+    }
+    Ok(())
+}
+
 /// Log an episode's return, success and length at its last frame (rollouts, evaluations,
 /// replays; training logs its metrics row instead).
 pub fn log_result(rec: &RecordingStream, clock: Clock, episode: u32, last_frame: u64, trajectory: &Trajectory) -> Result<(), rerun::RecordingStreamError> {
@@ -117,6 +140,8 @@ mod tests {
             assert_eq!(frames, trajectory.len() as u64 + 1, "{kind}");
             let wrong = log_episode(&rec, &mut scene, task.as_mut(), clock, 1, 0, 43, &trajectory);
             assert!(matches!(wrong, Err(ReplayError::Diverged { .. })), "{kind}: {wrong:?}");
+            check_replay(task.as_mut(), 1, 42, &trajectory).unwrap();
+            assert!(matches!(check_replay(task.as_mut(), 1, 43, &trajectory), Err(ReplayError::Diverged { step: 0, .. })), "{kind}");
         }
     }
 

@@ -25,6 +25,21 @@ enum Sub {
     Info(Info),
     Merge(Merge),
     Bundle(Bundle),
+    Replay(Replay),
+}
+
+/// Replay every episode of a set in its task from the episode's reset seed, checking that the
+/// task reproduces it bit for bit (one JSON line per episode); with `--record`, `--spawn` or
+/// `--connect`, record the replayed episodes for Rerun.
+#[derive(clap::Args)]
+struct Replay {
+    /// The set's folder.
+    dir: PathBuf,
+    /// Replay only the first N episodes.
+    #[arg(long, value_name = "N")]
+    episodes: Option<usize>,
+    #[command(flatten)]
+    recording: crate::commands::record::RecordArgs,
 }
 
 /// Record episodes into a set; each finished episode is on disk at once.
@@ -126,7 +141,41 @@ pub fn run(args: Args) -> CommandResult {
             Ok(())
         }
         Sub::Bundle(a) => bundle(a),
+        Sub::Replay(a) => replay(a),
     }
+}
+
+fn replay(args: Replay) -> CommandResult {
+    let recording = args.recording.open("readerlab demos replay")?;
+    let set = Dataset::open(&args.dir).map_err(Failure::input)?;
+    // The set's own scenario: the configuration its episodes were recorded under.
+    let origin = args.dir.join("meta/info.json");
+    let scenario = Scenario::parse(&set.info.readerlab.scenario, &origin, &[]).map_err(|e| Failure::input(format!("{}: readerlab.scenario: {e}", origin.display())))?;
+    let mut task = readerlab_tasks::build(&scenario.task);
+    set.check_features(task.spec()).map_err(Failure::input)?;
+    let mut recorder = match recording {
+        Some(recording) => Some(
+            readerlab_viz::EpisodeRecorder::new(recording, &scenario.task, &crate::commands::record::run_text(&scenario, set.info.readerlab.seed)).map_err(Failure::internal)?,
+        ),
+        None => None,
+    };
+    let n = args.episodes.unwrap_or(set.len()).min(set.len());
+    let mut out = std::io::stdout().lock();
+    for i in 0..n {
+        let trajectory = set.episode(i).map_err(Failure::input)?;
+        let seed = set.episodes[i].seed.ok_or_else(|| Failure::input(format!("{}: episode {i} has no reset seed, so it cannot be replayed", args.dir.display())))?;
+        let replayed = match recorder.as_mut() {
+            Some(recorder) => recorder.episode(i as u32, seed, &trajectory),
+            None => readerlab_viz::episode::check_replay(task.as_mut(), i as u32, seed, &trajectory),
+        };
+        replayed.map_err(|e| Failure::input(format!("{}: {e}", args.dir.display())))?;
+        use std::io::Write;
+        writeln!(out, "{}", json!({"episode": i, "seed": seed, "steps": trajectory.len(), "return": trajectory.episode_return(), "success": trajectory.success(), "replayed": true})).map_err(Failure::output)?;
+    }
+    if let Some(recorder) = recorder {
+        recorder.finish().map_err(Failure::internal)?;
+    }
+    Ok(())
 }
 
 fn header(scenario: &Scenario, source: &str, seed: u64) -> Header {

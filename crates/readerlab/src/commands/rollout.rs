@@ -37,7 +37,7 @@ pub struct Args {
 
 pub fn run(args: Args) -> CommandResult {
     let scenario = load_scenario(&args.scenario, &args.overrides)?;
-    let mut recorder = args.recording.episode_recorder("readerlab rollout", &scenario, args.seed)?;
+    let recorder = args.recording.episode_recorder("readerlab rollout", &scenario, args.seed)?;
     let (reader, source): (Box<dyn BufRead>, String) = if args.actions.as_os_str() == "-" {
         (Box::new(std::io::stdin().lock()), "standard input".into())
     } else {
