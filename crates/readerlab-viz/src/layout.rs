@@ -6,7 +6,7 @@
 use rerun::RecordingStream;
 use rerun::blueprint::{Blueprint, BlueprintActivation, ContainerLike, Grid, Horizontal, Spatial2DView, TextDocumentView, TimePanel, TimeSeriesView, Vertical};
 
-use crate::paths::{RUN_INFO, episodes, learn, signals, timeline, train};
+use crate::paths::{RUN_INFO, episodes, signals, timeline, train};
 
 /// What a recording holds.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -48,7 +48,6 @@ pub fn send(rec: &RecordingStream, kind: Kind, scene: ContainerLike) -> Result<(
             series("losses (episode means)", &[train::CRITIC_LOSS, train::POLICY_LOSS]),
             series("mean |δ|", &[train::MEAN_ABS_TD]),
             series("mean ρ̄", &[train::RHO_EXPERIENCE, train::RHO_DEMONSTRATION]),
-            series("every learning step", &[learn::CRITIC_LOSS, learn::POLICY_LOSS, learn::MEAN_ABS_TD]),
             TextDocumentView::new("run").with_origin(RUN_INFO).into(),
         ])
         .with_grid_columns(2)
@@ -62,6 +61,8 @@ pub fn send(rec: &RecordingStream, kind: Kind, scene: ContainerLike) -> Result<(
     };
     let root = Horizontal::new([frames(scene), right]).with_column_shares([1.2, 1.0]);
     Blueprint::new(root)
-        .with_time_panel(TimePanel::new().with_timeline(timeline::STEP))
+        // Opened on the end of the recording: the last episodes, the whole curves. (The
+        // per-learning-step series under /learn live on the `learning_step` timeline.)
+        .with_time_panel(TimePanel::new().with_timeline(timeline::STEP).with_play_state(rerun::blueprint::components::PlayState::Following))
         .send(rec, BlueprintActivation { make_active: true, make_default: true })
 }
