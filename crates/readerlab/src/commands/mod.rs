@@ -2,6 +2,7 @@ pub mod bench;
 pub mod demos;
 pub mod eval;
 pub mod experiment;
+pub mod record;
 pub mod rollout;
 pub mod tasks;
 pub mod train;
