@@ -4,6 +4,8 @@
 # Python test. Extra arguments go to `cargo test`.
 set -euo pipefail
 cd "$(dirname "$0")/.."
+# A one-off build (CI's clean clone) has no use for incremental state, which doubles the disk.
+if [ -n "${CI:-}" ]; then export CARGO_INCREMENTAL=0; fi
 python=$(tools/python-env.sh)
 export READERLAB_PYTHON="$python"
 # The experiment reports' plots need a TrueType font at run time (DejaVu Sans).
@@ -26,3 +28,5 @@ fi
 if compgen -G "tests/python/test_*.py" > /dev/null; then
   "$python" -m pytest -q tests/python
 fi
+# What the build left on disk (CI once ran out of space here).
+du -sh target python/target 2>/dev/null || true
