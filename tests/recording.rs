@@ -101,6 +101,10 @@ fn rollout_recordings_of_every_task_pass_the_rerun_checks() {
     rollout_and_check("reach", "scenarios/sequential_reach.toml", 11, &reach, "sequential-reach", &python);
     // An episode cut short by the end of the actions is recorded as far as it went.
     rollout_and_check("reach-partial", "scenarios/sequential_reach.toml", 2, "[1.0, 0.2]\n[0.5, 0.5]\n[-1.0, 1.0]\n", "sequential-reach", &python);
+    // The arms touch all three balls: every ball turns from faint to opaque on the way.
+    let touch = expert_actions("scenarios/sequential_touch.toml", 5);
+    assert!(touch.lines().count() < 50, "the expert should touch all three balls before the time limit");
+    rollout_and_check("touch", "scenarios/sequential_touch.toml", 5, &touch, "sequential-touch", &python);
 }
 
 const TINY: &[&str] = &[
@@ -138,6 +142,7 @@ fn training_recordings_match_metrics_csv_and_eval_recordings_match_eval() {
     let python = python("training recordings");
     let run = train_and_check("train-car", "scenarios/po_mountain_car.toml", "po-mountain-car-continuous", &["--set", "train.episodes=5", "--set", "task.time_limit=40"], 2, python.as_deref());
     train_and_check("train-reach", "scenarios/sequential_reach.toml", "sequential-reach", &["--set", "train.episodes=3"], 1, python.as_deref());
+    train_and_check("train-touch", "scenarios/sequential_touch.toml", "sequential-touch", &["--set", "train.episodes=2"], 1, python.as_deref());
 
     let dir = run.parent().unwrap().to_path_buf();
     let rrd = dir.join("eval.rrd");
@@ -221,4 +226,38 @@ fn without_a_recording_flag_nothing_is_recorded() {
     ok(&readerlab(&args, ""));
     let files: Vec<String> = std::fs::read_dir(&run).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect();
     assert!(files.iter().all(|f| !f.ends_with(".rrd") && !f.contains(".tmp-")), "{files:?}");
+}
+
+/// A human's session is recorded frame by frame as it is played (what `--spawn` and `--connect`
+/// stream live): the recording holds every kept episode's frames and results, equal to the set.
+#[test]
+fn teleoperation_sessions_are_recorded_as_they_are_played() {
+    let python = python("teleoperation recordings");
+    let dir = temp_dir("teleop");
+    let (set, rrd) = (dir.join("set"), dir.join("session.rrd"));
+    let mut child = Command::new(env!("CARGO_BIN_EXE_readerlab"))
+        .args(["demos", "record", "--scenario", "scenarios/sequential_reach.toml", "--source", "keyboard", "--episodes", "2", "--out", set.to_str().unwrap()])
+        .args(["--set", "task.control_period=0.002", "--set", "task.time_limit=30", "--record", rrd.to_str().unwrap()])
+        .current_dir(root())
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut stdin = child.stdin.take().unwrap();
+    // Both sticks forward, then a turn: the robot drives, so its path grows.
+    writeln!(stdin, "1 1").unwrap();
+    // Keep the pipe open until both episodes are kept (its end would be a quit).
+    let output = child.wait_with_output().unwrap();
+    drop(stdin);
+    ok(&output);
+    assert!(rrd.is_file(), "no recording written");
+    assert!(leftovers(&dir).is_empty(), "temporary files left: {:?}", leftovers(&dir));
+    let info = ok(&readerlab(&["demos", "info", set.to_str().unwrap(), "--json"], ""));
+    assert_eq!(info.lines().filter(|l| l.contains("\"episode\"")).count(), 2, "{info}");
+    let jsonl = dir.join("info.jsonl");
+    std::fs::write(&jsonl, info).unwrap();
+    if let Some(python) = python {
+        check_rrd(&python, &[rrd.to_str().unwrap(), "--task", "sequential-reach", "--eval", jsonl.to_str().unwrap()]);
+    }
 }

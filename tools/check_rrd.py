@@ -9,7 +9,10 @@
    crates/readerlab-viz/src/paths.rs are checked for the task: every frame of every recorded
    episode is there once, in order, and the scene agrees with the task's state (the car sits on
    the hill where /signals/state says it is; the robot and its heading arrow are where its pose
-   is; the targets turn opaque as the stage counts them; paths grow by one point a frame).
+   is; the targets turn opaque as the stage counts them; paths grow by one point a frame; for
+   SequentialTouch the hand tips are where the task's state puts them, each ball minus each tip
+   equals the observation's vector, the arm shapes keep their sizes, trails grow and balls turn
+   opaque as the stage counts them).
 3. With --metrics: every training curve equals metrics.csv, row by row (values exactly, as both
    come from the same f64); scenes exist for exactly the episodes K, 2K, ...
 4. With --rollout / --eval: the logged observations and rewards (rollout) or episode returns,
@@ -99,6 +102,8 @@ def check_static_scene(store, task):
         points = np.array([p for p in strips[0]], dtype=np.float64)
         check(points.shape == (5, 2) and np.allclose(points[0], points[-1]), f"field boundary is not a closed square: {points}")
         check(np.isclose(np.abs(points).max(), 15.0), "field is not 15 wide")
+    elif task == "sequential-touch":
+        check(col("/scene", "ViewCoordinates", "xyz") in df.columns, "no view coordinates at /scene (the torso frame is x forward, y left, z up)")
 
 
 def episodes_of(frames):
@@ -155,7 +160,37 @@ def check_frames(store, task, expected_lengths=None, expected_first_frames=None)
                 check(opaque == stage, f"episode {e} frame {i}: {opaque} targets shown reached, stage is {stage}")
                 path = here[col("/scene/path", "LineStrips2D", "strips")][0]
                 check(len(path) == i + 1, f"episode {e} frame {i}: path has {len(path)} points, expected {i + 1}")
+            elif task == "sequential-touch":
+                check_touch_frame(here, obs, state, int(first(row[stage_col])), i, f"episode {e} frame {i}")
     return sorted(episodes)
+
+
+TOUCH_SHAPES = {"boxes": ("Boxes3D", "half_sizes", 3), "capsules": ("Capsules3D", "lengths", 4)}
+TOUCH_SIZES = {}
+
+
+def check_touch_frame(here, obs, state, stage, i, where):
+    """One SequentialTouch frame: tips, trails, balls and arm shapes against the task's state and observation."""
+    tips = np.asarray(state[7:13], dtype=np.float64).reshape(2, 3)
+    drawn = np.array([np.asarray(p, dtype=np.float64) for p in here[col("/scene/hand_tips", "Points3D", "positions")]])
+    check(drawn.shape == (2, 3) and np.allclose(drawn, tips, atol=1e-5), f"{where}: hand tips drawn at {drawn}, the task has {tips}")
+    trails = here[col("/scene/hand_trails", "LineStrips3D", "strips")]
+    check(len(trails) == 2 and all(len(t) == i + 1 for t in trails), f"{where}: trails have {[len(t) for t in trails]} points, expected {i + 1} each")
+    check(all(np.allclose(np.asarray(t[-1], dtype=np.float64), tip, atol=1e-5) for t, tip in zip(trails, tips)), f"{where}: trails do not end at the hand tips")
+    centres = np.array([np.asarray(p, dtype=np.float64) for p in here[col("/scene/balls", "Ellipsoids3D", "centers")]])
+    colours = [rgba(c) for c in here[col("/scene/balls", "Ellipsoids3D", "colors")]]
+    check([c[:3] for c in colours] == [(220, 50, 47), (40, 170, 70), (40, 100, 230)], f"{where}: balls are not red, green, blue: {colours}")
+    check(sum(1 for c in colours if c[3] == 255) == stage, f"{where}: {sum(1 for c in colours if c[3] == 255)} balls shown touched, stage is {stage}")
+    vectors = np.asarray(obs[6:30], dtype=np.float64).reshape(3, 2, 3)
+    check(centres.shape == (3, 3) and np.allclose(centres[:, None, :] - drawn[None, :, :], vectors, atol=2e-5), f"{where}: ball minus hand tip is not the observation's vector")
+    for kind, (archetype, component, count) in TOUCH_SHAPES.items():
+        sizes = here[col(f"/scene/arms/{kind}", archetype, component)]
+        sizes = None if sizes is None else np.asarray([np.asarray(v, dtype=np.float64) for v in sizes])
+        if not check(sizes is not None and len(sizes) == count, f"{where}: {0 if sizes is None else len(sizes)} {kind}, expected {count}"):
+            continue
+        # The links are rigid: every frame draws the same shapes.
+        known = TOUCH_SIZES.setdefault(kind, sizes)
+        check(np.allclose(known, sizes, atol=1e-6), f"{where}: the {kind} change size")
 
 
 def parse_float(text):

@@ -145,6 +145,8 @@ pub struct Status {
     pub episode_return: f64,
     pub stage: u32,
     pub action: Vec<f32>,
+    /// The observation after this step (after the reset at step 0).
+    pub observation: Vec<f32>,
 }
 
 impl Status {
@@ -216,7 +218,7 @@ pub fn teleoperate(
         let seed = options.seed.wrapping_add((options.first_index + summary.kept) as u64);
         device.reset();
         task.reset_into(Some(seed), &mut observation);
-        let mut status = Status { kept: summary.kept, wanted: options.episodes, time_limit: spec.time_limit, action: vec![0.0; spec.action.size()], ..Status::default() };
+        let mut status = Status { kept: summary.kept, wanted: options.episodes, time_limit: spec.time_limit, action: vec![0.0; spec.action.size()], observation: observation.clone(), ..Status::default() };
         display.frame(task, &status);
         if device.interactive() {
             display.message("Enter (gamepad A): start the episode; Esc (Start): quit");
@@ -253,6 +255,7 @@ pub fn teleoperate(
             status.episode_return += outcome.reward;
             status.stage = outcome.info.stage;
             status.action = action;
+            status.observation.copy_from_slice(&observation);
             display.frame(task, &status);
             if outcome.done() {
                 trajectory.terminated = outcome.terminated;

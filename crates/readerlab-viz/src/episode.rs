@@ -130,7 +130,7 @@ mod tests {
 
     #[test]
     fn replay_logs_every_frame_and_refuses_another_seed() {
-        for kind in ["mountain-car-continuous", "po-mountain-car-continuous", "sequential-reach"] {
+        for kind in ["mountain-car-continuous", "po-mountain-car-continuous", "sequential-reach", "sequential-touch"] {
             let (mut task, trajectory) = recorded(kind, 42);
             let rec = RecordingStream::disabled();
             let mut scene = Scene::for_task(task.as_ref());

@@ -4,7 +4,7 @@
 //! per entity, which puts a return of 100 and a priority of 0.01 on one axis.
 
 use rerun::RecordingStream;
-use rerun::blueprint::{Blueprint, BlueprintActivation, ContainerLike, Grid, Horizontal, Spatial2DView, TextDocumentView, TimePanel, TimeSeriesView, Vertical};
+use rerun::blueprint::{Blueprint, BlueprintActivation, ContainerLike, Grid, Horizontal, Spatial2DView, Spatial3DView, TextDocumentView, TimePanel, TimeSeriesView, Vertical};
 
 use crate::paths::{RUN_INFO, episodes, signals, timeline, train};
 
@@ -36,6 +36,11 @@ fn frames(scene: ContainerLike) -> ContainerLike {
 /// The scene view for a 2-D task.
 pub fn scene_2d() -> ContainerLike {
     Spatial2DView::new("scene").with_origin("/scene").into()
+}
+
+/// The scene view for a 3-D task.
+pub fn scene_3d() -> ContainerLike {
+    Spatial3DView::new("scene").with_origin("/scene").into()
 }
 
 /// Send the layout for a recording of `kind` with `scene` as its scene view.

@@ -19,7 +19,7 @@ use readerlab_tasks::{Task, TaskConfig, Trajectory};
 use rerun::RecordingStream;
 
 pub use episode::{Clock, ReplayError};
-pub use scene::Scene;
+pub use scene::{Scene, StepView};
 pub use sink::{DEFAULT_CONNECT_URL, Outputs, Recording, VizError};
 pub use train::TrainingRecorder;
 
@@ -72,6 +72,53 @@ impl EpisodeRecorder {
         episode::log_result(&rec, self.clock, episode, self.next_frame + frames - 1, trajectory)?;
         self.next_frame += frames;
         Ok(())
+    }
+
+    pub fn finish(self) -> Result<(), VizError> {
+        self.recording.finish()
+    }
+}
+
+/// Records episodes as they are played (human teleoperation): every frame is logged the moment
+/// it happens, so a viewer started with `--spawn` or reached with `--connect` shows the scene
+/// live. Frames follow each other on the `step` timeline; a discarded and redone episode shows
+/// again under the same `episode` number.
+pub struct LiveRecorder {
+    recording: Recording,
+    scene: Scene,
+    clock: Clock,
+    next_frame: u64,
+}
+
+impl LiveRecorder {
+    pub fn new(recording: Recording, task: &dyn Task, run: &RunText) -> Result<Self, VizError> {
+        let scene = Scene::for_task(task);
+        let rec = recording.stream();
+        layout::send(rec, layout::Kind::Episodes, scene.view())
+            .and_then(|()| log_run_text(rec, run))
+            .and_then(|()| scene.log_static(rec, task))
+            .map_err(|e| VizError::Stream(e.to_string()))?;
+        let clock = Clock { control_period: task.spec().control_period };
+        Ok(LiveRecorder { recording, scene, clock, next_frame: 0 })
+    }
+
+    /// Log the frame `task` is at now: right after the reset of episode `episode` (`step` is
+    /// `None`) or after a step of it.
+    pub fn frame(&mut self, task: &dyn Task, episode: u32, observation: &[f32], step: Option<StepView>, stage: u32) -> Result<(), VizError> {
+        let rec = self.recording.stream();
+        if step.is_none() {
+            rec.reset_time();
+            rec.set_time_sequence(paths::timeline::EPISODE, i64::from(episode));
+        }
+        self.clock.set(rec, self.next_frame);
+        self.next_frame += 1;
+        self.scene.log_frame(rec, task, observation, step, stage).map_err(|e| VizError::Stream(e.to_string()))
+    }
+
+    /// The result of the episode just played, at its last frame (as rollouts log theirs).
+    pub fn episode_result(&mut self, episode: u32, trajectory: &Trajectory) -> Result<(), VizError> {
+        let rec = self.recording.stream().clone();
+        episode::log_result(&rec, self.clock, episode, self.next_frame.saturating_sub(1), trajectory).map_err(|e| VizError::Stream(e.to_string()))
     }
 
     pub fn finish(self) -> Result<(), VizError> {

@@ -92,4 +92,17 @@ pub mod scene {
     pub const ROBOT: &str = "/scene/robot";
     pub const HEADING: &str = "/scene/robot/heading";
     pub const ROBOT_PATH: &str = "/scene/path";
+
+    /// SequentialTouch, in 3-D in the torso frame (x forward, y left, z up; metres; the view
+    /// coordinates are logged static at the root): the collision shapes of the torso and both
+    /// arms posed every frame (boxes, capsules and any spheres, labelled `link/shape`; torso
+    /// grey, left arm blue, right arm orange), the red, green and blue balls (faint until touched
+    /// in order), both hand tips (left, right) and their trails over the episode.
+    pub const ROOT: &str = "/scene";
+    pub const ARM_BOXES: &str = "/scene/arms/boxes";
+    pub const ARM_CAPSULES: &str = "/scene/arms/capsules";
+    pub const ARM_SPHERES: &str = "/scene/arms/spheres";
+    pub const BALLS: &str = "/scene/balls";
+    pub const HAND_TIPS: &str = "/scene/hand_tips";
+    pub const HAND_TRAILS: &str = "/scene/hand_trails";
 }

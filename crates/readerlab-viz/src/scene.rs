@@ -2,13 +2,16 @@
 //! every task, and a drawing of the task's full state for the tasks readerlab knows.
 //!
 //! A [`Scene`] reads the state through [`Task::as_any`] and the concrete task types, so the
-//! tasks know nothing about Rerun. 2-D views in Rerun draw y downwards; scenes are logged with y
-//! negated so that up is up on screen (hover values show −y).
+//! tasks know nothing about Rerun. 2-D views in Rerun draw y downwards; the 2-D scenes are logged
+//! with y negated so that up is up on screen (hover values show −y). SequentialTouch is drawn in
+//! 3-D in its torso frame (x forward, y left, z up), exactly as the simulation poses it.
 
 use readerlab_tasks::mountain_car::MountainCar;
 use readerlab_tasks::sequential_reach::SequentialReach;
+use readerlab_tasks::sequential_touch::{SceneShapeKind, SequentialTouch, TouchScene};
 use readerlab_tasks::{Task, TaskSpec};
-use rerun::{Arrows2D, Color, LineStrips2D, Points2D, RecordingStream, Scalars, SeriesLines};
+use rerun::components::FillMode;
+use rerun::{Arrows2D, Boxes3D, Capsules3D, Color, Ellipsoids3D, LineStrips2D, LineStrips3D, Points2D, Points3D, Quaternion, RecordingStream, Scalars, SeriesLines, ViewCoordinates};
 
 use crate::paths::{scene, signals};
 
@@ -48,6 +51,8 @@ pub struct Scene {
 enum Kind {
     MountainCar { path: Vec<[f32; 2]> },
     SequentialReach { path: Vec<[f32; 2]>, stage: Option<usize> },
+    /// The snapshot is reused frame to frame; a trail per hand tip (left, right).
+    SequentialTouch { snapshot: Box<TouchScene>, trails: [Vec<[f32; 3]>; 2], stage: Option<usize> },
     /// A task without a drawing: signals only.
     Signals,
 }
@@ -60,6 +65,8 @@ impl Scene {
             Kind::MountainCar { path: Vec::new() }
         } else if any.is::<SequentialReach>() {
             Kind::SequentialReach { path: Vec::new(), stage: None }
+        } else if any.is::<SequentialTouch>() {
+            Kind::SequentialTouch { snapshot: Box::default(), trails: [Vec::new(), Vec::new()], stage: None }
         } else {
             Kind::Signals
         };
@@ -73,7 +80,10 @@ impl Scene {
 
     /// The viewer's view of this scene.
     pub fn view(&self) -> rerun::blueprint::ContainerLike {
-        crate::layout::scene_2d()
+        match self.kind {
+            Kind::SequentialTouch { .. } => crate::layout::scene_3d(),
+            _ => crate::layout::scene_2d(),
+        }
     }
 
     /// What never changes in a recording: series names, the hill, the field.
@@ -104,6 +114,9 @@ impl Scene {
                 let f = reach.config().field_size;
                 let square = vec![screen(0.0, 0.0), screen(f, 0.0), screen(f, f), screen(0.0, f), screen(0.0, 0.0)];
                 rec.log_static(scene::FIELD, &LineStrips2D::new([square]).with_colors([Color::from_rgb(120, 120, 120)]).with_radii([0.05]).with_draw_order(1.0))?;
+            }
+            Kind::SequentialTouch { .. } => {
+                rec.log_static(scene::ROOT, &ViewCoordinates::FLU())?;
             }
             Kind::Signals => {}
         }
@@ -166,10 +179,136 @@ impl Scene {
                     &Arrows2D::from_vectors([screen(length * h.cos(), length * h.sin())]).with_origins([screen(x, y)]).with_colors([Color::from_rgb(250, 170, 0)]).with_radii([0.08]).with_draw_order(5.0),
                 )?;
             }
+            Kind::SequentialTouch { snapshot, trails, stage: logged_stage } => {
+                let touch = task.as_any().downcast_ref::<SequentialTouch>().expect("checked in for_task");
+                touch.scene_into(snapshot);
+                if reset {
+                    trails.iter_mut().for_each(Vec::clear);
+                    *logged_stage = None;
+                }
+                log_arms(rec, snapshot)?;
+                for (trail, tip) in trails.iter_mut().zip(snapshot.hand_tips) {
+                    trail.push(tip);
+                }
+                rec.log(scene::HAND_TRAILS, &LineStrips3D::new(trails.iter().map(Vec::as_slice)).with_colors([LEFT_ARM, RIGHT_ARM].map(|c| rgba(c, 255))).with_radii([0.0015]))?;
+                rec.log(
+                    scene::HAND_TIPS,
+                    &Points3D::new(snapshot.hand_tips).with_radii([0.004]).with_colors([LEFT_ARM, RIGHT_ARM].map(|c| rgba(c, 255))).with_labels(["left hand tip", "right hand tip"]),
+                )?;
+                // Balls change only at a reset and when one is touched in order.
+                if *logged_stage != Some(touch.stage()) {
+                    *logged_stage = Some(touch.stage());
+                    log_balls(rec, snapshot, touch.stage())?;
+                }
+            }
             Kind::Signals => {}
         }
         Ok(())
     }
+}
+
+const TORSO: [u8; 3] = [150, 150, 150];
+const LEFT_ARM: [u8; 3] = [70, 90, 160];
+const RIGHT_ARM: [u8; 3] = [200, 120, 40];
+
+/// The colour of a link: the torso grey, the left arm blue, the right arm orange.
+fn link_colour(link: &str) -> Color {
+    let c = if link.starts_with("l_") {
+        LEFT_ARM
+    } else if link.starts_with("r_") {
+        RIGHT_ARM
+    } else {
+        TORSO
+    };
+    rgba(c, 255)
+}
+
+/// The point `q v q*` for a unit quaternion `[x, y, z, w]`.
+fn rotate(q: [f32; 4], v: [f32; 3]) -> [f32; 3] {
+    let [x, y, z, w] = q;
+    let u = [x, y, z];
+    let cross = |a: [f32; 3], b: [f32; 3]| [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]];
+    let t = cross(u, v).map(|c| 2.0 * c);
+    let ut = cross(u, t);
+    [v[0] + w * t[0] + ut[0], v[1] + w * t[1] + ut[1], v[2] + w * t[2] + ut[2]]
+}
+
+/// Every collision shape of the torso and both arms, posed as the simulation has them now;
+/// labelled `link/shape`.
+fn log_arms(rec: &RecordingStream, snapshot: &TouchScene) -> Result {
+    let (mut box_centres, mut box_halves, mut box_rotations, mut box_colours, mut box_labels) = (vec![], vec![], vec![], vec![], vec![]);
+    let (mut starts, mut ends, mut capsule_radii, mut capsule_colours, mut capsule_labels) = (vec![], vec![], vec![], vec![], vec![]);
+    let (mut sphere_centres, mut sphere_radii, mut sphere_colours, mut sphere_labels) = (vec![], vec![], vec![], vec![]);
+    for shape in &snapshot.shapes {
+        let label = format!("{}/{}", shape.link, shape.name);
+        let colour = link_colour(&shape.link);
+        let t = shape.translation;
+        match shape.kind {
+            SceneShapeKind::Box { half_extents } => {
+                box_centres.push(t);
+                box_halves.push(half_extents);
+                box_rotations.push(Quaternion::from_xyzw(shape.rotation));
+                box_colours.push(colour);
+                box_labels.push(label);
+            }
+            SceneShapeKind::Capsule { half_height, radius } => {
+                // Ours are centred on the shape's origin along its local z; Rerun's run from
+                // the entity's origin to +length along z, so give it the two cap centres.
+                let axis = rotate(shape.rotation, [0.0, 0.0, half_height]);
+                starts.push([t[0] - axis[0], t[1] - axis[1], t[2] - axis[2]]);
+                ends.push([t[0] + axis[0], t[1] + axis[1], t[2] + axis[2]]);
+                capsule_radii.push(radius);
+                capsule_colours.push(colour);
+                capsule_labels.push(label);
+            }
+            SceneShapeKind::Ball { radius } => {
+                sphere_centres.push(t);
+                sphere_radii.push(radius);
+                sphere_colours.push(colour);
+                sphere_labels.push(label);
+            }
+        }
+    }
+    if !box_centres.is_empty() {
+        rec.log(
+            scene::ARM_BOXES,
+            &Boxes3D::from_centers_and_half_sizes(box_centres, box_halves).with_quaternions(box_rotations).with_colors(box_colours).with_labels(box_labels).with_fill_mode(FillMode::Solid),
+        )?;
+    }
+    if !starts.is_empty() {
+        rec.log(scene::ARM_CAPSULES, &Capsules3D::from_endpoints_and_radii(starts, ends, capsule_radii).with_colors(capsule_colours).with_labels(capsule_labels))?;
+    }
+    if !sphere_centres.is_empty() {
+        rec.log(
+            scene::ARM_SPHERES,
+            &Ellipsoids3D::from_centers_and_radii(sphere_centres, sphere_radii).with_colors(sphere_colours).with_labels(sphere_labels).with_fill_mode(FillMode::Solid),
+        )?;
+    }
+    Ok(())
+}
+
+/// The three sensor balls in red, green, blue (also the order to touch them): faint until
+/// touched, labelled with their place in the order.
+fn log_balls(rec: &RecordingStream, snapshot: &TouchScene, stage: usize) -> Result {
+    let centres: Vec<[f32; 3]> = snapshot.balls.iter().map(|b| b.position).collect();
+    let radii: Vec<f32> = snapshot.balls.iter().map(|b| b.radius).collect();
+    let colours: Vec<Color> = snapshot.balls.iter().map(|b| rgba(TARGET_COLOURS[b.colour], if b.touched { 255 } else { FAINT })).collect();
+    let labels: Vec<String> = snapshot
+        .balls
+        .iter()
+        .map(|b| {
+            let state = if b.touched {
+                "touched"
+            } else if b.colour == stage {
+                "next"
+            } else {
+                "waiting"
+            };
+            format!("{} {}: {state}", b.colour + 1, TARGET_NAMES[b.colour])
+        })
+        .collect();
+    rec.log(scene::BALLS, &Ellipsoids3D::from_centers_and_radii(centres, radii).with_colors(colours).with_labels(labels).with_fill_mode(FillMode::Solid))?;
+    Ok(())
 }
 
 /// The mountain car's track height, as Gymnasium renders it: `0.45 sin(k x) + 0.55`.

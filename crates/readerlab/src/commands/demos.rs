@@ -72,6 +72,10 @@ struct Record {
     /// Override a scenario key, e.g. `--set task.control_period=0.05` (repeatable).
     #[arg(long = "set", value_name = "KEY=VALUE")]
     overrides: Vec<Override>,
+    /// The scene in Rerun: human sources log every frame as it is played (watch it live with
+    /// `--spawn` or `--connect`), scripted sources each episode as it is finished.
+    #[command(flatten)]
+    recording: crate::commands::record::RecordArgs,
 }
 
 #[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -215,11 +219,18 @@ fn record(args: Record) -> CommandResult {
             let demos = DemosConfig { source: if args.source == Source::Scripted { DemoSource::Scripted } else { DemoSource::Suboptimal }, count: args.episodes, ..scenario.demos.clone() };
             let period = build(&scenario.task)?.spec().control_period;
             let pace = args.realtime.then(|| Duration::from_secs_f64(period));
+            let mut recorder = args.recording.episode_recorder("readerlab demos record", &scenario, seed)?;
             readerlab_demos::record_each(&scenario.task, &demos, pace, |trajectory, seed| {
                 writer.append(&trajectory, Some(seed)).map_err(save_error)?;
+                if let Some(recorder) = recorder.as_mut() {
+                    recorder.episode((writer.len() - 1) as u32, seed, &trajectory).map_err(Failure::internal)?;
+                }
                 eprintln!("episode {}: {} steps, return {:.3}, {}", writer.len() - 1, trajectory.len(), trajectory.episode_return(), if trajectory.success() { "success" } else { "no success" });
                 Ok::<(), Failure>(())
             })?;
+            if let Some(recorder) = recorder {
+                recorder.finish().map_err(Failure::internal)?;
+            }
         }
         Source::Keyboard | Source::Gamepad => {
             let mut task = build(&scenario.task)?;
@@ -233,12 +244,34 @@ fn record(args: Record) -> CommandResult {
                 Source::Keyboard => Box::new(LineDevice::new(std::io::BufReader::new(std::io::stdin()))),
                 _ => gamepad()?,
             };
-            let mut display: Box<dyn Display> = if terminal { Box::new(readerlab_demos::terminal::TerminalDisplay::new()) } else { Box::new(readerlab_demos::terminal::LogDisplay) };
-            let result = teleop::teleoperate(task.as_mut(), device.as_mut(), mapping, &options, display.as_mut(), |trajectory, seed| writer.append(trajectory, Some(seed)).map_err(|e| e.to_string()));
+            let inner: Box<dyn Display> = if terminal { Box::new(readerlab_demos::terminal::TerminalDisplay::new()) } else { Box::new(readerlab_demos::terminal::LogDisplay) };
+            let live = match args.recording.open("readerlab demos record")? {
+                Some(recording) => Some(readerlab_viz::LiveRecorder::new(recording, task.as_ref(), &crate::commands::record::run_text(&scenario, seed)).map_err(Failure::internal)?),
+                None => None,
+            };
+            let live = std::cell::RefCell::new(live);
+            let first_index = options.first_index;
+            let mut display = Viewed { inner, live: &live, first_index, failure: None };
+            let result = teleop::teleoperate(task.as_mut(), device.as_mut(), mapping, &options, &mut display, |trajectory, seed| {
+                writer.append(trajectory, Some(seed)).map_err(|e| e.to_string())?;
+                if let Some(recorder) = live.borrow_mut().as_mut() {
+                    // The recording is a view: the episode is on disk whatever it says.
+                    let _ = recorder.episode_result((writer.len() - 1) as u32, trajectory);
+                }
+                Ok(())
+            });
+            let failure = display.failure.take();
+            drop(display);
             // Leave raw mode before printing anything else.
             drop(device);
             if terminal {
                 println!();
+            }
+            if let Some(failure) = failure {
+                eprintln!("warning: the Rerun view stopped during the session: {failure} (the episodes are saved all the same)");
+            }
+            if let Some(recorder) = live.into_inner() {
+                recorder.finish().map_err(Failure::internal)?;
             }
             let summary = result.map_err(Failure::input)?;
             eprintln!("kept {} episodes, discarded {}{}", summary.kept, summary.discarded, if summary.quit { " (quit)" } else { "" });
@@ -246,6 +279,34 @@ fn record(args: Record) -> CommandResult {
     }
     eprintln!("{}: {} episodes", args.out.display(), writer.len());
     Ok(())
+}
+
+/// The terminal's display, and every frame to a Rerun recording as well when one was asked for.
+struct Viewed<'a> {
+    inner: Box<dyn Display>,
+    live: &'a std::cell::RefCell<Option<readerlab_viz::LiveRecorder>>,
+    first_index: usize,
+    /// Why the recording stopped, if it did (it stops quietly: the session goes on).
+    failure: Option<String>,
+}
+
+impl Display for Viewed<'_> {
+    fn frame(&mut self, task: &dyn readerlab_tasks::Task, status: &teleop::Status) {
+        self.inner.frame(task, status);
+        let mut live = self.live.borrow_mut();
+        if let Some(recorder) = live.as_mut() {
+            let step = (status.step > 0).then_some(readerlab_viz::StepView { action: &status.action, reward: status.reward });
+            let episode = (self.first_index + status.kept) as u32;
+            if let Err(e) = recorder.frame(task, episode, &status.observation, step, status.stage) {
+                self.failure = Some(e.to_string());
+                *live = None;
+            }
+        }
+    }
+
+    fn message(&mut self, text: &str) {
+        self.inner.message(text);
+    }
 }
 
 #[cfg(feature = "gamepad")]
