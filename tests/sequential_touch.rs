@@ -464,7 +464,7 @@ fn scene_snapshot() {
 // ----------------------------------------------------------------- allocation
 /// Allocation in the step loop. readerlab's own part (servo setpoints, touch tests, reward,
 /// observation) allocates nothing; rapier 0.36's `PhysicsPipeline::step` does allocate for a
-/// multibody (16 times per substep here, e.g. the multibody mass-matrix factorisation), so the
+/// multibody (some 25 to 30 times per substep here, e.g. the multibody mass-matrix factorisations), so the
 /// step loop as a whole is checked for a bounded count that does not grow during an episode.
 #[test]
 fn step_loop_allocations_are_rapiers_and_bounded() {

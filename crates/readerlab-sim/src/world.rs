@@ -1,6 +1,6 @@
 //! The rapier3d world: the torso fixed at the origin of the world (so the world frame *is* the
-//! torso frame), each arm a multibody on a fixed anchor there, a servo per joint, three static
-//! sensor balls.
+//! torso frame), each arm a multibody on a fixed anchor there, a servo per joint; and three
+//! static sensor balls, kept outside rapier (nothing collides with them).
 //!
 //! # Servo model
 //!
@@ -18,14 +18,19 @@
 //! A ball is touched by a hand when the hand's collider (every collision shape of the elbow
 //! link: the forearm capsule, whose far pole is the hand tip) is within `touch_tolerance` of
 //! the ball (parry's exact distance between the two shapes, 0 when they overlap). It is tested
-//! after every substep, so a hand that passes through a ball inside a control step touches it.
+//! after every substep, so a hand that passes through a ball inside a control step touches it;
+//! [`ArmWorld::touched`] returns that result without testing again. The balls are not rapier
+//! colliders (a sensor collider would only add narrow-phase work to every substep), and a
+//! bounding-sphere check skips the exact distance for a ball that is clearly out of reach.
 //!
 //! # Allocation
 //!
 //! [`ArmWorld::reset`] rebuilds the rapier sets from the model (so every episode starts from
-//! exactly the same solver state, and equal seeds give bit-identical episodes); after that,
-//! [`ArmWorld::step`] and [`ArmWorld::substep`] allocate nothing (checked by a counting
-//! allocator in the tests).
+//! exactly the same solver state, and equal seeds give bit-identical episodes). After that,
+//! readerlab's own part of [`ArmWorld::step`] and [`ArmWorld::substep`] (setpoints, motors,
+//! touch tests) allocates nothing; rapier 0.36's `PhysicsPipeline::step` does, some 25 to 30 times
+//! a substep for the two multibodies (fresh solver vectors, the mass matrices' LU
+//! factorisations, the energy guard's copies), which the tests bound.
 
 use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion, Vector3};
 use rapier3d::prelude::*;
@@ -117,8 +122,14 @@ pub struct ArmWorld {
     /// The colliders of each link, in [`ArmModel::shapes`] order.
     link_colliders: [Vec<ColliderHandle>; 7],
     joints: [MultibodyJointHandle; 6],
-    balls: [ColliderHandle; 3],
+    /// The sensor balls' shape and poses. They are not in rapier's sets: nothing collides with
+    /// them, and [`ArmWorld::touching`] tests them against the hand colliders directly.
+    ball_shape: Ball,
+    ball_poses: [Pose; 3],
     ball_positions: [Vector3<f64>; 3],
+    /// Bounding sphere of each hand collider (centre in its link frame, radius), for a cheap
+    /// test that rules a ball out before parry's exact distance.
+    hand_bounds: [Vec<(Vector, Real)>; 2],
     goals: [f64; 6],
     setpoints: [f64; 6],
     touched: [[bool; 3]; 2],
@@ -127,6 +138,17 @@ pub struct ArmWorld {
 
 /// Shapes this close count as in contact in [`ArmWorld::link_contacts`] (m).
 pub const CONTACT_GAP: f64 = 0.003;
+
+/// Rapier's contact prediction distance (m; its default is 0.02): shapes closer than this get
+/// (speculative) contact points, which the solver keeps from closing in on each other. Half the
+/// default takes about 13% off the work of a SequentialTouch control step (fewer contact
+/// manifolds between the arms and the torso) and leaves the physics-fidelity checks unchanged.
+/// The cost: under saturating random commands the hand tips move up to ~10 mm per 1/240 s
+/// substep (in rare bursts ~25 mm), so two links can close by more than 1 cm within a substep
+/// and meet before rapier holds a contact for them. Over 19,200 such substeps the deepest
+/// penetration between links was 6.6 mm with 0.01 against 5.2 mm with 0.02 (deeper than 4 mm in
+/// 69 substeps against 41).
+pub const PREDICTION_DISTANCE: f64 = 0.01;
 
 /// Balls start far from the robot until [`ArmWorld::reset`] places them.
 const PARKED: [f64; 3] = [10.0, 0.0, 0.0];
@@ -167,7 +189,13 @@ impl ArmWorld {
         }
         let mut params = IntegrationParameters { dt: config.substep as Real, ..IntegrationParameters::default() };
         params.num_solver_iterations = config.solver_iterations;
+        params.normalized_prediction_distance = PREDICTION_DISTANCE as Real;
+        // No body asks for CCD, and nothing moves far enough in a substep to pass through a link
+        // (at most ~25 mm, see PREDICTION_DISTANCE, against links 30 mm thick or more); 0 also
+        // turns off rapier's automatic CCD of fast bodies against fixed colliders.
+        params.max_ccd_substeps = 0;
         let placeholder = RigidBodyHandle::invalid();
+        let ball_shape = Ball::new(config.ball_radius as Real);
         let mut world = ArmWorld {
             model,
             config,
@@ -178,8 +206,10 @@ impl ArmWorld {
             sets: Sets::empty(),
             bodies: [placeholder; 7],
             link_colliders: Default::default(),
+            hand_bounds: Default::default(),
             joints: [MultibodyJointHandle::invalid(); 6],
-            balls: [ColliderHandle::invalid(); 3],
+            ball_shape,
+            ball_poses: [Pose::IDENTITY; 3],
             ball_positions: [Vector3::from(PARKED); 3],
             goals: [0.0; 6],
             setpoints: [0.0; 6],
@@ -262,12 +292,18 @@ impl ArmWorld {
             }
         }
         for (k, ball) in balls.iter().enumerate() {
-            let collider = ColliderBuilder::ball(self.config.ball_radius as Real)
-                .sensor(true)
-                .translation(Vector::new(ball[0] as Real, ball[1] as Real, ball[2] as Real))
-                .build();
-            self.balls[k] = sets.colliders.insert(collider);
+            self.ball_poses[k] = Pose::from_translation(Vector::new(ball[0] as Real, ball[1] as Real, ball[2] as Real));
             self.ball_positions[k] = Vector3::from(*ball);
+        }
+        for side in 0..2 {
+            let k = 3 + 3 * side;
+            self.hand_bounds[side].clear();
+            for &h in &self.link_colliders[k] {
+                let collider = &sets.colliders[h];
+                let local = *collider.position_wrt_parent().expect("attached");
+                let sphere = collider.shape().compute_local_bounding_sphere();
+                self.hand_bounds[side].push((local * sphere.center(), sphere.radius()));
+            }
         }
         self.sets = sets;
         self.configure_joints(&angles)?;
@@ -380,19 +416,33 @@ impl ArmWorld {
         self.touched = self.touching();
     }
 
+    /// Whether each hand (left, right) touched each ball (red, green, blue) at the end of the
+    /// last substep (or at reset): [`ArmWorld::touching`] as it was computed then.
+    pub fn touched(&self) -> [[bool; 3]; 2] {
+        self.touched
+    }
+
     /// Whether each hand (left, right) touches each ball (red, green, blue) now.
     pub fn touching(&self) -> [[bool; 3]; 2] {
         let mut out = [[false; 3]; 2];
+        let tolerance = self.config.touch_tolerance;
+        let ball_radius = self.ball_shape.radius as f64;
         for side in Side::BOTH {
             let k = 3 + 3 * side.index();
             let body_pose = *self.sets.bodies[self.bodies[k]].position();
-            for &h in &self.link_colliders[k] {
+            for (&h, &(centre, radius)) in self.link_colliders[k].iter().zip(&self.hand_bounds[side.index()]) {
                 let hand = &self.sets.colliders[h];
+                let centre = body_pose * centre;
                 let pose = body_pose * *hand.position_wrt_parent().expect("attached");
-                for (b, &ball) in self.balls.iter().enumerate() {
-                    let ball = &self.sets.colliders[ball];
-                    let d = parry3d::query::distance(&pose, hand.shape(), ball.position(), ball.shape()).map(|d| d.distance).unwrap_or(Real::MAX);
-                    out[side.index()][b] |= d as f64 <= self.config.touch_tolerance;
+                for (b, ball) in self.ball_poses.iter().enumerate() {
+                    // Bounding spheres further apart than the tolerance (with a margin for f32
+                    // rounding) cannot touch; parry's exact distance decides the rest.
+                    let gap = (ball.translation - centre).length() as f64 - radius as f64 - ball_radius;
+                    if gap > tolerance + 1e-3 {
+                        continue;
+                    }
+                    let d = parry3d::query::distance(&pose, hand.shape(), ball, &self.ball_shape).map(|d| d.distance).unwrap_or(Real::MAX);
+                    out[side.index()][b] |= d as f64 <= tolerance;
                 }
             }
         }

@@ -485,13 +485,13 @@ impl Task for SequentialTouch {
         let mut reward = 0.0;
         for _ in 0..self.world.substeps_per_step() {
             self.world.substep();
-            let touching = self.world.touching();
+            let touching = self.world.touched();
             if self.stage < 3 && (touching[0][self.stage] || touching[1][self.stage]) {
                 reward += self.config.rewards[self.stage];
                 self.stage += 1;
             }
         }
-        self.touching = self.world.touching();
+        self.touching = self.world.touched();
         self.elapsed += 1;
         let terminated = self.stage == 3;
         let truncated = self.elapsed >= self.config.time_limit;
