@@ -325,6 +325,14 @@ fn an_experiment_runs_its_grid_skips_finished_runs_and_writes_its_report() {
     let report = std::fs::read_to_string(exp.join("report/tiny.md")).unwrap();
     assert!(report.contains("| READER, demos.count=2 | 2/2 |") && report.contains("| RDPGfD, demos.count=2 | 2/2 |"), "{report}");
     assert!(report.contains("demonstration return (2 episodes)"), "{report}");
+    // The findings section: every claim with its test, numbers and a verdict.
+    assert!(report.contains("## The paper's findings"), "{report}");
+    let verdict = |claim: &str| report.lines().find(|l| l.starts_with(&format!("| {claim} |"))).map(|l| l.rsplit("**").nth(1).unwrap_or_default().to_string());
+    for claim in ["READER beats RDPGfD.", "READER ends above the demonstrations."] {
+        let v = verdict(claim).unwrap_or_else(|| panic!("no finding `{claim}` in {report}"));
+        assert!(["holds", "does not hold"].contains(&v.as_str()), "{claim}: {v}");
+    }
+    assert!(report.contains("READER, demos.count=2 ") && report.contains("(n = 2)"), "{report}");
     for figure in ["tiny.png", "tiny.svg", "tiny-priority.png", "tiny-priority.svg"] {
         let bytes = std::fs::read(exp.join("report").join(figure)).unwrap();
         assert!(bytes.len() > 1000, "{figure} is {} bytes", bytes.len());

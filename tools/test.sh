@@ -14,6 +14,8 @@ if [ ! -f /usr/share/fonts/truetype/dejavu/DejaVuSans.ttf ] && [ -z "${READERLAB
     || { apt-get update -q > /dev/null && DEBIAN_FRONTEND=noninteractive apt-get install -y -q fonts-dejavu-core > /dev/null; }
 fi
 cargo test --workspace --locked "$@"
+# The binary the integration tests ran; the Python tests use the same one.
+export READERLAB_BIN="${CARGO_TARGET_DIR:-$PWD/target}/debug/readerlab"
 # The OP2 arm model against the reference kinematics (when the reference is beside the checkout).
 if [ -f ../shared/reference/op2/op2_arm_kinematics.json ]; then
   "$python" tools/check_op2_urdf.py
@@ -21,7 +23,7 @@ fi
 # `readerlab experiment --slurm --submit` on a real one-node Slurm cluster, against a local run
 # (installs Debian's slurm-wlm; needs root: elsewhere it is skipped with a note).
 if [ "$(id -u)" = 0 ] && command -v apt-get > /dev/null || command -v slurmctld > /dev/null; then
-  tools/check_slurm.sh target/debug/readerlab
+  tools/check_slurm.sh "$READERLAB_BIN"
 else
   echo "tools/test.sh: skipping the Slurm check (needs root to install slurm-wlm, or Slurm installed)" >&2
 fi

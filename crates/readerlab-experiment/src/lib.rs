@@ -7,6 +7,7 @@
 //! its checkpoint, and the local and the Slurm engine produce the same folders.
 
 pub mod curves;
+pub mod findings;
 pub mod plot;
 pub mod report;
 

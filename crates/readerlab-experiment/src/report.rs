@@ -6,6 +6,7 @@ use std::path::{Path, PathBuf};
 
 use readerlab_scenario::experiment::{Experiment, Metric};
 
+use crate::findings::{self, RunStats};
 use crate::curves::{Curve, RunMetrics, area_per_episode, first_reaching, mean_and_stderr, moving_mean, read_metrics};
 use crate::plot::{Figure, Line};
 use crate::{Run, Status, status};
@@ -17,6 +18,8 @@ pub struct SettingSummary {
     /// Finished runs (of all the seeds).
     pub finished: usize,
     pub seeds: usize,
+    /// Each run's numbers (runs with metrics, finished or not), for the findings.
+    pub per_run: Vec<RunStats>,
     /// Success percentage and return, moving window, mean ± stderr over runs.
     pub success: Curve,
     pub returns: Curve,
@@ -64,6 +67,7 @@ pub fn summarise(experiment: &Experiment, runs: &[Run]) -> Result<Vec<SettingSum
             label: setting.label.clone(),
             finished,
             seeds: mine.len(),
+            per_run: metrics.iter().map(|m| RunStats::of(&m.success, &m.returns, window)).collect(),
             to_50: first_reaching(&success.mean, 50.0),
             to_90: first_reaching(&success.mean, 90.0),
             final_success: final_curve.mean.first().copied().unwrap_or(f64::NAN),
@@ -148,6 +152,17 @@ pub fn write(experiment: &Experiment, summaries: &[SettingSummary], reference: &
     }
     for (label, value) in reference {
         let _ = writeln!(md, "\n{label}: {value:.2}");
+    }
+    if !experiment.findings.is_empty() {
+        let _ = writeln!(md, "\n## The paper's findings\n");
+        let _ = writeln!(md, "Each claim of ALGORITHM.md (\"What the paper reports\") that this experiment addresses, tested on the runs above: per-run numbers, mean ± standard error over runs; a difference counts when it exceeds two standard errors of the difference.\n");
+        let _ = writeln!(md, "| claim | test | numbers | verdict |");
+        let _ = writeln!(md, "|---|---|---|---|");
+        for finding in &experiment.findings {
+            let demonstration = (!reference.is_empty()).then(|| reference.iter().map(|r| r.1).sum::<f64>() / reference.len() as f64);
+            let o = findings::check(finding, summaries, demonstration);
+            let _ = writeln!(md, "| {} | {} | {} | **{}** |", o.claim, o.test, o.numbers, o.verdict.text());
+        }
     }
     let report = stem.with_extension("md");
     let partial = stem.with_extension("md.partial");

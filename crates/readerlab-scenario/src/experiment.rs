@@ -100,6 +100,81 @@ struct ExperimentFile {
     #[serde(default)]
     setting: Vec<SettingTable>,
     quick: Option<QuickTable>,
+    #[serde(default)]
+    finding: Vec<FindingTable>,
+}
+
+/// `[[finding]]`: one result the paper reports, as a test on this experiment's runs. Exactly
+/// one of `better`/`worse`, `alike`, `setting` (with `at_least` and/or `at_most`) or
+/// `priority` (with `by_episode`) says which test.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct FindingTable {
+    claim: String,
+    measure: Option<Measure>,
+    better: Option<String>,
+    worse: Option<String>,
+    alike: Option<Vec<String>>,
+    setting: Option<String>,
+    at_least: Option<f64>,
+    at_most: Option<f64>,
+    #[serde(default)]
+    every_run: bool,
+    #[serde(default)]
+    above_demonstration: bool,
+    priority: Option<String>,
+    by_episode: Option<u32>,
+}
+
+/// A per-run number a finding compares (each run's value, then mean ± standard error over runs).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Measure {
+    /// Mean success % over all episodes (the area under the success curve per episode).
+    Auc,
+    /// Success % over the last `window` episodes.
+    FinalSuccess,
+    /// Mean return over the last `window` episodes.
+    FinalReturn,
+    /// Mean return over all episodes.
+    MeanReturn,
+    /// The highest success % of any `window`-episode stretch (0: never succeeded).
+    BestSuccess,
+}
+
+impl Measure {
+    pub fn name(self) -> &'static str {
+        match self {
+            Measure::Auc => "mean success % over all episodes",
+            Measure::FinalSuccess => "final success %",
+            Measure::FinalReturn => "final return",
+            Measure::MeanReturn => "mean return over all episodes",
+            Measure::BestSuccess => "best windowed success %",
+        }
+    }
+}
+
+/// How a finding is tested; settings are indices into [`Experiment::settings`].
+#[derive(Clone, Debug, PartialEq)]
+pub enum FindingTest {
+    /// `better`'s mean exceeds `worse`'s by more than two standard errors of the difference.
+    Better { better: usize, worse: usize },
+    /// Every pair differs by at most two standard errors of the difference.
+    Alike { settings: Vec<usize> },
+    /// The setting's mean (or, with `every_run`, each of its runs) lies within the bounds;
+    /// with `above_demonstration`, above the demonstrations' mean return as well.
+    Level { setting: usize, at_least: Option<f64>, at_most: Option<f64>, every_run: bool, above_demonstration: bool },
+    /// The average demonstration priority starts well above the experience priority (at least
+    /// twice, over the first window) and the two have met (ratio at most 1.5) by `by_episode`.
+    PriorityConverges { setting: usize, by_episode: u32 },
+}
+
+/// A result of the paper (ALGORITHM.md, "What the paper reports") and how to check it.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Finding {
+    pub claim: String,
+    pub measure: Measure,
+    pub test: FindingTest,
 }
 
 /// One setting of an experiment: a label and the overrides that make it from the base scenario.
@@ -126,6 +201,7 @@ pub struct Experiment {
     pub demonstration_line: bool,
     pub settings: Vec<Setting>,
     pub quick: bool,
+    pub findings: Vec<Finding>,
 }
 
 fn value_text(value: &toml::Value) -> String {
@@ -145,6 +221,48 @@ fn slug(text: &str) -> String {
         }
     }
     out.trim_matches('_').to_string()
+}
+
+/// The setting a finding names: its whole label, or the label of a `[[setting]]` that the grid
+/// crosses with exactly one value (`"READER"` for `"READER, demos.count=64"`).
+fn setting_named(name: &str, settings: &[Setting]) -> Result<usize, String> {
+    if let Some(i) = settings.iter().position(|s| s.label == name) {
+        return Ok(i);
+    }
+    let prefixed: Vec<usize> = settings.iter().enumerate().filter(|(_, s)| s.label.starts_with(&format!("{name}, "))).map(|(i, _)| i).collect();
+    match prefixed[..] {
+        [i] => Ok(i),
+        _ => Err(format!("no single setting is named `{name}`; the settings are: {}", settings.iter().map(|s| format!("`{}`", s.label)).collect::<Vec<_>>().join(", "))),
+    }
+}
+
+fn finding(f: &FindingTable, settings: &[Setting]) -> Result<Finding, (&'static str, String)> {
+    let named = |key: &'static str, name: &str| setting_named(name, settings).map_err(|m| (key, m));
+    let tests = [f.better.is_some() || f.worse.is_some(), f.alike.is_some(), f.setting.is_some(), f.priority.is_some()];
+    if tests.iter().filter(|&&t| t).count() != 1 {
+        return Err(("claim", "expected exactly one test: `better` and `worse`, `alike`, `setting` (with `at_least`/`at_most`), or `priority` (with `by_episode`)".into()));
+    }
+    let test = if let Some(better) = &f.better {
+        let worse = f.worse.as_deref().ok_or(("worse", "`better` needs `worse`".to_string()))?;
+        FindingTest::Better { better: named("better", better)?, worse: named("worse", worse)? }
+    } else if f.worse.is_some() {
+        return Err(("better", "`worse` needs `better`".into()));
+    } else if let Some(alike) = &f.alike {
+        if alike.len() < 2 {
+            return Err(("alike", "expected at least two settings".into()));
+        }
+        FindingTest::Alike { settings: alike.iter().map(|n| named("alike", n)).collect::<Result<_, _>>()? }
+    } else if let Some(setting) = &f.setting {
+        if f.at_least.is_none() && f.at_most.is_none() && !f.above_demonstration {
+            return Err(("setting", "expected `at_least`, `at_most` and/or `above_demonstration = true`".into()));
+        }
+        FindingTest::Level { setting: named("setting", setting)?, at_least: f.at_least, at_most: f.at_most, every_run: f.every_run, above_demonstration: f.above_demonstration }
+    } else {
+        let priority = f.priority.as_deref().unwrap_or_default();
+        let by_episode = f.by_episode.ok_or(("by_episode", "`priority` needs `by_episode`".to_string()))?;
+        FindingTest::PriorityConverges { setting: named("priority", priority)?, by_episode }
+    };
+    Ok(Finding { claim: f.claim.clone(), measure: f.measure.unwrap_or(Measure::Auc), test })
 }
 
 impl Experiment {
@@ -225,7 +343,9 @@ impl Experiment {
                 settings.push(Setting { label, slug, overrides: all });
             }
         }
+        let findings = parsed.finding.iter().enumerate().map(|(i, f)| finding(f, &settings).map_err(|(key, message)| key_error(&format!("finding[{i}].{key}"), message))).collect::<Result<Vec<_>, _>>()?;
         Ok(Experiment {
+            findings,
             file,
             name: table.name,
             description: table.description,
@@ -290,6 +410,22 @@ episodes = 4
         assert_eq!((s.demos.count, s.learner.algorithm, s.train.episodes), (8, crate::Algorithm::Rdpgfd, 30));
         let q = Experiment::load(&path, true).unwrap();
         assert_eq!((q.seeds.clone(), q.episodes), (vec![5], 4));
+    }
+
+    #[test]
+    fn findings_name_settings_by_label() {
+        let head = "[experiment]\nname = \"t\"\nscenario = \"base.toml\"\nseeds = [0]\n[grid]\n\"demos.count\" = [64]\n[[setting]]\nlabel = \"READER\"\n[[setting]]\nlabel = \"RDPGfD\"\nset = { \"learner.algorithm\" = \"rdpgfd\" }\n";
+        let path = write("findings", &format!("{head}[[finding]]\nclaim = \"READER beats RDPGfD\"\nbetter = \"READER\"\nworse = \"RDPGfD, demos.count=64\"\n[[finding]]\nclaim = \"c\"\nmeasure = \"final-return\"\nsetting = \"READER\"\nat_least = 90\nevery_run = true\n"));
+        let e = Experiment::load(&path, false).unwrap();
+        assert_eq!(e.findings[0].test, FindingTest::Better { better: 0, worse: 1 });
+        assert_eq!(e.findings[0].measure, Measure::Auc);
+        assert_eq!(e.findings[1].test, FindingTest::Level { setting: 0, at_least: Some(90.0), at_most: None, every_run: true, above_demonstration: false });
+        let path = write("findings-bad", &format!("{head}[[finding]]\nclaim = \"c\"\nbetter = \"DDPG\"\nworse = \"READER\"\n"));
+        let message = Experiment::load(&path, false).unwrap_err().to_string();
+        assert!(message.contains("finding[0].better") && message.contains("DDPG") && message.contains("`READER, demos.count=64`"), "{message}");
+        let path = write("findings-two", &format!("{head}[[finding]]\nclaim = \"c\"\nsetting = \"READER\"\nat_most = 1\npriority = \"READER\"\nby_episode = 9\n"));
+        let message = Experiment::load(&path, false).unwrap_err().to_string();
+        assert!(message.contains("finding[0].claim") && message.contains("exactly one test"), "{message}");
     }
 
     #[test]

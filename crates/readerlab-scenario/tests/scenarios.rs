@@ -182,3 +182,25 @@ fn demos_path_names_a_recorded_set() {
     assert_eq!(key, "demos.path");
     assert!(message.contains("empty"), "{message}");
 }
+
+/// Every experiment file of the paper's figures loads, full and `--quick`, and tests at least
+/// one of the paper's findings.
+#[test]
+fn bundled_experiments_load_with_their_findings() {
+    let dir = bundled("experiments");
+    let mut files: Vec<PathBuf> = std::fs::read_dir(&dir).unwrap().map(|e| e.unwrap().path()).filter(|p| p.extension().is_some_and(|e| e == "toml")).collect();
+    files.sort();
+    assert_eq!(files.len(), 9, "{files:?}");
+    let mut claims = 0;
+    for file in &files {
+        for quick in [false, true] {
+            let e = readerlab_scenario::experiment::Experiment::load(file, quick).unwrap_or_else(|err| panic!("{err}"));
+            assert!(!e.findings.is_empty(), "{}: no [[finding]]", file.display());
+            assert_eq!(e.seeds.len(), if quick { 1 } else { 5 }, "{}", file.display());
+            if !quick {
+                claims += e.findings.len();
+            }
+        }
+    }
+    assert!(claims >= 20, "{claims} findings");
+}

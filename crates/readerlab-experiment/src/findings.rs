@@ -1,0 +1,275 @@
+//! The paper's findings (ALGORITHM.md, "What the paper reports") checked on an experiment's
+//! runs: each `[[finding]]` of the experiment file is a test on per-run numbers, answered with
+//! the numbers and a verdict for the report.
+//!
+//! Differences count when they exceed two standard errors of the difference,
+//! `2 √(se_a² + se_b²)` (about a 95% two-sided level for a normal difference; with five seeds a
+//! t-test would ask for somewhat more, which the report's numbers let a reader apply).
+
+use readerlab_scenario::experiment::{Finding, FindingTest, Measure};
+
+use crate::curves::{area_per_episode, moving_mean};
+use crate::report::SettingSummary;
+
+/// One run's numbers, as the measures name them.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct RunStats {
+    pub auc: f64,
+    pub final_success: f64,
+    pub final_return: f64,
+    pub mean_return: f64,
+    pub best_success: f64,
+}
+
+impl RunStats {
+    /// From a run's per-episode success (0/1) and return, with the experiment's window.
+    pub fn of(success: &[f64], returns: &[f64], window: usize) -> RunStats {
+        let smoothed: Vec<f64> = moving_mean(success, window).into_iter().map(|v| 100.0 * v).collect();
+        let tail = |v: &[f64]| {
+            let n = v.len().min(window);
+            if n == 0 { f64::NAN } else { v[v.len() - n..].iter().sum::<f64>() / n as f64 }
+        };
+        RunStats {
+            auc: area_per_episode(&smoothed),
+            final_success: 100.0 * tail(success),
+            final_return: tail(returns),
+            mean_return: area_per_episode(returns),
+            best_success: smoothed.iter().copied().filter(|v| v.is_finite()).fold(f64::NAN, f64::max),
+        }
+    }
+
+    pub fn get(&self, measure: Measure) -> f64 {
+        match measure {
+            Measure::Auc => self.auc,
+            Measure::FinalSuccess => self.final_success,
+            Measure::FinalReturn => self.final_return,
+            Measure::MeanReturn => self.mean_return,
+            Measure::BestSuccess => self.best_success,
+        }
+    }
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Verdict {
+    Holds,
+    DoesNotHold,
+    /// Fewer than two runs of a setting it needs.
+    NotEnoughRuns,
+}
+
+impl Verdict {
+    pub fn text(self) -> &'static str {
+        match self {
+            Verdict::Holds => "holds",
+            Verdict::DoesNotHold => "does not hold",
+            Verdict::NotEnoughRuns => "not enough runs",
+        }
+    }
+}
+
+/// A finding's outcome: what was tested, the numbers, the verdict.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Outcome {
+    pub claim: String,
+    pub test: String,
+    pub numbers: String,
+    pub verdict: Verdict,
+}
+
+/// Mean and standard error (`s/√n`; 0 for one value) of the finite values.
+fn mean_se(values: &[f64]) -> (f64, f64, usize) {
+    let v: Vec<f64> = values.iter().copied().filter(|x| x.is_finite()).collect();
+    let n = v.len();
+    if n == 0 {
+        return (f64::NAN, f64::NAN, 0);
+    }
+    let mean = v.iter().sum::<f64>() / n as f64;
+    let se = if n > 1 { (v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1) as f64).sqrt() / (n as f64).sqrt() } else { 0.0 };
+    (mean, se, n)
+}
+
+fn values(summary: &SettingSummary, measure: Measure) -> Vec<f64> {
+    summary.per_run.iter().map(|r| r.get(measure)).collect()
+}
+
+fn described(summary: &SettingSummary, measure: Measure) -> (f64, f64, usize, String) {
+    let (m, se, n) = mean_se(&values(summary, measure));
+    (m, se, n, format!("{} {m:.1} ± {se:.1} (n = {n})", summary.label))
+}
+
+/// Check one finding on the summaries of an experiment's settings; `demonstration` is the
+/// demonstrations' mean return, where the experiment draws it.
+pub fn check(finding: &Finding, summaries: &[SettingSummary], demonstration: Option<f64>) -> Outcome {
+    let measure = finding.measure;
+    let outcome = |test: String, numbers: String, verdict: Verdict| Outcome { claim: finding.claim.clone(), test, numbers, verdict };
+    match &finding.test {
+        FindingTest::Better { better, worse } => {
+            let (a, b) = (&summaries[*better], &summaries[*worse]);
+            let (ma, sa, na, ta) = described(a, measure);
+            let (mb, sb, nb, tb) = described(b, measure);
+            let margin = 2.0 * (sa * sa + sb * sb).sqrt();
+            let test = format!("{}: `{}` above `{}` by more than 2 s.e. of the difference", measure.name(), a.label, b.label);
+            let numbers = format!("{ta}; {tb}; difference {:.1}, 2 s.e. {margin:.1}", ma - mb);
+            let verdict = if na < 2 || nb < 2 {
+                Verdict::NotEnoughRuns
+            } else if ma - mb > margin {
+                Verdict::Holds
+            } else {
+                Verdict::DoesNotHold
+            };
+            outcome(test, numbers, verdict)
+        }
+        FindingTest::Alike { settings } => {
+            let described: Vec<_> = settings.iter().map(|&i| described(&summaries[i], measure)).collect();
+            let mut apart = Vec::new();
+            for (i, x) in described.iter().enumerate() {
+                for y in &described[i + 1..] {
+                    if (x.0 - y.0).abs() > 2.0 * (x.1 * x.1 + y.1 * y.1).sqrt() {
+                        apart.push(format!("{:.1} vs {:.1}", x.0, y.0));
+                    }
+                }
+            }
+            let labels: Vec<String> = settings.iter().map(|&i| format!("`{}`", summaries[i].label)).collect();
+            let test = format!("{}: {} within 2 s.e. of each other", measure.name(), labels.join(", "));
+            let mut numbers = described.iter().map(|d| d.3.clone()).collect::<Vec<_>>().join("; ");
+            if !apart.is_empty() {
+                numbers.push_str(&format!("; apart: {}", apart.join(", ")));
+            }
+            let verdict = if described.iter().any(|d| d.2 < 2) {
+                Verdict::NotEnoughRuns
+            } else if apart.is_empty() {
+                Verdict::Holds
+            } else {
+                Verdict::DoesNotHold
+            };
+            outcome(test, numbers, verdict)
+        }
+        FindingTest::Level { setting, at_least, at_most, every_run, above_demonstration } => {
+            let s = &summaries[*setting];
+            let (m, _, n, text) = described(s, measure);
+            let floor = if *above_demonstration { demonstration.unwrap_or(f64::NAN) } else { f64::NEG_INFINITY };
+            let within = |v: f64| v > floor && at_least.is_none_or(|lo| v >= lo) && at_most.is_none_or(|hi| v <= hi);
+            let mut bounds: Vec<String> = Vec::new();
+            if *above_demonstration {
+                bounds.push(format!("above the demonstration's {floor:.2}"));
+            }
+            bounds.extend(at_least.map(|lo| format!("at least {lo}")));
+            bounds.extend(at_most.map(|hi| format!("at most {hi}")));
+            let bounds = bounds.join(" and ");
+            let runs = values(s, measure);
+            let test = format!("{} of `{}`{} {bounds}", measure.name(), s.label, if *every_run { ", every run," } else { " (mean)" });
+            let numbers = format!("{text}; runs: {}", runs.iter().map(|v| format!("{v:.1}")).collect::<Vec<_>>().join(", "));
+            let holds = if *every_run { runs.iter().all(|&v| within(v)) } else { within(m) };
+            let verdict = if n < 2 || floor.is_nan() {
+                Verdict::NotEnoughRuns
+            } else if holds {
+                Verdict::Holds
+            } else {
+                Verdict::DoesNotHold
+            };
+            outcome(test, numbers, verdict)
+        }
+        FindingTest::PriorityConverges { setting, by_episode } => {
+            let s = &summaries[*setting];
+            let window = 20usize;
+            let ratio = |from: usize, to: usize| {
+                let mean = |c: &[f64]| {
+                    let v: Vec<f64> = c.get(from..to.min(c.len())).unwrap_or(&[]).iter().copied().filter(|x| x.is_finite()).collect();
+                    if v.is_empty() { f64::NAN } else { v.iter().sum::<f64>() / v.len() as f64 }
+                };
+                mean(&s.demo_priority.mean) / mean(&s.experience_priority.mean)
+            };
+            let start = ratio(0, window);
+            let end_at = *by_episode as usize;
+            let end = ratio(end_at.saturating_sub(window), end_at);
+            let test = format!("`{}`: demonstration / experience priority at least 2 over the first {window} episodes, at most 1.5 over the {window} before episode {end_at}", s.label);
+            let numbers = format!("ratio {start:.2} at the start, {end:.2} by episode {end_at} (mean over {} runs)", s.per_run.len());
+            let verdict = if s.per_run.len() < 2 || !end.is_finite() || !start.is_finite() {
+                Verdict::NotEnoughRuns
+            } else if start >= 2.0 && end <= 1.5 {
+                Verdict::Holds
+            } else {
+                Verdict::DoesNotHold
+            };
+            outcome(test, numbers, verdict)
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::curves::Curve;
+
+    fn summary(label: &str, aucs: &[f64]) -> SettingSummary {
+        SettingSummary {
+            label: label.into(),
+            finished: aucs.len(),
+            seeds: aucs.len(),
+            per_run: aucs.iter().map(|&auc| RunStats { auc, ..RunStats::default() }).collect(),
+            success: Curve::default(),
+            returns: Curve::default(),
+            demo_priority: Curve::default(),
+            experience_priority: Curve::default(),
+            to_50: None,
+            to_90: None,
+            final_success: 0.0,
+            final_success_stderr: 0.0,
+            final_return: 0.0,
+            auc: 0.0,
+            wall_time: 0.0,
+        }
+    }
+
+    fn finding(test: FindingTest) -> Finding {
+        Finding { claim: "c".into(), measure: Measure::Auc, test }
+    }
+
+    #[test]
+    fn differences_count_beyond_two_standard_errors() {
+        // a: mean 50, se 1; b: mean 40, se 1; 2 s.e. of the difference = 2√2 ≈ 2.83.
+        let s = [summary("a", &[49.0, 50.0, 51.0]), summary("b", &[39.0, 40.0, 41.0]), summary("c", &[48.0, 50.0, 52.0])];
+        let better = |b, w| check(&finding(FindingTest::Better { better: b, worse: w }), &s, None).verdict;
+        assert_eq!(better(0, 1), Verdict::Holds);
+        assert_eq!(better(1, 0), Verdict::DoesNotHold);
+        assert_eq!(better(0, 2), Verdict::DoesNotHold, "equal means");
+        assert_eq!(check(&finding(FindingTest::Alike { settings: vec![0, 2] }), &s, None).verdict, Verdict::Holds);
+        assert_eq!(check(&finding(FindingTest::Alike { settings: vec![0, 1, 2] }), &s, None).verdict, Verdict::DoesNotHold);
+        let one = [summary("a", &[50.0]), summary("b", &[10.0, 11.0])];
+        assert_eq!(check(&finding(FindingTest::Better { better: 0, worse: 1 }), &one, None).verdict, Verdict::NotEnoughRuns);
+        let o = check(&finding(FindingTest::Better { better: 0, worse: 1 }), &s, None);
+        assert!(o.numbers.contains("a 50.0 ± 0.6") && o.numbers.contains("difference 10.0"), "{}", o.numbers);
+    }
+
+    #[test]
+    fn levels_by_mean_or_every_run() {
+        let s = [summary("a", &[80.0, 100.0, 100.0])];
+        let level = |every_run| check(&finding(FindingTest::Level { setting: 0, at_least: Some(90.0), at_most: None, every_run, above_demonstration: false }), &s, None).verdict;
+        assert_eq!(level(false), Verdict::Holds, "mean 93.3");
+        assert_eq!(level(true), Verdict::DoesNotHold, "one run at 80");
+        let above = |demonstration| check(&finding(FindingTest::Level { setting: 0, at_least: None, at_most: None, every_run: false, above_demonstration: true }), &s, demonstration).verdict;
+        assert_eq!(above(Some(90.0)), Verdict::Holds);
+        assert_eq!(above(Some(95.0)), Verdict::DoesNotHold);
+        assert_eq!(above(None), Verdict::NotEnoughRuns, "no demonstration line");
+    }
+
+    #[test]
+    fn run_stats_by_hand() {
+        let r = RunStats::of(&[0.0, 0.0, 1.0, 1.0], &[1.0, 2.0, 3.0, 4.0], 2);
+        // Windowed success %: 0, 0, 50, 100.
+        assert_eq!((r.auc, r.best_success, r.final_success, r.final_return, r.mean_return), (37.5, 100.0, 100.0, 3.5, 2.5));
+    }
+
+    #[test]
+    fn priority_convergence_by_ratio() {
+        let mut s = summary("p", &[0.0, 0.0]);
+        s.demo_priority.mean = (0..100).map(|e| if e < 40 { 3.0 } else { 1.2 }).collect();
+        s.experience_priority.mean = vec![1.0; 100];
+        let o = check(&finding(FindingTest::PriorityConverges { setting: 0, by_episode: 80 }), std::slice::from_ref(&s), None);
+        assert_eq!(o.verdict, Verdict::Holds, "{}", o.numbers);
+        let o = check(&finding(FindingTest::PriorityConverges { setting: 0, by_episode: 30 }), std::slice::from_ref(&s), None);
+        assert_eq!(o.verdict, Verdict::DoesNotHold, "{}", o.numbers);
+        let o = check(&finding(FindingTest::PriorityConverges { setting: 0, by_episode: 300 }), std::slice::from_ref(&s), None);
+        assert_eq!(o.verdict, Verdict::NotEnoughRuns, "{}", o.numbers);
+    }
+}
