@@ -95,7 +95,7 @@ pub mod scene {
 
     /// SequentialTouch, in 3-D in the torso frame (x forward, y left, z up; metres; the view
     /// coordinates are logged static at the root): the collision shapes of the torso and both
-    /// arms posed every frame (boxes, capsules and any spheres, labelled `link/shape`; torso
+    /// arms posed every frame (boxes, capsules and any spheres; torso
     /// grey, left arm blue, right arm orange), the red, green and blue balls (faint until touched
     /// in order), both hand tips (left, right) and their trails over the episode.
     pub const ROOT: &str = "/scene";

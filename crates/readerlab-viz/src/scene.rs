@@ -193,7 +193,7 @@ impl Scene {
                 rec.log(scene::HAND_TRAILS, &LineStrips3D::new(trails.iter().map(Vec::as_slice)).with_colors([LEFT_ARM, RIGHT_ARM].map(|c| rgba(c, 255))).with_radii([0.0015]))?;
                 rec.log(
                     scene::HAND_TIPS,
-                    &Points3D::new(snapshot.hand_tips).with_radii([0.004]).with_colors([LEFT_ARM, RIGHT_ARM].map(|c| rgba(c, 255))).with_labels(["left hand tip", "right hand tip"]),
+                    &Points3D::new(snapshot.hand_tips).with_radii([0.004]).with_colors([LEFT_ARM, RIGHT_ARM].map(|c| rgba(c, 255))),
                 )?;
                 // Balls change only at a reset and when one is touched in order.
                 if *logged_stage != Some(touch.stage()) {
@@ -211,16 +211,16 @@ const TORSO: [u8; 3] = [150, 150, 150];
 const LEFT_ARM: [u8; 3] = [70, 90, 160];
 const RIGHT_ARM: [u8; 3] = [200, 120, 40];
 
-/// The colour of a link: the torso grey, the left arm blue, the right arm orange.
+/// The colour of a link: the left arm blue, the right arm orange, the torso a see-through grey
+/// (it would hide whichever arm is behind it from the viewer's camera).
 fn link_colour(link: &str) -> Color {
-    let c = if link.starts_with("l_") {
-        LEFT_ARM
+    if link.starts_with("l_") {
+        rgba(LEFT_ARM, 255)
     } else if link.starts_with("r_") {
-        RIGHT_ARM
+        rgba(RIGHT_ARM, 255)
     } else {
-        TORSO
-    };
-    rgba(c, 255)
+        rgba(TORSO, 60)
+    }
 }
 
 /// The point `q v q*` for a unit quaternion `[x, y, z, w]`.
@@ -233,14 +233,14 @@ fn rotate(q: [f32; 4], v: [f32; 3]) -> [f32; 3] {
     [v[0] + w * t[0] + ut[0], v[1] + w * t[1] + ut[1], v[2] + w * t[2] + ut[2]]
 }
 
-/// Every collision shape of the torso and both arms, posed as the simulation has them now;
-/// labelled `link/shape`.
+/// Every collision shape of the torso and both arms, posed as the simulation has them now
+/// (hovering one shows its entity and index; labels on seven shapes a few centimetres apart
+/// would hide the arms).
 fn log_arms(rec: &RecordingStream, snapshot: &TouchScene) -> Result {
-    let (mut box_centres, mut box_halves, mut box_rotations, mut box_colours, mut box_labels) = (vec![], vec![], vec![], vec![], vec![]);
-    let (mut starts, mut ends, mut capsule_radii, mut capsule_colours, mut capsule_labels) = (vec![], vec![], vec![], vec![], vec![]);
-    let (mut sphere_centres, mut sphere_radii, mut sphere_colours, mut sphere_labels) = (vec![], vec![], vec![], vec![]);
+    let (mut box_centres, mut box_halves, mut box_rotations, mut box_colours) = (vec![], vec![], vec![], vec![]);
+    let (mut starts, mut ends, mut capsule_radii, mut capsule_colours) = (vec![], vec![], vec![], vec![]);
+    let (mut sphere_centres, mut sphere_radii, mut sphere_colours) = (vec![], vec![], vec![]);
     for shape in &snapshot.shapes {
-        let label = format!("{}/{}", shape.link, shape.name);
         let colour = link_colour(&shape.link);
         let t = shape.translation;
         match shape.kind {
@@ -249,7 +249,6 @@ fn log_arms(rec: &RecordingStream, snapshot: &TouchScene) -> Result {
                 box_halves.push(half_extents);
                 box_rotations.push(Quaternion::from_xyzw(shape.rotation));
                 box_colours.push(colour);
-                box_labels.push(label);
             }
             SceneShapeKind::Capsule { half_height, radius } => {
                 // Ours are centred on the shape's origin along its local z; Rerun's run from
@@ -259,29 +258,27 @@ fn log_arms(rec: &RecordingStream, snapshot: &TouchScene) -> Result {
                 ends.push([t[0] + axis[0], t[1] + axis[1], t[2] + axis[2]]);
                 capsule_radii.push(radius);
                 capsule_colours.push(colour);
-                capsule_labels.push(label);
             }
             SceneShapeKind::Ball { radius } => {
                 sphere_centres.push(t);
                 sphere_radii.push(radius);
                 sphere_colours.push(colour);
-                sphere_labels.push(label);
             }
         }
     }
     if !box_centres.is_empty() {
         rec.log(
             scene::ARM_BOXES,
-            &Boxes3D::from_centers_and_half_sizes(box_centres, box_halves).with_quaternions(box_rotations).with_colors(box_colours).with_labels(box_labels).with_fill_mode(FillMode::Solid),
+            &Boxes3D::from_centers_and_half_sizes(box_centres, box_halves).with_quaternions(box_rotations).with_colors(box_colours).with_fill_mode(FillMode::Solid),
         )?;
     }
     if !starts.is_empty() {
-        rec.log(scene::ARM_CAPSULES, &Capsules3D::from_endpoints_and_radii(starts, ends, capsule_radii).with_colors(capsule_colours).with_labels(capsule_labels))?;
+        rec.log(scene::ARM_CAPSULES, &Capsules3D::from_endpoints_and_radii(starts, ends, capsule_radii).with_colors(capsule_colours).with_fill_mode(FillMode::Solid))?;
     }
     if !sphere_centres.is_empty() {
         rec.log(
             scene::ARM_SPHERES,
-            &Ellipsoids3D::from_centers_and_radii(sphere_centres, sphere_radii).with_colors(sphere_colours).with_labels(sphere_labels).with_fill_mode(FillMode::Solid),
+            &Ellipsoids3D::from_centers_and_radii(sphere_centres, sphere_radii).with_colors(sphere_colours).with_fill_mode(FillMode::Solid),
         )?;
     }
     Ok(())
