@@ -12,6 +12,9 @@ use crate::replay::JointReplay;
 
 /// One of the learning algorithms, in f32.
 #[derive(Clone, Debug)]
+// One learner per run, built once and never moved on a hot path: boxing the larger variant
+// would only add an indirection to every learning step.
+#[allow(clippy::large_enum_variant)]
 pub enum Learner {
     Reader(Reader<f32>),
     Rdpgfd(Rdpgfd<f32>),

@@ -43,6 +43,9 @@ impl Clock {
 /// Replay `trajectory` in `task` from `reset(Some(seed))` and log its frames at `first_frame`,
 /// `first_frame + 1`, ... (the reset, then one per step) with `episode` on the `episode`
 /// timeline. Returns the number of frames logged (`len + 1`).
+// Each argument is a separate fact of the replay (where to log, what to replay, where it sits
+// on the timelines); bundling them would only move the list into a struct literal.
+#[allow(clippy::too_many_arguments)]
 pub fn log_episode(rec: &RecordingStream, scene: &mut Scene, task: &mut dyn Task, clock: Clock, episode: u32, first_frame: u64, seed: u64, trajectory: &Trajectory) -> Result<u64, ReplayError> {
     let size = task.spec().observation.size();
     if trajectory.observation_size != size {
