@@ -18,7 +18,7 @@ pub struct SettingSummary {
     /// Finished runs (of all the seeds).
     pub finished: usize,
     pub seeds: usize,
-    /// Each run's numbers (runs with metrics, finished or not), for the findings.
+    /// Each finished run's numbers, for the findings.
     pub per_run: Vec<RunStats>,
     /// Success percentage and return, moving window, mean ± stderr over runs.
     pub success: Curve,
@@ -44,14 +44,21 @@ pub fn summarise(experiment: &Experiment, runs: &[Run]) -> Result<Vec<SettingSum
         let mine: Vec<&Run> = runs.iter().filter(|r| r.setting == i).collect();
         let mut metrics: Vec<RunMetrics> = Vec::new();
         let mut finished = 0;
+        let mut per_run = Vec::new();
         for run in &mine {
             let s = status(run, experiment.episodes);
-            if s == Status::Finished {
-                finished += 1;
-            }
             let path = run.dir.join("metrics.csv");
             if s != Status::New && path.exists() {
-                metrics.push(read_metrics(&path)?);
+                let m = read_metrics(&path)?;
+                // Findings compare whole runs only: an interrupted run's numbers cover fewer
+                // episodes (its curve still counts for the episodes it reached).
+                if s == Status::Finished {
+                    finished += 1;
+                    per_run.push(RunStats::of(&m.success, &m.returns, window));
+                }
+                metrics.push(m);
+            } else if s == Status::Finished {
+                finished += 1;
             }
         }
         let smooth = |f: &dyn Fn(&RunMetrics) -> &Vec<f64>, scale: f64| -> Vec<Vec<f64>> { metrics.iter().map(|m| moving_mean(f(m), window).into_iter().map(|v| v * scale).collect()).collect() };
@@ -67,7 +74,7 @@ pub fn summarise(experiment: &Experiment, runs: &[Run]) -> Result<Vec<SettingSum
             label: setting.label.clone(),
             finished,
             seeds: mine.len(),
-            per_run: metrics.iter().map(|m| RunStats::of(&m.success, &m.returns, window)).collect(),
+            per_run,
             to_50: first_reaching(&success.mean, 50.0),
             to_90: first_reaching(&success.mean, 90.0),
             final_success: final_curve.mean.first().copied().unwrap_or(f64::NAN),
@@ -155,7 +162,7 @@ pub fn write(experiment: &Experiment, summaries: &[SettingSummary], reference: &
     }
     if !experiment.findings.is_empty() {
         let _ = writeln!(md, "\n## The paper's findings\n");
-        let _ = writeln!(md, "Each claim of ALGORITHM.md (\"What the paper reports\") that this experiment addresses, tested on the runs above: per-run numbers, mean ± standard error over runs; a difference counts when it exceeds two standard errors of the difference.\n");
+        let _ = writeln!(md, "Each claim of ALGORITHM.md (\"What the paper reports\") that this experiment addresses, tested on the finished runs above: per-run numbers, mean ± standard error over runs; a difference counts when it exceeds two standard errors of the difference.\n");
         let _ = writeln!(md, "| claim | test | numbers | verdict |");
         let _ = writeln!(md, "|---|---|---|---|");
         for finding in &experiment.findings {
