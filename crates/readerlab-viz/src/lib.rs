@@ -42,6 +42,18 @@ pub fn log_run_text(rec: &RecordingStream, run: &RunText) -> Result<(), rerun::R
     rec.log_static(paths::RUN_INFO, &rerun::TextDocument::from_markdown(text))
 }
 
+/// The start of an episodes recording: its layout, the run's description and what never changes
+/// in the task's scene.
+fn start_episodes(recording: &Recording, task: &dyn Task, run: &RunText) -> Result<Scene, VizError> {
+    let scene = Scene::for_task(task);
+    let rec = recording.stream();
+    layout::send(rec, layout::Kind::Episodes, scene.view())
+        .and_then(|()| log_run_text(rec, run))
+        .and_then(|()| scene.log_static(rec, task))
+        .map_err(|e| VizError::Stream(e.to_string()))?;
+    Ok(scene)
+}
+
 /// Records whole episodes one after another (rollouts, evaluations, demonstration replays):
 /// each one's frames follow the previous one's on the `step` timeline.
 pub struct EpisodeRecorder {
@@ -55,12 +67,7 @@ pub struct EpisodeRecorder {
 impl EpisodeRecorder {
     pub fn new(recording: Recording, task: &TaskConfig, run: &RunText) -> Result<Self, VizError> {
         let task = readerlab_tasks::build(task).map_err(|e| VizError::Task(e.to_string()))?;
-        let scene = Scene::for_task(task.as_ref());
-        let rec = recording.stream();
-        layout::send(rec, layout::Kind::Episodes, scene.view())
-            .and_then(|()| log_run_text(rec, run))
-            .and_then(|()| scene.log_static(rec, task.as_ref()))
-            .map_err(|e| VizError::Stream(e.to_string()))?;
+        let scene = start_episodes(&recording, task.as_ref(), run)?;
         let clock = Clock { control_period: task.spec().control_period };
         Ok(EpisodeRecorder { recording, scene, task, clock, next_frame: 0 })
     }
@@ -92,12 +99,7 @@ pub struct LiveRecorder {
 
 impl LiveRecorder {
     pub fn new(recording: Recording, task: &dyn Task, run: &RunText) -> Result<Self, VizError> {
-        let scene = Scene::for_task(task);
-        let rec = recording.stream();
-        layout::send(rec, layout::Kind::Episodes, scene.view())
-            .and_then(|()| log_run_text(rec, run))
-            .and_then(|()| scene.log_static(rec, task))
-            .map_err(|e| VizError::Stream(e.to_string()))?;
+        let scene = start_episodes(&recording, task, run)?;
         let clock = Clock { control_period: task.spec().control_period };
         Ok(LiveRecorder { recording, scene, clock, next_frame: 0 })
     }
