@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Re-run the paper's experiments (scenarios/experiments/*.toml) and write their figures and
 # reports into docs/results/ (docs/results-quick/ with --quick), with an index recording the
-# machine, the commit and the wall time. Finished runs are skipped and interrupted ones resume,
+# machine, the commit and the run times (and docs/results/NOTES.md, the hand-written reading of
+# them, appended). Finished runs are skipped and interrupted ones resume,
 # so the script can be stopped and started again.
 # Usage: tools/reproduce.sh [--quick] [--jobs N] [EXPERIMENT_FILE ...]
 set -euo pipefail
@@ -19,22 +20,36 @@ out=docs/results${quick:+-quick}
 mkdir -p "$out"
 cargo build --release --locked -q
 start=$(date +%s)
+for f in "${files[@]}"; do
+  target/release/readerlab experiment "$f" "${quick[@]}" --jobs "$jobs" --report "$out"
+done
+
+# The index covers every experiment file with a report in $out, not only this invocation's, so
+# that the set can be run a few files at a time: runs finished (from --list) and the run time
+# summed over its runs (the last wall_time_s of each run's metrics.csv).
 index="$out/README.md.partial"
 {
   echo "# Results${quick:+ (--quick smoke test)}"
   echo
-  echo "Produced by \`tools/reproduce.sh ${quick[*]:-} --jobs $jobs\` on $(nproc) cores ($(uname -m), $(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2- | xargs || echo unknown CPU)), commit $(git rev-parse --short HEAD 2> /dev/null || echo unknown), $(date -u +%Y-%m-%d)."
+  echo "Index written by \`tools/reproduce.sh\` on $(nproc) cores ($(uname -m), $(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2- | xargs || echo unknown CPU)), commit $(git rev-parse --short HEAD 2> /dev/null || echo unknown), $(date -u +%Y-%m-%d); its last invocation (\`${quick[*]:-} --jobs $jobs ${files[*]}\`) took $(( $(date +%s) - start )) s."
   echo
-  echo "| experiment | report | wall time (s) |"
-  echo "|---|---|---|"
+  echo "| experiment | report | runs finished | run time summed over runs (s) |"
+  echo "|---|---|---|---|"
 } > "$index"
-for f in "${files[@]}"; do
+for f in scenarios/experiments/*.toml scenarios/experiments/extended/*.toml; do
+  [ -f "$f" ] || continue
   name=$(sed -n 's/^name = "\(.*\)"/\1/p' "$f" | head -1)
-  t0=$(date +%s)
-  target/release/readerlab experiment "$f" "${quick[@]}" --jobs "$jobs" --report "$out"
-  echo "| \`$f\` | [$name]($name.md) | $(( $(date +%s) - t0 )) |" >> "$index"
+  [ -f "$out/$name.md" ] || continue
+  list=$(target/release/readerlab experiment "$f" "${quick[@]}" --list)
+  total=$(printf '%s\n' "$list" | grep -c .)
+  finished=$(printf '%s\n' "$list" | grep -c $'\tFinished\t' || true)
+  seconds=$(printf '%s\n' "$list" | cut -f5 | while read -r dir; do
+    [ -f "$dir/metrics.csv" ] && tail -n 1 "$dir/metrics.csv" | awk -F, 'NR == 1 && $1 != "episode" { print $NF }'
+  done | awk '{ s += $1 } END { printf "%.0f", s }')
+  echo "| \`$f\` | [$name]($name.md) | $finished/$total | $seconds |" >> "$index"
 done
-echo >> "$index"
-echo "Total wall time: $(( $(date +%s) - start )) s." >> "$index"
+if [ -f "$out/NOTES.md" ]; then
+  { echo; cat "$out/NOTES.md"; } >> "$index"
+fi
 mv "$index" "$out/README.md"
 echo "wrote $out/README.md"

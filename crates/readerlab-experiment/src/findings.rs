@@ -53,8 +53,10 @@ impl RunStats {
 pub enum Verdict {
     Holds,
     DoesNotHold,
-    /// Fewer than two runs of a setting it needs.
+    /// Fewer than two runs of a setting it needs (one for the priority test).
     NotEnoughRuns,
+    /// The runs end before the episode the claim is about.
+    RunsTooShort,
 }
 
 impl Verdict {
@@ -63,6 +65,7 @@ impl Verdict {
             Verdict::Holds => "holds",
             Verdict::DoesNotHold => "does not hold",
             Verdict::NotEnoughRuns => "not enough runs",
+            Verdict::RunsTooShort => "runs too short",
         }
     }
 }
@@ -183,9 +186,17 @@ pub fn check(finding: &Finding, summaries: &[SettingSummary], demonstration: Opt
             let end_at = *by_episode as usize;
             let end = ratio(end_at.saturating_sub(window), end_at);
             let test = format!("`{}`: demonstration / experience priority at least 2 over the first {window} episodes, at most 1.5 over the {window} before episode {end_at}", s.label);
-            let numbers = format!("ratio {start:.2} at the start, {end:.2} by episode {end_at} (mean over {} runs)", s.per_run.len());
-            let verdict = if s.per_run.len() < 2 || !end.is_finite() || !start.is_finite() {
+            let runs = s.per_run.len();
+            let numbers = if end.is_finite() || runs == 0 {
+                format!("ratio {start:.2} at the start, {end:.2} by episode {end_at} (mean over {runs} runs)")
+            } else {
+                format!("ratio {start:.2} at the start; the runs end after {} episodes, before episode {end_at}", s.demo_priority.mean.len())
+            };
+            // One run is enough: the paper's priority figure is one run.
+            let verdict = if runs == 0 || !start.is_finite() {
                 Verdict::NotEnoughRuns
+            } else if !end.is_finite() {
+                Verdict::RunsTooShort
             } else if start >= 2.0 && end <= 1.5 {
                 Verdict::Holds
             } else {
@@ -270,6 +281,10 @@ mod tests {
         let o = check(&finding(FindingTest::PriorityConverges { setting: 0, by_episode: 30 }), std::slice::from_ref(&s), None);
         assert_eq!(o.verdict, Verdict::DoesNotHold, "{}", o.numbers);
         let o = check(&finding(FindingTest::PriorityConverges { setting: 0, by_episode: 300 }), std::slice::from_ref(&s), None);
-        assert_eq!(o.verdict, Verdict::NotEnoughRuns, "{}", o.numbers);
+        assert_eq!(o.verdict, Verdict::RunsTooShort, "{}", o.numbers);
+        assert!(o.numbers.contains("end after 100 episodes"), "{}", o.numbers);
+        s.per_run.truncate(1);
+        let o = check(&finding(FindingTest::PriorityConverges { setting: 0, by_episode: 80 }), std::slice::from_ref(&s), None);
+        assert_eq!(o.verdict, Verdict::Holds, "one run is enough: {}", o.numbers);
     }
 }

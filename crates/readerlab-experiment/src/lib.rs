@@ -34,6 +34,16 @@ pub enum Status {
     New,
 }
 
+impl std::fmt::Display for Status {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Status::Finished => f.write_str("Finished"),
+            Status::Interrupted { episode } => write!(f, "Interrupted at episode {episode}"),
+            Status::New => f.write_str("New"),
+        }
+    }
+}
+
 /// The folder an experiment's runs go into: `<runs>/experiments/<name>` (`-quick` for the quick
 /// variant).
 pub fn root(experiment: &Experiment, runs: &Path) -> PathBuf {

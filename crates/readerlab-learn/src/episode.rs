@@ -220,6 +220,13 @@ impl Episode {
         !self.parts.terminated
     }
 
+    /// Multiplies every reward by `factor` (the learner's `reward_scale`).
+    pub fn scale_rewards(&mut self, factor: f64) {
+        for r in &mut self.parts.rewards {
+            *r *= factor;
+        }
+    }
+
     /// Undiscounted return `Σ_t r_t`.
     pub fn total_reward(&self) -> f64 {
         self.parts.rewards.iter().sum()

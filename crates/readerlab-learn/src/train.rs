@@ -240,7 +240,8 @@ impl Trainer {
         let learner = Learner::new(scenario.learner.clone(), spec.observation.size(), spec.action.size(), &spec.action.low, &spec.action.high, &mut init);
         let mut replay = JointReplay::new(replay_config(&scenario)).map_err(|e| TrainError::Config(format!("learner: {e}")))?;
         for (index, d) in demos.iter().enumerate() {
-            let episode = demo_episode(d).map_err(|message| TrainError::BadDemo { index, message })?;
+            let mut episode = demo_episode(d).map_err(|message| TrainError::BadDemo { index, message })?;
+            episode.scale_rewards(scenario.learner.reward_scale);
             replay.push(episode).map_err(|e| TrainError::BadDemo { index, message: e.to_string() })?;
         }
         let header = format!(
@@ -373,7 +374,8 @@ impl Trainer {
     fn train_episode(&mut self, observer: &mut dyn Observer) -> Result<EpisodeRow, TrainError> {
         let reset_seed = rand::Rng::next_u64(&mut self.streams.environment);
         observer.on_episode_start(self.episode + 1, reset_seed);
-        let (trajectory, episode) = self.actor.explore(self.learner.behaviour(), self.task.as_mut(), reset_seed, &mut self.streams.exploration);
+        let (trajectory, mut episode) = self.actor.explore(self.learner.behaviour(), self.task.as_mut(), reset_seed, &mut self.streams.exploration);
+        episode.scale_rewards(self.scenario.learner.reward_scale);
         self.episode += 1;
         self.env_steps += trajectory.len() as u64;
         self.replay.push(episode).map_err(|e| TrainError::Config(format!("replay: {e}")))?;

@@ -260,3 +260,30 @@ fn an_rdpgfd_run_learns_and_resumes_bit_for_bit() {
     let _ = std::fs::remove_dir_all(&straight);
     let _ = std::fs::remove_dir_all(&interrupted);
 }
+
+#[test]
+fn reward_scale_scales_what_the_learner_sees_and_not_the_metrics() {
+    let base = tiny_scenario();
+    let demos = demos(&base);
+    let mut scaled_scenario = base.clone();
+    scaled_scenario.learner.reward_scale = 0.25;
+    scaled_scenario.train.episodes = base.learner.start_episodes; // before learning the runs are the same
+    let mut plain_scenario = scaled_scenario.clone();
+    plain_scenario.learner.reward_scale = 1.0;
+    let (plain_dir, scaled_dir) = (fresh_dir("scale-1"), fresh_dir("scale-quarter"));
+    let mut plain = Trainer::create(plain_scenario, 3, &plain_dir, &demos).unwrap();
+    let mut scaled = Trainer::create(scaled_scenario, 3, &scaled_dir, &demos).unwrap();
+    for t in [&mut plain, &mut scaled] {
+        t.run(&mut readerlab_learn::train::Silent, &Arc::new(AtomicBool::new(false))).unwrap();
+    }
+    assert_eq!(metrics_without_time(&plain_dir), metrics_without_time(&scaled_dir), "metrics report the task's rewards");
+    let rewards = |t: &Trainer| t.replay.iter().map(|(_, e, _)| e.rewards().to_vec()).collect::<Vec<_>>();
+    let (a, b) = (rewards(&plain), rewards(&scaled));
+    assert_eq!(a.len(), demos.len() + base.learner.start_episodes as usize);
+    assert!(a.iter().flatten().any(|&r| r != 0.0));
+    for (x, y) in a.iter().flatten().zip(b.iter().flatten()) {
+        assert_eq!(*y, x * 0.25);
+    }
+    let _ = std::fs::remove_dir_all(&plain_dir);
+    let _ = std::fs::remove_dir_all(&scaled_dir);
+}

@@ -104,6 +104,12 @@ pub struct LearnerConfig {
     pub mean_bound: MeanBound,
     /// Clip the global gradient norm of each network to this (0: no clipping).
     pub max_grad_norm: f64,
+    /// Rewards are multiplied by this before they enter the replay buffer, so targets, TD errors
+    /// and priorities are in scaled units; returns in the metrics stay the task's. 1 = the paper.
+    /// A remedy ALGORITHM.md's "offer and measure" rule covers: Adam moves each weight by about
+    /// the learning rate per step, so a critic whose targets are in the thousands (SequentialTouch's
+    /// 1000 for the last ball) takes many steps just to reach their scale.
+    pub reward_scale: f64,
     /// α: sampling probability ∝ p^α.
     pub priority_exponent: f64,
     /// η: p = η·max δ + (1 − η)·mean δ.
@@ -147,6 +153,7 @@ impl LearnerConfig {
             trace_ratio: TraceRatio::Plain,
             mean_bound: MeanBound::None,
             max_grad_norm: 0.0,
+            reward_scale: 1.0,
             priority_exponent: 0.3,
             priority_eta: 0.9,
             priority_epsilon: 1e-6,
@@ -170,6 +177,7 @@ impl LearnerConfig {
             ("truncation_c", self.truncation_c),
             ("priority_epsilon", self.priority_epsilon),
             ("pretrain_learning_rate", self.pretrain_learning_rate),
+            ("reward_scale", self.reward_scale),
         ];
         for (key, v) in positive {
             check(v.is_finite() && v > 0.0, key, format!("expected a positive number, found {v}"))?;

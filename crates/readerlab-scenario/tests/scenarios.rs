@@ -203,4 +203,13 @@ fn bundled_experiments_load_with_their_findings() {
         }
     }
     assert!(claims >= 20, "{claims} findings");
+    // Beyond the set (longer budgets, fewer seeds): they load and state findings too.
+    let extended: Vec<PathBuf> = std::fs::read_dir(dir.join("extended")).unwrap().map(|e| e.unwrap().path()).filter(|p| p.extension().is_some_and(|e| e == "toml")).collect();
+    assert!(!extended.is_empty());
+    for file in &extended {
+        for quick in [false, true] {
+            let e = readerlab_scenario::experiment::Experiment::load(file, quick).unwrap_or_else(|err| panic!("{err}"));
+            assert!(!e.findings.is_empty(), "{}: no [[finding]]", file.display());
+        }
+    }
 }

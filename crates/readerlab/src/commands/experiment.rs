@@ -55,7 +55,7 @@ pub fn run(args: Args) -> CommandResult {
     let binary = std::env::current_exe().map_err(|e| Failure::internal(format!("cannot find the readerlab binary: {e}")))?;
     if args.list {
         for (i, r) in runs.iter().enumerate() {
-            println!("{i}\t{:?}\t{}\tseed {}\t{}", status(r, experiment.episodes), experiment.settings[r.setting].label, r.seed, r.dir.display());
+            println!("{i}\t{}\t{}\tseed {}\t{}", status(r, experiment.episodes), experiment.settings[r.setting].label, r.seed, r.dir.display());
         }
         return Ok(());
     }
