@@ -341,6 +341,30 @@ fn an_experiment_runs_its_grid_skips_finished_runs_and_writes_its_report() {
     let again = readerlab(&args, "");
     assert!(again.status.success(), "{}", stderr(&again));
     assert!(stderr(&again).contains("4 runs, 4 finished, 0 to do"), "{}", stderr(&again));
+    // Another experiment with the same READER setting under another label
+    // copies those finished runs instead of computing them again; its other setting is computed.
+    let tiny = std::fs::read_to_string(&file).unwrap();
+    let reader_set = tiny.lines().find(|l| l.starts_with("set = { \"task.time_limit\"")).unwrap();
+    let other = runs.join("other.toml");
+    let scenario = root().join("scenarios/po_mountain_car.toml");
+    std::fs::write(
+        &other,
+        format!(
+            "[experiment]\nname = \"other\"\nscenario = {:?}\nseeds = [1]\nepisodes = 4\n[grid]\n\"demos.count\" = [2]\n[[setting]]\nlabel = \"same READER\"\n{reader_set}\n[[setting]]\nlabel = \"more steps\"\n{}\n",
+            scenario.display().to_string(),
+            reader_set.replace("\"learner.learning_steps\" = 2", "\"learner.learning_steps\" = 3"),
+        ),
+    )
+    .unwrap();
+    let output = readerlab(&["experiment", other.to_str().unwrap(), "--runs", &runs_arg], "");
+    assert!(output.status.success(), "{}", stderr(&output));
+    let copied = runs.join("experiments/other/same_reader_demos.count_2/seed-1");
+    let source = exp.join("reader_demos.count_2/seed-1");
+    let reused = std::fs::read_to_string(copied.join("reused-from.txt")).unwrap();
+    assert!(reused.starts_with(&source.display().to_string()), "{reused}");
+    assert_eq!(std::fs::read(copied.join("metrics.csv")).unwrap(), std::fs::read(source.join("metrics.csv")).unwrap());
+    let computed = runs.join("experiments/other/more_steps_demos.count_2/seed-1");
+    assert!(computed.join("metrics.csv").is_file() && !computed.join("reused-from.txt").exists());
     // The Slurm array: one task per run, each a `--run INDEX` of this experiment.
     let slurm = readerlab(&["experiment", file.to_str().unwrap(), "--runs", &runs_arg, "--slurm"], "");
     assert!(slurm.status.success(), "{}", stderr(&slurm));

@@ -110,6 +110,66 @@ pub fn prepare(run: &Run, status: Status) -> std::io::Result<()> {
     Ok(())
 }
 
+/// A finished run anywhere under `experiments` (`<runs>/experiments`: every experiment's
+/// `<name>/<setting>/seed-<s>/`) that is the same run as the one `scenario` and `seed` describe:
+/// the same readerlab version and seed in its scenario file's header and the same resolved
+/// scenario (compared parsed, so keys added since with their defaults still match). Runs are
+/// determined by scenario and seed, so its results are the ones this run would compute: the
+/// READER run with 64 demonstrations, for one, appears in five of the touch experiment files.
+pub fn find_same_run(experiments: &Path, scenario: &readerlab_scenario::Scenario, seed: u64, episodes: u32, except: &Path) -> Option<PathBuf> {
+    let header = format!("# readerlab {}; seed {seed};", env!("CARGO_PKG_VERSION"));
+    let seed_dir = format!("seed-{seed}");
+    let mut candidates: Vec<PathBuf> = Vec::new();
+    for experiment in std::fs::read_dir(experiments).ok()?.flatten() {
+        for setting in std::fs::read_dir(experiment.path()).into_iter().flatten().flatten() {
+            let dir = setting.path().join(&seed_dir);
+            if dir.join("scenario.toml").is_file() && dir != except {
+                candidates.push(dir);
+            }
+        }
+    }
+    candidates.sort();
+    candidates.into_iter().find(|dir| {
+        let file = dir.join("scenario.toml");
+        let same_header = std::fs::read_to_string(&file).is_ok_and(|text| text.starts_with(&header));
+        same_header
+            && status(&Run { setting: 0, seed, dir: dir.clone() }, episodes) == Status::Finished
+            && readerlab_scenario::Scenario::load(&file, &[]).is_ok_and(|other| &other == scenario)
+    })
+}
+
+/// Copy the finished run `from` into the new run folder `to` (through `<to>.partial` and a
+/// rename, so an interrupted copy leaves nothing that looks finished), with `reused-from.txt`
+/// saying where it came from.
+pub fn adopt(from: &Path, to: &Path) -> std::io::Result<()> {
+    fn copy_tree(from: &Path, to: &Path) -> std::io::Result<()> {
+        std::fs::create_dir_all(to)?;
+        for entry in std::fs::read_dir(from)? {
+            let entry = entry?;
+            let target = to.join(entry.file_name());
+            if entry.file_type()?.is_dir() {
+                copy_tree(&entry.path(), &target)?;
+            } else {
+                std::fs::copy(entry.path(), &target)?;
+            }
+        }
+        Ok(())
+    }
+    let partial = to.with_extension("partial");
+    if partial.exists() {
+        std::fs::remove_dir_all(&partial)?;
+    }
+    copy_tree(from, &partial)?;
+    std::fs::write(
+        partial.join("reused-from.txt"),
+        format!("{}\nThe same scenario and seed: this run is a copy of that finished run, not recomputed.\n", from.display()),
+    )?;
+    if to.exists() {
+        std::fs::remove_dir_all(to)?;
+    }
+    std::fs::rename(&partial, to)
+}
+
 /// Shell-quote one argument (for the Slurm script).
 fn quote(arg: &str) -> String {
     if arg.chars().all(|c| c.is_ascii_alphanumeric() || "-_./=:,+".contains(c)) {

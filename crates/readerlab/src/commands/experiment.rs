@@ -7,7 +7,7 @@ use std::sync::Mutex;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 use indicatif::{ProgressBar, ProgressStyle};
-use readerlab_experiment::{Run, Status, plan, prepare, root, status, train_args};
+use readerlab_experiment::{Run, Status, adopt, find_same_run, plan, prepare, root, status, train_args};
 use readerlab_scenario::experiment::Experiment;
 
 use crate::{CommandResult, failure::Failure};
@@ -87,6 +87,13 @@ fn carry_out(binary: &Path, experiment: &Experiment, run: &Run, root: &Path) -> 
     }
     prepare(run, state).map_err(|e| format!("{}: {e}", run.dir.display()))?;
     let setting = &experiment.settings[run.setting];
+    if state == Status::New
+        && let Some(experiments) = root.parent()
+        && let Ok(scenario) = experiment.scenario_for(setting)
+        && let Some(same) = find_same_run(experiments, &scenario, run.seed, experiment.episodes, &run.dir)
+    {
+        return adopt(&same, &run.dir).map_err(|e| format!("cannot copy the finished run {} into {}: {e}", same.display(), run.dir.display()));
+    }
     let logs = root.join("logs");
     std::fs::create_dir_all(&logs).map_err(|e| format!("{}: {e}", logs.display()))?;
     let log_path = logs.join(format!("{}-seed-{}.log", setting.slug, run.seed));
