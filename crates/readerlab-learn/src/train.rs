@@ -321,6 +321,7 @@ impl Trainer {
         }
         let mut optimizer = self.learner.cloning_optimizer(self.scenario.learner.pretrain_learning_rate);
         let demos: Vec<Episode> = self.replay.demonstrations().map(|(_, e)| e.clone()).collect();
+        let mut losses = String::from("epoch,loss\n");
         for epoch in 1..=epochs {
             let loss = self.learner.behaviour_cloning_epoch(&demos, &mut optimizer, &mut self.streams.replay);
             if !loss.is_finite() {
@@ -332,8 +333,11 @@ impl Trainer {
                 });
             }
             observer.on_pretrain_epoch(epoch, loss);
+            losses.push_str(&format!("{epoch},{loss}\n"));
         }
-        Ok(())
+        // The cloning curve, beside metrics.csv: whether pre-training fitted the demonstrations.
+        let path = self.dir.join("pretraining.csv");
+        crate::io::write_atomic(&path, losses.as_bytes()).map_err(|e| io_error(&path, e))
     }
 
     /// Train until the episode budget is spent or `stop` is raised (then a checkpoint is

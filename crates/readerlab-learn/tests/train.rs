@@ -287,3 +287,21 @@ fn reward_scale_scales_what_the_learner_sees_and_not_the_metrics() {
     let _ = std::fs::remove_dir_all(&plain_dir);
     let _ = std::fs::remove_dir_all(&scaled_dir);
 }
+
+#[test]
+fn pre_training_writes_its_loss_curve_into_the_run_folder() {
+    let mut scenario = tiny_scenario();
+    scenario.learner.pretrain_epochs = 20;
+    scenario.learner.pretrain_learning_rate = 3e-3;
+    scenario.train.episodes = 1;
+    let demos = demos(&scenario);
+    let dir = fresh_dir("pretraining-csv");
+    let mut trainer = Trainer::create(scenario, 5, &dir, &demos).unwrap();
+    trainer.run(&mut readerlab_learn::train::Silent, &Arc::new(AtomicBool::new(false))).unwrap();
+    let text = std::fs::read_to_string(dir.join("pretraining.csv")).unwrap();
+    let rows: Vec<(u32, f64)> = text.lines().skip(1).map(|l| l.split_once(',').map(|(e, v)| (e.parse().unwrap(), v.parse().unwrap())).unwrap()).collect();
+    assert_eq!(text.lines().next(), Some("epoch,loss"));
+    assert_eq!(rows.iter().map(|r| r.0).collect::<Vec<_>>(), (1..=20).collect::<Vec<_>>());
+    assert!(rows[19].1 < rows[0].1, "cloning lowers the loss: {text}");
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -215,6 +215,8 @@ impl Observer for Progress {
     fn on_pretrain_epoch(&mut self, epoch: u32, loss: f64) {
         if let Some(bar) = &self.bar {
             bar.set_message(format!("pre-training epoch {epoch}: loss {loss:.4}"));
+        } else if epoch == 1 || epoch.is_power_of_two() {
+            eprintln!("pre-training epoch {epoch}: loss {loss:.5}");
         }
     }
 
