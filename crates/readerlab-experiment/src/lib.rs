@@ -170,6 +170,55 @@ pub fn adopt(from: &Path, to: &Path) -> std::io::Result<()> {
     std::fs::rename(&partial, to)
 }
 
+/// A run being carried out by this process: `<run dir>.lock` holds its process id and host,
+/// so that two `readerlab experiment` calls over the same runs (two terminals, or a local call
+/// beside a Slurm array) never train the same run at once. Removed when dropped.
+#[derive(Debug)]
+pub struct RunLock {
+    path: PathBuf,
+}
+
+impl Drop for RunLock {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_file(&self.path);
+    }
+}
+
+fn host() -> String {
+    std::fs::read_to_string("/proc/sys/kernel/hostname").map(|h| h.trim().to_string()).unwrap_or_default()
+}
+
+/// Take the run's lock, or `Ok(Err(holder))` (the lock file's text) when a live process holds it.
+/// A lock left by a process of this host that no longer runs is taken over; a lock from another
+/// host is respected (its process cannot be checked from here).
+pub fn lock(run: &Run) -> std::io::Result<Result<RunLock, String>> {
+    let path = run.dir.with_extension("lock");
+    if let Some(parent) = path.parent() {
+        std::fs::create_dir_all(parent)?;
+    }
+    let mine = format!("{} {}", std::process::id(), host());
+    for _ in 0..2 {
+        match std::fs::OpenOptions::new().write(true).create_new(true).open(&path) {
+            Ok(mut file) => {
+                std::io::Write::write_all(&mut file, mine.as_bytes())?;
+                return Ok(Ok(RunLock { path }));
+            }
+            Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {
+                let holder = std::fs::read_to_string(&path).unwrap_or_default();
+                let mut parts = holder.split_whitespace();
+                let (pid, their_host) = (parts.next().unwrap_or(""), parts.next().unwrap_or(""));
+                let stale = their_host == host() && Path::new("/proc").is_dir() && !Path::new("/proc").join(pid).exists();
+                if !stale {
+                    return Ok(Err(holder));
+                }
+                std::fs::remove_file(&path)?;
+            }
+            Err(e) => return Err(e),
+        }
+    }
+    Ok(Err(std::fs::read_to_string(&path).unwrap_or_default()))
+}
+
 /// Shell-quote one argument (for the Slurm script).
 fn quote(arg: &str) -> String {
     if arg.chars().all(|c| c.is_ascii_alphanumeric() || "-_./=:,+".contains(c)) {
@@ -206,4 +255,29 @@ pub fn slurm_script(experiment: &Experiment, binary: &Path, runs: &Path, count: 
         workdir = quote(&workdir.display().to_string()),
         command = command.join(" "),
     )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_run_lock_is_exclusive_released_on_drop_and_taken_over_when_stale() {
+        let dir = std::env::temp_dir().join(format!("readerlab-lock-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let run = Run { setting: 0, seed: 0, dir: dir.join("setting/seed-0") };
+        let held = lock(&run).unwrap().expect("free");
+        let holder = lock(&run).unwrap().expect_err("held by this process");
+        assert!(holder.starts_with(&std::process::id().to_string()), "{holder}");
+        drop(held);
+        assert!(!run.dir.with_extension("lock").exists());
+        // A lock left by a process of this host that has gone: taken over.
+        std::fs::write(run.dir.with_extension("lock"), format!("{} {}", u32::MAX, host())).unwrap();
+        let taken = lock(&run).unwrap().expect("stale lock taken over");
+        drop(taken);
+        // A lock from another host is respected.
+        std::fs::write(run.dir.with_extension("lock"), "1 some-other-host").unwrap();
+        assert_eq!(lock(&run).unwrap().expect_err("another host's"), "1 some-other-host");
+        let _ = std::fs::remove_dir_all(&dir);
+    }
 }

@@ -7,7 +7,7 @@ use std::sync::Mutex;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 use indicatif::{ProgressBar, ProgressStyle};
-use readerlab_experiment::{Run, Status, adopt, find_same_run, plan, prepare, root, status, train_args};
+use readerlab_experiment::{Run, Status, adopt, find_same_run, lock, plan, prepare, root, status, train_args};
 use readerlab_scenario::experiment::Experiment;
 
 use crate::{CommandResult, failure::Failure};
@@ -81,6 +81,20 @@ pub fn run(args: Args) -> CommandResult {
 
 /// Run one run to its budget (skip it if finished). Its output goes to `<root>/logs/`.
 fn carry_out(binary: &Path, experiment: &Experiment, run: &Run, root: &Path) -> Result<(), String> {
+    if status(run, experiment.episodes) == Status::Finished {
+        return Ok(());
+    }
+    let _lock = match lock(run).map_err(|e| format!("{}: cannot lock the run: {e}", run.dir.display()))? {
+        Ok(held) => held,
+        Err(holder) => {
+            return Err(format!(
+                "{} is being carried out by another readerlab process (`{holder}` in {}.lock); left to it (delete the lock file if no such process runs)",
+                run.dir.display(),
+                run.dir.display()
+            ));
+        }
+    };
+    // Read again under the lock: another process may have finished it meanwhile.
     let state = status(run, experiment.episodes);
     if state == Status::Finished {
         return Ok(());
