@@ -4,14 +4,16 @@
 # machine, the commit and the run times (and docs/results/NOTES.md, the hand-written reading of
 # them, appended). Finished runs are skipped and interrupted ones resume,
 # so the script can be stopped and started again.
-# Usage: tools/reproduce.sh [--quick] [--jobs N] [EXPERIMENT_FILE ...]
+# Usage: tools/reproduce.sh [--quick] [--jobs N] [--index-only] [EXPERIMENT_FILE ...]
+# (--index-only: run nothing, only rewrite the index from the reports already in docs/results.)
 set -euo pipefail
 cd "$(dirname "$0")/.."
-quick=() jobs=2 files=()
+quick=() jobs=2 files=() index_only=
 while [ $# -gt 0 ]; do
   case "$1" in
     --quick) quick=(--quick); shift ;;
     --jobs) jobs=$2; shift 2 ;;
+    --index-only) index_only=1; shift ;;
     *) files+=("$1"); shift ;;
   esac
 done
@@ -20,9 +22,11 @@ out=docs/results${quick:+-quick}
 mkdir -p "$out"
 cargo build --release --locked -q
 start=$(date +%s)
-for f in "${files[@]}"; do
-  target/release/readerlab experiment "$f" "${quick[@]}" --jobs "$jobs" --report "$out"
-done
+if [ -z "$index_only" ]; then
+  for f in "${files[@]}"; do
+    target/release/readerlab experiment "$f" "${quick[@]}" --jobs "$jobs" --report "$out"
+  done
+fi
 
 # The index covers every experiment file with a report in $out, not only this invocation's, so
 # that the set can be run a few files at a time: runs finished (from --list) and the run time

@@ -38,7 +38,7 @@ use readerlab_scenario::{LearnerConfig, MeanBound};
 
 use crate::episode::Episode;
 use crate::replay::{EpisodeHandle, JointReplay, Sample};
-use crate::targets::{EpisodeTargets, Source, TargetInputs, TargetParams, TraceRatio};
+use crate::targets::{DemoWeight, EpisodeTargets, Source, TargetInputs, TargetParams, TraceRatio};
 
 /// The number of parts every sampled batch is split into (see the module documentation). It is
 /// fixed, not the number of threads, so that a learning step's result does not depend on how
@@ -263,6 +263,11 @@ pub fn target_params(config: &LearnerConfig) -> TargetParams {
             readerlab_scenario::TraceRatio::DthRoot => TraceRatio::DthRoot,
         },
         eta: config.priority_eta,
+        demo_weight: match config.demo_weight {
+            readerlab_scenario::DemoWeight::Density => DemoWeight::Density,
+            readerlab_scenario::DemoWeight::DthRoot => DemoWeight::DthRoot,
+            readerlab_scenario::DemoWeight::One => DemoWeight::One,
+        },
     }
 }
 

@@ -34,6 +34,22 @@ pub enum TraceRatio {
     DthRoot,
 }
 
+/// The policy-gradient weight of a demonstration step (ALGORITHM.md, "Losses", policy, and
+/// "Observed …": the paper's density is at most `(2πσ²)^(-d/2)` and vanishes as `d` grows; an
+/// *option* in the spirit of "offer and measure the remedies").
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum DemoWeight {
+    /// `ρ̄_t = min(c, π(a_t|X_t))`: the paper's rule.
+    #[default]
+    Density,
+    /// `ρ̄_t = min(c, π(a_t|X_t)^(1/d))`: the per-dimension (geometric mean) density, which
+    /// does not shrink with the action dimension.
+    DthRoot,
+    /// `ρ̄_t = min(c, 1)`: every demonstrated step weighted as an on-policy one.
+    One,
+}
+
 /// The constants the targets depend on; defaults are Table I's (γ = 0.99, λ = 1, c = 1) and
 /// ALGORITHM.md's η = 0.9.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -49,6 +65,8 @@ pub struct TargetParams {
     pub trace_ratio: TraceRatio,
     /// Max/mean mixture η of the episode priority.
     pub eta: f64,
+    /// The policy-gradient weight of demonstration steps.
+    pub demo_weight: DemoWeight,
 }
 
 impl Default for TargetParams {
@@ -59,6 +77,7 @@ impl Default for TargetParams {
             c: 1.0,
             trace_ratio: TraceRatio::Plain,
             eta: 0.9,
+            demo_weight: DemoWeight::Density,
         }
     }
 }
@@ -216,14 +235,21 @@ pub fn policy_weights_experience(log_pi: &[f64], log_mu: &[f64], c: f64, out: &m
 
 /// Truncated policy-gradient weights for demonstrations (ALGORITHM.md, "Losses", policy, the
 /// paper's rule): `ρ̄_t = min(c, ρ_t)` with `ρ_t = π(a_t|X_t)`, the density itself — at most
-/// `(2πσ²)^(-d/2)`, often far below 1 (ALGORITHM.md, "Observed …").
+/// `(2πσ²)^(-d/2)`, often far below 1 (ALGORITHM.md, "Observed …"); or, by `rule`, its `d`-th
+/// root or 1 ([`DemoWeight`]).
 ///
 /// # Panics
-/// If the slices' lengths differ.
-pub fn policy_weights_demonstration(log_pi: &[f64], c: f64, out: &mut [f64]) {
+/// If the slices' lengths differ, or `action_dim` is 0.
+pub fn policy_weights_demonstration(log_pi: &[f64], c: f64, rule: DemoWeight, action_dim: usize, out: &mut [f64]) {
     assert_len("out", log_pi.len(), out.len());
+    assert!(action_dim > 0, "action_dim must be at least 1");
     for (o, &lp) in out.iter_mut().zip(log_pi) {
-        *o = lp.exp().min(c);
+        *o = match rule {
+            DemoWeight::Density => lp.exp(),
+            DemoWeight::DthRoot => (lp / action_dim as f64).exp(),
+            DemoWeight::One => 1.0,
+        }
+        .min(c);
     }
 }
 
@@ -364,7 +390,7 @@ impl EpisodeTargets {
                     inputs.terminated,
                     &mut self.q_target,
                 );
-                policy_weights_demonstration(inputs.log_pi, params.c, &mut self.policy_weight);
+                policy_weights_demonstration(inputs.log_pi, params.c, params.demo_weight, inputs.action_dim, &mut self.policy_weight);
             }
         }
         td_errors(&self.q_target, inputs.q_online, &mut self.td_error);
@@ -610,7 +636,7 @@ mod tests {
         policy_weights_experience(&[0.0], &[-1000.0], 1.0, &mut out[..1]);
         assert_eq!(out[0], 1.0);
         // Demonstrations: ρ = π(a|X) itself: density e^-3 stays e^-3; density e^0.2 is cut to 1.
-        policy_weights_demonstration(&[-3.0, 0.2], 1.0, &mut out);
+        policy_weights_demonstration(&[-3.0, 0.2], 1.0, DemoWeight::Density, 1, &mut out);
         assert!((out[0] - (-3f64).exp()).abs() < 1e-16 && out[1] == 1.0);
         // δ = |Q_ret − Q̃| = [4.495, 3.6]; p = 0.9·4.495 + 0.1·(8.095 / 2) = 4.0455 + 0.40475 = 4.45025.
         td_errors(&q_ret, &q, &mut out);
@@ -657,6 +683,16 @@ mod tests {
         assert!(targets.v_target.is_empty() && targets.trace.is_empty());
         assert!((targets.policy_weight[0] - log_pi[0].exp()).abs() < 1e-16);
         assert!((targets.td_error[1] - 3.6).abs() < 1e-12);
+        // The remedies' demonstration weights: the d-th root of the density, and 1.
+        inputs.action_dim = 2;
+        let q0 = targets.q_target.clone();
+        for (rule, expected) in [(DemoWeight::DthRoot, (log_pi[0] / 2.0).exp()), (DemoWeight::One, 1.0)] {
+            targets.compute(&inputs, &TargetParams { demo_weight: rule, c: 1.0, ..params });
+            assert!((targets.policy_weight[0] - expected).abs() < 1e-15, "{rule:?}: {}", targets.policy_weight[0]);
+            assert_eq!(targets.q_target, q0, "{rule:?} changes only the policy weight");
+        }
+        targets.compute(&inputs, &TargetParams { demo_weight: DemoWeight::One, c: 0.5, ..params });
+        assert_eq!(targets.policy_weight[0], 0.5, "truncated by c");
     }
 
     #[test]

@@ -61,6 +61,18 @@ pub enum TraceRatio {
     DthRoot,
 }
 
+/// The policy-gradient weight of demonstration steps (ALGORITHM.md, "Losses", policy).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum DemoWeight {
+    /// `min(c, π(a|X))`, the density itself (the paper).
+    Density,
+    /// `min(c, π(a|X)^(1/d))`, the per-dimension density.
+    DthRoot,
+    /// `min(c, 1)`.
+    One,
+}
+
 /// How the policy's mean is produced (ALGORITHM.md, "Observed with an independent implementation").
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
@@ -101,6 +113,8 @@ pub struct LearnerConfig {
     /// c in the policy loss's truncated ratio `min(c, ρ)`.
     pub truncation_c: f64,
     pub trace_ratio: TraceRatio,
+    /// The policy-gradient weight of a demonstration step.
+    pub demo_weight: DemoWeight,
     pub mean_bound: MeanBound,
     /// Clip the global gradient norm of each network to this (0: no clipping).
     pub max_grad_norm: f64,
@@ -151,6 +165,7 @@ impl LearnerConfig {
             retrace_lambda: 1.0,
             truncation_c: 1.0,
             trace_ratio: TraceRatio::Plain,
+            demo_weight: DemoWeight::Density,
             mean_bound: MeanBound::None,
             max_grad_norm: 0.0,
             reward_scale: 1.0,

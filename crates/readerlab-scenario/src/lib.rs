@@ -19,7 +19,7 @@ use std::path::{Path, PathBuf};
 
 pub use error::ScenarioError;
 pub use overrides::Override;
-pub use learn::{Algorithm, DemoSource, DemosConfig, LearnerConfig, MeanBound, TraceRatio, TrainConfig};
+pub use learn::{Algorithm, DemoSource, DemosConfig, DemoWeight, LearnerConfig, MeanBound, TraceRatio, TrainConfig};
 pub use task::{BALL_NAMES, MountainCarConfig, Placement, SequentialReachConfig, SequentialTouchConfig, TaskConfig};
 
 use serde::{Deserialize, Serialize};
