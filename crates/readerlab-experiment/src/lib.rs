@@ -170,12 +170,23 @@ pub fn adopt(from: &Path, to: &Path) -> std::io::Result<()> {
     std::fs::rename(&partial, to)
 }
 
-/// A run being carried out by this process: `<run dir>.lock` holds its process id and host,
-/// so that two `readerlab experiment` calls over the same runs (two terminals, or a local call
-/// beside a Slurm array) never train the same run at once. Removed when dropped.
+/// A run being carried out by this process: `<run dir>.lock` holds its process id and host
+/// (then the id of the `readerlab train` it started), so that two `readerlab experiment` calls
+/// over the same runs (two terminals, or a local call beside a Slurm array) never train the same
+/// run at once. Removed when dropped.
 #[derive(Debug)]
 pub struct RunLock {
     path: PathBuf,
+}
+
+impl RunLock {
+    /// Add the training process's id: the lock stays held while either process lives (a
+    /// killed experiment call leaves its `readerlab train` running).
+    pub fn add_process(&self, pid: u32) -> std::io::Result<()> {
+        let mut text = std::fs::read_to_string(&self.path)?;
+        text.push_str(&format!(" {pid}"));
+        std::fs::write(&self.path, text)
+    }
 }
 
 impl Drop for RunLock {
@@ -205,9 +216,11 @@ pub fn lock(run: &Run) -> std::io::Result<Result<RunLock, String>> {
             }
             Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {
                 let holder = std::fs::read_to_string(&path).unwrap_or_default();
-                let mut parts = holder.split_whitespace();
-                let (pid, their_host) = (parts.next().unwrap_or(""), parts.next().unwrap_or(""));
-                let stale = their_host == host() && Path::new("/proc").is_dir() && !Path::new("/proc").join(pid).exists();
+                let parts: Vec<&str> = holder.split_whitespace().collect();
+                let their_host = parts.get(1).copied().unwrap_or("");
+                let pids = parts.iter().enumerate().filter(|&(i, _)| i != 1).map(|(_, p)| *p);
+                let alive = |pid: &str| !pid.is_empty() && Path::new("/proc").join(pid).exists();
+                let stale = their_host == host() && Path::new("/proc").is_dir() && !pids.clone().any(alive);
                 if !stale {
                     return Ok(Err(holder));
                 }
@@ -275,6 +288,14 @@ mod tests {
         std::fs::write(run.dir.with_extension("lock"), format!("{} {}", u32::MAX, host())).unwrap();
         let taken = lock(&run).unwrap().expect("stale lock taken over");
         drop(taken);
+        // A lock whose experiment process has gone but whose training process lives is held.
+        std::fs::write(run.dir.with_extension("lock"), format!("{} {} {}", u32::MAX, host(), std::process::id())).unwrap();
+        assert!(lock(&run).unwrap().is_err(), "the training process still runs");
+        std::fs::remove_file(run.dir.with_extension("lock")).unwrap();
+        let mine = lock(&run).unwrap().expect("free again");
+        mine.add_process(u32::MAX - 1).unwrap();
+        assert_eq!(std::fs::read_to_string(run.dir.with_extension("lock")).unwrap(), format!("{} {} {}", std::process::id(), host(), u32::MAX - 1));
+        drop(mine);
         // A lock from another host is respected.
         std::fs::write(run.dir.with_extension("lock"), "1 some-other-host").unwrap();
         assert_eq!(lock(&run).unwrap().expect_err("another host's"), "1 some-other-host");

@@ -84,7 +84,7 @@ fn carry_out(binary: &Path, experiment: &Experiment, run: &Run, root: &Path) -> 
     if status(run, experiment.episodes) == Status::Finished {
         return Ok(());
     }
-    let _lock = match lock(run).map_err(|e| format!("{}: cannot lock the run: {e}", run.dir.display()))? {
+    let held = match lock(run).map_err(|e| format!("{}: cannot lock the run: {e}", run.dir.display()))? {
         Ok(held) => held,
         Err(holder) => {
             return Err(format!(
@@ -113,7 +113,9 @@ fn carry_out(binary: &Path, experiment: &Experiment, run: &Run, root: &Path) -> 
     let log_path = logs.join(format!("{}-seed-{}.log", setting.slug, run.seed));
     let log = std::fs::OpenOptions::new().create(true).append(true).open(&log_path).map_err(|e| format!("{}: {e}", log_path.display()))?;
     let err = log.try_clone().map_err(|e| format!("{}: {e}", log_path.display()))?;
-    let outcome = Command::new(binary).args(train_args(experiment, setting, run, state)).stdin(Stdio::null()).stdout(log).stderr(err).status().map_err(|e| format!("cannot start {}: {e}", binary.display()))?;
+    let mut child = Command::new(binary).args(train_args(experiment, setting, run, state)).stdin(Stdio::null()).stdout(log).stderr(err).spawn().map_err(|e| format!("cannot start {}: {e}", binary.display()))?;
+    held.add_process(child.id()).map_err(|e| format!("{}: cannot write the run's lock: {e}", run.dir.display()))?;
+    let outcome = child.wait().map_err(|e| format!("waiting for {}: {e}", binary.display()))?;
     if !outcome.success() {
         return Err(format!("run `{}` seed {} failed ({outcome}); see {}", setting.label, run.seed, log_path.display()));
     }
