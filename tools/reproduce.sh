@@ -35,7 +35,12 @@ index="$out/README.md.partial"
 {
   echo "# Results${quick:+ (--quick smoke test)}"
   echo
-  echo "Index written by \`tools/reproduce.sh\` on $(nproc) cores ($(uname -m), $(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2- | xargs || echo unknown CPU)), commit $(git rev-parse --short HEAD 2> /dev/null || echo unknown), $(date -u +%Y-%m-%d); its last invocation (\`${quick[*]:-} --jobs $jobs ${files[*]}\`) took $(( $(date +%s) - start )) s."
+  if [ -n "$index_only" ]; then
+    ran="it ran nothing (\`--index-only\`)"
+  else
+    ran="it ran $(printf '\`%s\` ' "${files[@]}")with \`--jobs $jobs${quick:+ --quick}\` in $(( $(date +%s) - start )) s"
+  fi
+  echo "Index written by \`tools/reproduce.sh\` on $(nproc) cores ($(uname -m), $(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2- | xargs || echo unknown CPU)), commit $(git rev-parse --short HEAD 2> /dev/null || echo unknown), $(date -u +%Y-%m-%d); $ran. Run times are each run's own wall time, on cores shared with other runs and builds."
   echo
   echo "| experiment | report | runs finished | run time summed over runs (s) |"
   echo "|---|---|---|---|"
