@@ -80,9 +80,12 @@ pub fn mean_and_stderr(series: &[Vec<f64>]) -> Curve {
     curve
 }
 
-/// The first episode (1-based) at which `curve` reaches `level`, if it does.
-pub fn first_reaching(curve: &[f64], level: f64) -> Option<usize> {
-    curve.iter().position(|&v| v >= level).map(|i| i + 1)
+/// The first episode (1-based) at which `curve`, a moving mean over `window` episodes, reaches
+/// `level` over a whole window: the first `window − 1` points average fewer episodes (the first
+/// is one episode alone, so one lucky success would read as 100%) and are not counted.
+pub fn first_reaching(curve: &[f64], level: f64, window: usize) -> Option<usize> {
+    let skip = window.max(1) - 1;
+    curve.iter().enumerate().skip(skip).find(|&(_, &v)| v >= level).map(|(i, _)| i + 1)
 }
 
 /// Area under the curve per episode: the mean of its finite values.
@@ -109,8 +112,11 @@ mod tests {
         assert_eq!(c.mean[0], 2.0);
         assert!((c.stderr[0] - 1.0 / 3f64.sqrt()).abs() < 1e-15);
         assert_eq!((c.mean[1], c.stderr[1], c.runs[1]), (5.0, 0.0, 1));
-        assert_eq!(first_reaching(&[0.1, 0.5, 0.95], 0.9), Some(3));
-        assert_eq!(first_reaching(&[0.1], 0.9), None);
+        assert_eq!(first_reaching(&[0.1, 0.5, 0.95], 0.9, 1), Some(3));
+        assert_eq!(first_reaching(&[0.1], 0.9, 1), None);
+        // A partial window at the start does not count.
+        assert_eq!(first_reaching(&[1.0, 0.5, 0.5, 0.95], 0.9, 2), Some(4));
+        assert_eq!(first_reaching(&[1.0], 0.9, 2), None);
         assert_eq!(area_per_episode(&[0.0, 1.0, f64::NAN]), 0.5);
     }
 }

@@ -34,7 +34,9 @@ impl RunStats {
             final_success: 100.0 * tail(success),
             final_return: tail(returns),
             mean_return: area_per_episode(returns),
-            best_success: smoothed.iter().copied().filter(|v| v.is_finite()).fold(f64::NAN, f64::max),
+            // Over whole windows only (the first points average fewer episodes), unless the run
+            // is shorter than one window.
+            best_success: smoothed.iter().skip((window.max(1) - 1).min(smoothed.len().saturating_sub(1))).copied().filter(|v| v.is_finite()).fold(f64::NAN, f64::max),
         }
     }
 
@@ -269,6 +271,10 @@ mod tests {
         let r = RunStats::of(&[0.0, 0.0, 1.0, 1.0], &[1.0, 2.0, 3.0, 4.0], 2);
         // Windowed success %: 0, 0, 50, 100.
         assert_eq!((r.auc, r.best_success, r.final_success, r.final_return, r.mean_return), (37.5, 100.0, 100.0, 3.5, 2.5));
+        // A lucky first episode is not a best window.
+        let r = RunStats::of(&[1.0, 0.0, 0.0, 0.0], &[0.0; 4], 2);
+        assert_eq!(r.best_success, 50.0);
+        assert_eq!(RunStats::of(&[1.0], &[0.0], 2).best_success, 100.0, "a run shorter than a window");
     }
 
     #[test]
