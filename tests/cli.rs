@@ -365,6 +365,12 @@ fn an_experiment_runs_its_grid_skips_finished_runs_and_writes_its_report() {
     assert_eq!(std::fs::read(copied.join("metrics.csv")).unwrap(), std::fs::read(source.join("metrics.csv")).unwrap());
     let computed = runs.join("experiments/other/more_steps_demos.count_2/seed-1");
     assert!(computed.join("metrics.csv").is_file() && !computed.join("reused-from.txt").exists());
+    // The file changed after its runs finished: they are not passed off as the new setting's.
+    let changed = runs.join("tiny-changed.toml");
+    let text = tiny.replace("../../../scenarios/po_mountain_car.toml", &scenario.display().to_string()).replacen("\"learner.learning_steps\" = 2", "\"learner.learning_steps\" = 5", 1);
+    std::fs::write(&changed, text).unwrap();
+    let refused = readerlab(&["experiment", changed.to_str().unwrap(), "--runs", &runs_arg], "");
+    assert_input_error(&refused, &["2 of 4 runs do not match", "reader_demos.count_2/seed-0", "learning_steps = 2", "learning_steps = 5", "Move the folder away"]);
     // The Slurm array: one task per run, each a `--run INDEX` of this experiment.
     let slurm = readerlab(&["experiment", file.to_str().unwrap(), "--runs", &runs_arg, "--slurm"], "");
     assert!(slurm.status.success(), "{}", stderr(&slurm));

@@ -110,6 +110,37 @@ pub fn prepare(run: &Run, status: Status) -> std::io::Result<()> {
     Ok(())
 }
 
+/// Whether the run folder holds a run of `scenario` (the setting's resolved scenario): `Err`
+/// names the first difference when it was trained with another one — the experiment file
+/// changed after it ran — since skipping or resuming it would pass it off as this setting's.
+/// A folder without a scenario file (nothing trained yet) is fine.
+pub fn check_scenario(run: &Run, scenario: &readerlab_scenario::Scenario) -> Result<(), String> {
+    let file = run.dir.join("scenario.toml");
+    if !file.is_file() {
+        return Ok(());
+    }
+    let theirs = readerlab_scenario::Scenario::load(&file, &[]).map_err(|e| format!("{}: {e}", file.display()))?;
+    if &theirs == scenario {
+        return Ok(());
+    }
+    let (a, b) = (theirs.to_toml(), scenario.to_toml());
+    let mut section = String::new();
+    let mut difference = String::from("(no line differs)");
+    for (x, y) in a.lines().zip(b.lines()) {
+        if x.starts_with('[') {
+            section = x.trim_matches(|c| c == '[' || c == ']').to_string();
+        }
+        if x != y {
+            difference = format!("[{section}] `{}` in the run, `{}` from the experiment file", x.trim(), y.trim());
+            break;
+        }
+    }
+    Err(format!(
+        "{} was trained with another scenario than its setting now gives: {difference}. Move the folder away (or give the setting a new label) to train it afresh",
+        run.dir.display()
+    ))
+}
+
 /// A finished run anywhere under `experiments` (`<runs>/experiments`: every experiment's
 /// `<name>/<setting>/seed-<s>/`) that is the same run as the one `scenario` and `seed` describe:
 /// the same readerlab version and seed in its scenario file's header and the same resolved
