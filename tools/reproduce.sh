@@ -42,7 +42,7 @@ index="$out/README.md.partial"
   fi
   echo "Index written by \`tools/reproduce.sh\` on $(nproc) cores ($(uname -m), $(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2- | xargs || echo unknown CPU)), commit $(git rev-parse --short HEAD 2> /dev/null || echo unknown), $(date -u +%Y-%m-%d); $ran. Run times are each run's own wall time, on cores shared with other runs and builds."
   echo
-  echo "| experiment | report | runs finished | run time summed over runs (s) |"
+  echo "| experiment | report | runs finished | run time summed over the runs trained (s) |"
   echo "|---|---|---|---|"
 } > "$index"
 for f in scenarios/experiments/*.toml scenarios/experiments/extended/*.toml; do
@@ -52,10 +52,12 @@ for f in scenarios/experiments/*.toml scenarios/experiments/extended/*.toml; do
   list=$(target/release/readerlab experiment "$f" "${quick[@]}" --list)
   total=$(printf '%s\n' "$list" | grep -c .)
   finished=$(printf '%s\n' "$list" | grep -c $'\tFinished\t' || true)
+  # Runs copied from another experiment's (reused-from.txt) cost nothing here: not summed.
+  copied=$(printf '%s\n' "$list" | cut -f5 | while read -r dir; do [ -f "$dir/reused-from.txt" ] && echo; done | grep -c . || true)
   seconds=$(printf '%s\n' "$list" | cut -f5 | while read -r dir; do
-    [ -f "$dir/metrics.csv" ] && tail -n 1 "$dir/metrics.csv" | awk -F, 'NR == 1 && $1 != "episode" { print $NF }'
+    [ -f "$dir/metrics.csv" ] && [ ! -f "$dir/reused-from.txt" ] && tail -n 1 "$dir/metrics.csv" | awk -F, 'NR == 1 && $1 != "episode" { print $NF }'
   done | awk '{ s += $1 } END { printf "%.0f", s }')
-  echo "| \`$f\` | [$name]($name.md) | $finished/$total | $seconds |" >> "$index"
+  echo "| \`$f\` | [$name]($name.md) | $finished/$total${copied:+$([ "$copied" -gt 0 ] && echo " ($copied copied)")} | $seconds |" >> "$index"
 done
 if [ -f "$out/NOTES.md" ]; then
   { echo; cat "$out/NOTES.md"; } >> "$index"
