@@ -53,11 +53,15 @@ for f in scenarios/experiments/*.toml scenarios/experiments/extended/*.toml; do
   total=$(printf '%s\n' "$list" | grep -c .)
   finished=$(printf '%s\n' "$list" | grep -c $'\tFinished\t' || true)
   # Runs copied from another experiment's (reused-from.txt) cost nothing here: not summed.
-  copied=$(printf '%s\n' "$list" | cut -f5 | while read -r dir; do [ -f "$dir/reused-from.txt" ] && echo; done | grep -c . || true)
-  seconds=$(printf '%s\n' "$list" | cut -f5 | while read -r dir; do
-    [ -f "$dir/metrics.csv" ] && [ ! -f "$dir/reused-from.txt" ] && tail -n 1 "$dir/metrics.csv" | awk -F, 'NR == 1 && $1 != "episode" { print $NF }'
-  done | awk '{ s += $1 } END { printf "%.0f", s }')
-  echo "| \`$f\` | [$name]($name.md) | $finished/$total${copied:+$([ "$copied" -gt 0 ] && echo " ($copied copied)")} | $seconds |" >> "$index"
+  copied=0 seconds=0
+  while read -r dir; do
+    if [ -f "$dir/reused-from.txt" ]; then
+      copied=$((copied + 1))
+    elif [ -f "$dir/metrics.csv" ]; then
+      seconds=$(tail -n 1 "$dir/metrics.csv" | awk -F, -v s="$seconds" '$1 != "episode" { s += $NF } END { printf "%.0f", s }')
+    fi
+  done < <(printf '%s\n' "$list" | cut -f5)
+  echo "| \`$f\` | [$name]($name.md) | $finished/$total$([ "$copied" -gt 0 ] && echo " ($copied copied)" || true) | $seconds |" >> "$index"
 done
 if [ -f "$out/NOTES.md" ]; then
   { echo; cat "$out/NOTES.md"; } >> "$index"
