@@ -185,11 +185,16 @@ fn demos_path_names_a_recorded_set() {
 
 /// Every experiment file of the paper's figures loads, full and `--quick`, and tests at least
 /// one of the paper's findings.
+fn toml_files(dir: &Path) -> Vec<PathBuf> {
+    let mut files: Vec<PathBuf> = std::fs::read_dir(dir).unwrap().map(|e| e.unwrap().path()).filter(|p| p.extension().is_some_and(|e| e == "toml")).collect();
+    files.sort();
+    files
+}
+
 #[test]
 fn bundled_experiments_load_with_their_findings() {
     let dir = bundled("experiments");
-    let mut files: Vec<PathBuf> = std::fs::read_dir(&dir).unwrap().map(|e| e.unwrap().path()).filter(|p| p.extension().is_some_and(|e| e == "toml")).collect();
-    files.sort();
+    let files = toml_files(&dir);
     assert_eq!(files.len(), 9, "{files:?}");
     let mut claims = 0;
     for file in &files {
@@ -204,7 +209,7 @@ fn bundled_experiments_load_with_their_findings() {
     }
     assert!(claims >= 20, "{claims} findings");
     // Beyond the set (longer budgets, fewer seeds): they load and state findings too.
-    let extended: Vec<PathBuf> = std::fs::read_dir(dir.join("extended")).unwrap().map(|e| e.unwrap().path()).filter(|p| p.extension().is_some_and(|e| e == "toml")).collect();
+    let extended = toml_files(&dir.join("extended"));
     assert!(!extended.is_empty());
     for file in &extended {
         for quick in [false, true] {

@@ -61,15 +61,10 @@ pub fn run(args: Args) -> CommandResult {
     }
     if let Some(index) = args.run {
         let run = runs.get(index).ok_or_else(|| Failure::input(format!("--run {index}: the experiment has runs 0..{}", runs.len())))?;
+        check_runs(&experiment, std::slice::from_ref(run))?;
         return carry_out(&binary, &experiment, run, &root).map_err(Failure::input);
     }
-    // Before anything trains or is summarised: a run folder made with another scenario (the
-    // file changed since) would otherwise be skipped or resumed as this setting's run.
-    // (A folder without a checkpoint is started afresh, whatever made it.)
-    let stale: Vec<String> = runs.iter().filter(|r| status(r, experiment.episodes) != Status::New).filter_map(|r| experiment.scenario_for(&experiment.settings[r.setting]).map_err(|e| e.to_string()).and_then(|s| check_scenario(r, &s)).err()).collect();
-    if !stale.is_empty() {
-        return Err(Failure::input(format!("{} of {} runs do not match the experiment file; first: {}", stale.len(), runs.len(), stale[0])));
-    }
+    check_runs(&experiment, &runs)?;
     if args.slurm {
         return slurm(&experiment, &binary, &args, &root, runs.len());
     }
@@ -86,13 +81,25 @@ pub fn run(args: Args) -> CommandResult {
     Ok(())
 }
 
-/// Run one run to its budget (skip it if finished). Its output goes to `<root>/logs/`.
+/// Before anything trains or is summarised: a run folder made with another scenario (the file
+/// changed since) would otherwise be skipped or resumed as its setting's run. A folder without a
+/// checkpoint is started afresh, whatever made it.
+fn check_runs(experiment: &Experiment, runs: &[Run]) -> CommandResult {
+    let stale: Vec<String> = runs
+        .iter()
+        .filter(|r| status(r, experiment.episodes) != Status::New)
+        .filter_map(|r| experiment.scenario_for(&experiment.settings[r.setting]).map_err(|e| e.to_string()).and_then(|s| check_scenario(r, &s)).err())
+        .collect();
+    match stale.first() {
+        None => Ok(()),
+        Some(first) => Err(Failure::input(format!("{} of {} runs do not match the experiment file; first: {first}", stale.len(), runs.len()))),
+    }
+}
+
+/// Run one run to its budget (skip it if finished; [`check_runs`] first). Its output goes to
+/// `<root>/logs/`.
 fn carry_out(binary: &Path, experiment: &Experiment, run: &Run, root: &Path) -> Result<(), String> {
     let setting = &experiment.settings[run.setting];
-    let scenario = experiment.scenario_for(setting).map_err(|e| e.to_string())?;
-    if status(run, experiment.episodes) != Status::New {
-        check_scenario(run, &scenario)?;
-    }
     if status(run, experiment.episodes) == Status::Finished {
         return Ok(());
     }
@@ -114,6 +121,7 @@ fn carry_out(binary: &Path, experiment: &Experiment, run: &Run, root: &Path) -> 
     prepare(run, state).map_err(|e| format!("{}: {e}", run.dir.display()))?;
     if state == Status::New
         && let Some(experiments) = root.parent()
+        && let Ok(scenario) = experiment.scenario_for(setting)
         && let Some(same) = find_same_run(experiments, &scenario, run.seed, experiment.episodes, &run.dir)
     {
         return adopt(&same, &run.dir).map_err(|e| format!("cannot copy the finished run {} into {}: {e}", same.display(), run.dir.display()));
