@@ -3,7 +3,9 @@
 # reports into docs/results/ (docs/results-quick/ with --quick), with an index recording the
 # machine, the commit and the run times (and docs/results/NOTES.md, the hand-written reading of
 # them, appended). Finished runs are skipped and interrupted ones resume,
-# so the script can be stopped and started again.
+# so the script can be stopped and started again. The record of every finished run (its metrics,
+# not its networks) is kept in docs/results/runs/ (tools/runs_archive.sh) and restored into runs/
+# first, so the set can be carried on from a fresh clone, a few files at a time.
 # Usage: tools/reproduce.sh [--quick] [--jobs N] [--index-only] [EXPERIMENT_FILE ...]
 # (--index-only: run nothing, only rewrite the index from the reports already in docs/results.)
 set -euo pipefail
@@ -22,9 +24,14 @@ out=docs/results${quick:+-quick}
 mkdir -p "$out"
 cargo build --release --locked -q
 start=$(date +%s)
+tools/runs_archive.sh restore --archive "$out/runs"
 if [ -z "$index_only" ]; then
   for f in "${files[@]}"; do
-    target/release/readerlab experiment "$f" "${quick[@]}" --jobs "$jobs" --report "$out"
+    # Saved even when the experiment stops half-way (Ctrl-C, a failed run): what finished is kept.
+    status=0
+    target/release/readerlab experiment "$f" "${quick[@]}" --jobs "$jobs" --report "$out" || status=$?
+    tools/runs_archive.sh save "${quick[@]}" --archive "$out/runs" "$f"
+    [ "$status" -eq 0 ] || exit "$status"
   done
 fi
 
@@ -61,7 +68,17 @@ for f in scenarios/experiments/*.toml scenarios/experiments/extended/*.toml; do
       seconds=$(tail -n 1 "$dir/metrics.csv" | awk -F, -v s="$seconds" '$1 != "episode" { s += $NF } END { printf "%.0f", s }')
     fi
   done < <(printf '%s\n' "$list" | cut -f5)
-  echo "| \`$f\` | [$name]($name.md) | $finished/$total$([ "$copied" -gt 0 ] && echo " ($copied copied)" || true) | $seconds |" >> "$index"
+  # Reports older than the record (docs/results/runs) were made from runs that were not kept:
+  # the report's own "runs finished" column says what it was made from.
+  # Its run time: the report's wall time per run times its runs (copied runs included).
+  reported=$(awk -F'|' '{ for (i = 1; i <= NF; i++) gsub(/^ +| +$/, "", $i) }
+    $3 ~ /^[0-9]+\/[0-9]+$/ { split($3, k, "/"); a += k[1]; b += k[2]; if (k[1] > 0) t += k[1] * $(NF - 1) }
+    END { if (b) printf "%d/%d %.0f", a, b, t }' "$out/$name.md")
+  if [ "$finished" -eq 0 ] && [ -n "$reported" ]; then
+    echo "| \`$f\` | [$name]($name.md) | ${reported% *} in the report; its runs were not kept | about ${reported#* } (from the report) |" >> "$index"
+  else
+    echo "| \`$f\` | [$name]($name.md) | $finished/$total$([ "$copied" -gt 0 ] && echo " ($copied copied)" || true) | $seconds |" >> "$index"
+  fi
 done
 if [ -f "$out/NOTES.md" ]; then
   { echo; cat "$out/NOTES.md"; } >> "$index"
