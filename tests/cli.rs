@@ -391,3 +391,47 @@ fn a_malformed_experiment_names_the_file_and_the_key() {
     assert_input_error(&readerlab(&["experiment", file.to_str().unwrap(), "--list"], ""), &["bad.toml", "batch_sise"]);
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn an_experiment_waits_for_a_run_another_process_holds_and_reports_the_whole_grid() {
+    let runs = std::env::temp_dir().join(format!("readerlab-cli-experiment-held-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&runs);
+    let file = root().join("tests/fixtures/experiments/tiny.toml");
+    let runs_arg = runs.display().to_string();
+    let exp = runs.join("experiments/tiny");
+    // Another process (here a `sleep`) holds the lock of one run, as a second `readerlab
+    // experiment` of the same file would while training it.
+    let mut holder = Command::new("sleep").arg("600").spawn().unwrap();
+    let host = std::fs::read_to_string("/proc/sys/kernel/hostname").unwrap();
+    let held = exp.join("reader_demos.count_2/seed-0");
+    std::fs::create_dir_all(held.parent().unwrap()).unwrap();
+    std::fs::write(held.with_extension("lock"), format!("{} {}", holder.id(), host.trim())).unwrap();
+    let child = Command::new(env!("CARGO_BIN_EXE_readerlab"))
+        .args(["experiment", file.to_str().unwrap(), "--jobs", "2", "--runs", &runs_arg])
+        .current_dir(root())
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let others = [("reader_demos.count_2", 1), ("rdpgfd_demos.count_2", 0), ("rdpgfd_demos.count_2", 1)];
+    let finished = |setting: &str, seed: u32| std::fs::read_to_string(exp.join(setting).join(format!("seed-{seed}/metrics.csv"))).map(|m| m.lines().count() == 5).unwrap_or(false);
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(300);
+    while !others.iter().all(|&(setting, seed)| finished(setting, seed)) {
+        assert!(std::time::Instant::now() < deadline, "the runs nobody held did not finish");
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    }
+    // Its own runs are done and the held one is untouched: the call is waiting, not finished.
+    std::thread::sleep(std::time::Duration::from_millis(500));
+    assert!(!held.join("metrics.csv").exists(), "the held run was trained while its lock was held");
+    // The holder stops without finishing the run: the waiting call carries it out itself.
+    holder.kill().unwrap();
+    holder.wait().unwrap();
+    let output = child.wait_with_output().unwrap();
+    let err = stderr(&output);
+    assert!(output.status.success(), "{err}");
+    assert!(err.contains("waiting for 1 run(s) being carried out by another process") && err.contains("reader_demos.count_2/seed-0"), "{err}");
+    assert!(finished("reader_demos.count_2", 0), "{err}");
+    let report = std::fs::read_to_string(exp.join("report/tiny.md")).unwrap();
+    assert!(report.contains("| READER, demos.count=2 | 2/2 |") && report.contains("| RDPGfD, demos.count=2 | 2/2 |"), "{report}");
+    let _ = std::fs::remove_dir_all(&runs);
+}

@@ -13,8 +13,8 @@ use readerlab_scenario::experiment::Experiment;
 use crate::{CommandResult, failure::Failure};
 
 /// Run an experiment: a grid of training runs over settings and seeds. Finished runs are
-/// skipped, interrupted ones resume; at the end the figures (PNG, SVG) and a markdown report
-/// are written.
+/// skipped, interrupted ones resume, runs another process is carrying out are waited for; at the
+/// end the figures (PNG, SVG) and a markdown report are written.
 #[derive(clap::Args)]
 pub struct Args {
     /// The experiment file (scenarios/experiments/*.toml).
@@ -62,7 +62,11 @@ pub fn run(args: Args) -> CommandResult {
     if let Some(index) = args.run {
         let run = runs.get(index).ok_or_else(|| Failure::input(format!("--run {index}: the experiment has runs 0..{}", runs.len())))?;
         check_runs(&experiment, std::slice::from_ref(run))?;
-        return carry_out(&binary, &experiment, run, &root).map_err(Failure::input);
+        // One Slurm array task is one run: a run another process holds is not this task's to wait for.
+        return match carry_out(&binary, &experiment, run, &root).map_err(Failure::input)? {
+            Carried::Done => Ok(()),
+            Carried::LeftTo(message) => Err(Failure::input(message)),
+        };
     }
     check_runs(&experiment, &runs)?;
     if args.slurm {
@@ -96,27 +100,38 @@ fn check_runs(experiment: &Experiment, runs: &[Run]) -> CommandResult {
     }
 }
 
+/// What became of a run this process was handed.
+enum Carried {
+    /// Finished (here, before, or copied from the same run of another experiment).
+    Done,
+    /// Another live readerlab process holds the run's lock (the message says which).
+    LeftTo(String),
+}
+
+/// How often a process waiting for another's runs looks at their locks.
+const WAIT_POLL: std::time::Duration = std::time::Duration::from_secs(2);
+
 /// Run one run to its budget (skip it if finished; [`check_runs`] first). Its output goes to
 /// `<root>/logs/`.
-fn carry_out(binary: &Path, experiment: &Experiment, run: &Run, root: &Path) -> Result<(), String> {
+fn carry_out(binary: &Path, experiment: &Experiment, run: &Run, root: &Path) -> Result<Carried, String> {
     let setting = &experiment.settings[run.setting];
     if status(run, experiment.episodes) == Status::Finished {
-        return Ok(());
+        return Ok(Carried::Done);
     }
     let held = match lock(run).map_err(|e| format!("{}: cannot lock the run: {e}", run.dir.display()))? {
         Ok(held) => held,
         Err(holder) => {
-            return Err(format!(
+            return Ok(Carried::LeftTo(format!(
                 "{} is being carried out by another readerlab process (`{holder}` in {}.lock); left to it (delete the lock file if no such process runs)",
                 run.dir.display(),
                 run.dir.display()
-            ));
+            )));
         }
     };
     // Read again under the lock: another process may have finished it meanwhile.
     let state = status(run, experiment.episodes);
     if state == Status::Finished {
-        return Ok(());
+        return Ok(Carried::Done);
     }
     prepare(run, state).map_err(|e| format!("{}: {e}", run.dir.display()))?;
     if state == Status::New
@@ -124,7 +139,7 @@ fn carry_out(binary: &Path, experiment: &Experiment, run: &Run, root: &Path) -> 
         && let Ok(scenario) = experiment.scenario_for(setting)
         && let Some(same) = find_same_run(experiments, &scenario, run.seed, experiment.episodes, &run.dir)
     {
-        return adopt(&same, &run.dir).map_err(|e| format!("cannot copy the finished run {} into {}: {e}", same.display(), run.dir.display()));
+        return adopt(&same, &run.dir).map(|()| Carried::Done).map_err(|e| format!("cannot copy the finished run {} into {}: {e}", same.display(), run.dir.display()));
     }
     let logs = root.join("logs");
     std::fs::create_dir_all(&logs).map_err(|e| format!("{}: {e}", logs.display()))?;
@@ -137,7 +152,7 @@ fn carry_out(binary: &Path, experiment: &Experiment, run: &Run, root: &Path) -> 
     if !outcome.success() {
         return Err(format!("run `{}` seed {} failed ({outcome}); see {}", setting.label, run.seed, log_path.display()));
     }
-    Ok(())
+    Ok(Carried::Done)
 }
 
 fn run_all(binary: &Path, experiment: &Experiment, runs: &[Run], root: &Path, jobs: usize) -> CommandResult {
@@ -148,27 +163,57 @@ fn run_all(binary: &Path, experiment: &Experiment, runs: &[Run], root: &Path, jo
     bar.set_position((runs.len() - pending.len()) as u64);
     let next = AtomicUsize::new(0);
     let failures = Mutex::new(Vec::new());
+    let held_elsewhere = Mutex::new(Vec::new());
+    // A run that could not be carried out counts as done (its failure is reported at the end).
+    let settle = |outcome: Result<Carried, String>| match outcome {
+        Ok(Carried::Done) => {
+            bar.inc(1);
+            None
+        }
+        Ok(Carried::LeftTo(message)) => Some(message),
+        Err(message) => {
+            say(&bar, &message);
+            failures.lock().expect("no worker panics holding it").push(message);
+            bar.inc(1);
+            None
+        }
+    };
     std::thread::scope(|scope| {
         for _ in 0..jobs.min(pending.len().max(1)) {
             scope.spawn(|| {
                 loop {
                     let i = next.fetch_add(1, Ordering::SeqCst);
                     let Some(run) = pending.get(i) else { break };
-                    if let Err(message) = carry_out(binary, experiment, run, root) {
-                        bar.println(&message);
-                        failures.lock().expect("no worker panics holding it").push(message);
+                    if let Some(message) = settle(carry_out(binary, experiment, run, root)) {
+                        held_elsewhere.lock().expect("no worker panics holding it").push((*run, message));
                     }
-                    bar.inc(1);
                 }
             });
         }
     });
+    // Runs another process (a second `readerlab experiment` of the same file) was carrying out:
+    // wait for them, so that every process ends with the whole grid and a report over all of it;
+    // one that the other process left unfinished (it was stopped) is carried on here.
+    let mut held_elsewhere = held_elsewhere.into_inner().expect("no worker panicked");
+    if let Some((_, first)) = held_elsewhere.first() {
+        say(&bar, &format!("waiting for {} run(s) being carried out by another process; first: {first}", held_elsewhere.len()));
+    }
+    while !held_elsewhere.is_empty() {
+        std::thread::sleep(WAIT_POLL);
+        held_elsewhere.retain(|(run, _)| settle(carry_out(binary, experiment, run, root)).is_some());
+    }
     bar.finish();
     let failures = failures.into_inner().expect("no worker panicked");
     if !failures.is_empty() {
         return Err(Failure::input(format!("{} of {} runs failed; first: {}", failures.len(), pending.len(), failures[0])));
     }
     Ok(())
+}
+
+/// A line above the progress bar, or on stderr when there is no bar (not a terminal: a log file),
+/// where indicatif would drop it.
+fn say(bar: &ProgressBar, line: &str) {
+    if bar.is_hidden() { eprintln!("{line}") } else { bar.println(line) }
 }
 
 fn slurm(experiment: &Experiment, binary: &Path, args: &Args, root: &Path, count: usize) -> CommandResult {
