@@ -99,7 +99,8 @@ fn values(summary: &SettingSummary, measure: Measure) -> Vec<f64> {
 
 fn described(summary: &SettingSummary, measure: Measure) -> (f64, f64, usize, String) {
     let (m, se, n) = mean_se(&values(summary, measure));
-    (m, se, n, format!("{} {m:.1} ± {se:.1} (n = {n})", summary.label))
+    let text = if n == 0 { format!("{} no finished runs", summary.label) } else { format!("{} {m:.1} ± {se:.1} (n = {n})", summary.label) };
+    (m, se, n, text)
 }
 
 /// Check one finding on the summaries of an experiment's settings; `demonstration` is the
@@ -114,7 +115,7 @@ pub fn check(finding: &Finding, summaries: &[SettingSummary], demonstration: Opt
             let (mb, sb, nb, tb) = described(b, measure);
             let margin = 2.0 * (sa * sa + sb * sb).sqrt();
             let test = format!("{}: `{}` above `{}` by more than 2 s.e. of the difference", measure.name(), a.label, b.label);
-            let numbers = format!("{ta}; {tb}; difference {:.1}, 2 s.e. {margin:.1}", ma - mb);
+            let numbers = if na == 0 || nb == 0 { format!("{ta}; {tb}") } else { format!("{ta}; {tb}; difference {:.1}, 2 s.e. {margin:.1}", ma - mb) };
             let verdict = if na < 2 || nb < 2 {
                 Verdict::NotEnoughRuns
             } else if ma - mb > margin {
@@ -252,6 +253,11 @@ mod tests {
         assert_eq!(check(&finding(FindingTest::Better { better: 0, worse: 1 }), &one, None).verdict, Verdict::NotEnoughRuns);
         let o = check(&finding(FindingTest::Better { better: 0, worse: 1 }), &s, None);
         assert!(o.numbers.contains("a 50.0 ± 0.6") && o.numbers.contains("difference 10.0"), "{}", o.numbers);
+        // A setting with no finished run yet (a partial set) says so, not NaN.
+        let none = [summary("a", &[]), summary("b", &[10.0, 11.0])];
+        let o = check(&finding(FindingTest::Better { better: 0, worse: 1 }), &none, None);
+        assert_eq!(o.verdict, Verdict::NotEnoughRuns);
+        assert!(o.numbers.contains("a no finished runs") && !o.numbers.contains("NaN") && !o.numbers.contains("difference"), "{}", o.numbers);
     }
 
     #[test]

@@ -142,6 +142,11 @@ pub fn write(experiment: &Experiment, summaries: &[SettingSummary], reference: &
     let _ = writeln!(md, "|---|---|---|---|---|---|---|---|");
     let episodes = |e: Option<usize>| e.map(|e| e.to_string()).unwrap_or_else(|| "never".into());
     for s in summaries {
+        if s.finished == 0 && s.final_success.is_nan() {
+            // No finished run yet (a partial set): nothing to average, rather than NaN cells.
+            let _ = writeln!(md, "| {} | 0/{} | — | — | — | — | — | — |", s.label, s.seeds);
+            continue;
+        }
         let _ = writeln!(
             md,
             "| {} | {}/{} | {} | {} | {:.1} ± {:.1} | {:.2} | {:.1} | {:.0} |",
