@@ -36,56 +36,55 @@ pub struct SettingSummary {
     pub wall_time: f64,
 }
 
-/// Read every finished or interrupted run and summarise each setting.
+/// Read every finished or interrupted run and summarise each setting. The curves take every run
+/// for the episodes it reached; the table's numbers (episodes to 50% and 90%, final success and
+/// return, AUC, wall time) and the findings take the finished runs only, as an interrupted run
+/// covers fewer episodes: its last window is not the others' last window, nor its time theirs.
 pub fn summarise(experiment: &Experiment, runs: &[Run]) -> Result<Vec<SettingSummary>, String> {
     let window = experiment.window as usize;
     let mut out = Vec::new();
     for (i, setting) in experiment.settings.iter().enumerate() {
         let mine: Vec<&Run> = runs.iter().filter(|r| r.setting == i).collect();
-        let mut metrics: Vec<RunMetrics> = Vec::new();
+        let (mut all, mut whole): (Vec<RunMetrics>, Vec<RunMetrics>) = (Vec::new(), Vec::new());
         let mut finished = 0;
-        let mut per_run = Vec::new();
         for run in &mine {
             let s = status(run, experiment.episodes);
             let path = run.dir.join("metrics.csv");
             if s != Status::New && path.exists() {
                 let m = read_metrics(&path)?;
-                // Findings compare whole runs only: an interrupted run's numbers cover fewer
-                // episodes (its curve still counts for the episodes it reached).
                 if s == Status::Finished {
                     finished += 1;
-                    per_run.push(RunStats::of(&m.success, &m.returns, window));
+                    whole.push(m.clone());
                 }
-                metrics.push(m);
+                all.push(m);
             } else if s == Status::Finished {
                 finished += 1;
             }
         }
-        let smooth = |f: &dyn Fn(&RunMetrics) -> &Vec<f64>, scale: f64| -> Vec<Vec<f64>> { metrics.iter().map(|m| moving_mean(f(m), window).into_iter().map(|v| v * scale).collect()).collect() };
-        let success = mean_and_stderr(&smooth(&|m| &m.success, 100.0));
-        let returns = mean_and_stderr(&smooth(&|m| &m.returns, 1.0));
-        let raw = |f: &dyn Fn(&RunMetrics) -> &Vec<f64>| -> Vec<Vec<f64>> { metrics.iter().map(|m| f(m).clone()).collect() };
-        let demo_priority = mean_and_stderr(&raw(&|m| &m.demo_priority));
-        let experience_priority = mean_and_stderr(&raw(&|m| &m.experience_priority));
-        let finals: Vec<f64> = metrics.iter().map(|m| 100.0 * m.success.iter().rev().take(window).sum::<f64>() / m.success.len().min(window).max(1) as f64).collect();
-        let final_curve = mean_and_stderr(&finals.iter().map(|&v| vec![v]).collect::<Vec<_>>());
-        let final_returns: Vec<f64> = metrics.iter().map(|m| m.returns.iter().rev().take(window).sum::<f64>() / m.returns.len().min(window).max(1) as f64).collect();
+        let success_curve = |runs: &[RunMetrics]| mean_and_stderr(&runs.iter().map(|m| moving_mean(&m.success, window).into_iter().map(|v| 100.0 * v).collect()).collect::<Vec<_>>());
+        let raw = |f: &dyn Fn(&RunMetrics) -> &Vec<f64>| mean_and_stderr(&all.iter().map(|m| f(m).clone()).collect::<Vec<_>>());
+        let success = success_curve(&all);
+        let returns = mean_and_stderr(&all.iter().map(|m| moving_mean(&m.returns, window)).collect::<Vec<_>>());
+        let whole_success = success_curve(&whole);
+        let last_window = |v: &Vec<f64>| v.iter().rev().take(window).sum::<f64>() / v.len().min(window).max(1) as f64;
+        let finals = mean_and_stderr(&whole.iter().map(|m| vec![100.0 * last_window(&m.success)]).collect::<Vec<_>>());
+        let mean = |values: Vec<f64>| if values.is_empty() { f64::NAN } else { values.iter().sum::<f64>() / values.len() as f64 };
         out.push(SettingSummary {
             label: setting.label.clone(),
             finished,
             seeds: mine.len(),
-            per_run,
-            to_50: first_reaching(&success.mean, 50.0, window),
-            to_90: first_reaching(&success.mean, 90.0, window),
-            final_success: final_curve.mean.first().copied().unwrap_or(f64::NAN),
-            final_success_stderr: final_curve.stderr.first().copied().unwrap_or(f64::NAN),
-            final_return: if final_returns.is_empty() { f64::NAN } else { final_returns.iter().sum::<f64>() / final_returns.len() as f64 },
-            auc: area_per_episode(&success.mean),
-            wall_time: if metrics.is_empty() { f64::NAN } else { metrics.iter().map(|m| m.wall_time).sum::<f64>() / metrics.len() as f64 },
+            per_run: whole.iter().map(|m| RunStats::of(&m.success, &m.returns, window)).collect(),
+            to_50: first_reaching(&whole_success.mean, 50.0, window),
+            to_90: first_reaching(&whole_success.mean, 90.0, window),
+            final_success: finals.mean.first().copied().unwrap_or(f64::NAN),
+            final_success_stderr: finals.stderr.first().copied().unwrap_or(f64::NAN),
+            final_return: mean(whole.iter().map(|m| last_window(&m.returns)).collect()),
+            auc: area_per_episode(&whole_success.mean),
+            wall_time: mean(whole.iter().map(|m| m.wall_time).collect()),
             success,
             returns,
-            demo_priority,
-            experience_priority,
+            demo_priority: raw(&|m| &m.demo_priority),
+            experience_priority: raw(&|m| &m.experience_priority),
         });
     }
     Ok(out)
@@ -142,9 +141,9 @@ pub fn write(experiment: &Experiment, summaries: &[SettingSummary], reference: &
     let _ = writeln!(md, "|---|---|---|---|---|---|---|---|");
     let episodes = |e: Option<usize>| e.map(|e| e.to_string()).unwrap_or_else(|| "never".into());
     for s in summaries {
-        if s.finished == 0 && s.final_success.is_nan() {
+        if s.per_run.is_empty() {
             // No finished run yet (a partial set): nothing to average, rather than NaN cells.
-            let _ = writeln!(md, "| {} | 0/{} | — | — | — | — | — | — |", s.label, s.seeds);
+            let _ = writeln!(md, "| {} | {}/{} | — | — | — | — | — | — |", s.label, s.finished, s.seeds);
             continue;
         }
         let _ = writeln!(
@@ -181,4 +180,64 @@ pub fn write(experiment: &Experiment, summaries: &[SettingSummary], reference: &
     std::fs::write(&partial, md).map_err(|e| format!("{}: {e}", partial.display()))?;
     std::fs::rename(&partial, &report).map_err(|e| format!("{}: {e}", report.display()))?;
     Ok(vec![stem.with_extension("png"), stem.with_extension("svg"), priority_stem.with_extension("png"), report])
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use readerlab_scenario::experiment::Setting;
+
+    fn write_run(dir: &Path, episode: u32, rows: &[(f64, f64, f64)]) {
+        std::fs::create_dir_all(dir.join("checkpoint")).unwrap();
+        std::fs::write(dir.join("checkpoint/state.json"), format!("{{\"episode\": {episode}}}")).unwrap();
+        let mut csv = String::from("episode,return,success,demo_priority,experience_priority,wall_time_s\n");
+        for (i, (ret, success, wall)) in rows.iter().enumerate() {
+            csv.push_str(&format!("{i},{ret},{success},,1.0,{wall}\n"));
+        }
+        std::fs::write(dir.join("metrics.csv"), csv).unwrap();
+    }
+
+    #[test]
+    fn the_table_takes_finished_runs_only_and_the_curves_every_run() {
+        let root = std::env::temp_dir().join(format!("readerlab-summarise-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&root);
+        let setting = |label: &str| Setting { label: label.into(), slug: label.into(), overrides: Vec::new() };
+        let experiment = Experiment {
+            file: root.join("e.toml"),
+            name: "e".into(),
+            description: String::new(),
+            scenario: root.join("s.toml"),
+            seeds: vec![0, 1],
+            episodes: 4,
+            metric: Metric::Success,
+            window: 2,
+            demonstration_line: false,
+            settings: vec![setting("a"), setting("b")],
+            quick: false,
+            findings: Vec::new(),
+        };
+        let run = |setting: usize, seed: u64| Run { setting, seed, dir: root.join(format!("{setting}/seed-{seed}")) };
+        // Setting a: one finished run that always succeeds, one interrupted after two failures.
+        write_run(&run(0, 0).dir, 4, &[(1.0, 1.0, 10.0), (2.0, 1.0, 20.0), (3.0, 1.0, 30.0), (4.0, 1.0, 40.0)]);
+        write_run(&run(0, 1).dir, 2, &[(-5.0, 0.0, 500.0), (-5.0, 0.0, 900.0)]);
+        // Setting b: only an interrupted run.
+        write_run(&run(1, 0).dir, 1, &[(0.0, 1.0, 7.0)]);
+        let runs = vec![run(0, 0), run(0, 1), run(1, 0), run(1, 1)];
+        let s = summarise(&experiment, &runs).unwrap();
+        let a = &s[0];
+        assert_eq!((a.finished, a.seeds, a.per_run.len()), (1, 2, 1));
+        assert_eq!(a.final_success, 100.0, "the interrupted run's failures are not in the final success");
+        assert_eq!(a.final_return, 3.5);
+        assert_eq!(a.auc, 100.0);
+        assert_eq!(a.to_50, Some(2));
+        assert_eq!(a.wall_time, 40.0, "the interrupted run's time is not a run's time");
+        // The curve holds both runs for the episodes they reached, then the finished one.
+        assert_eq!(a.success.mean, vec![50.0, 50.0, 100.0, 100.0]);
+        assert_eq!(a.success.runs, vec![2, 2, 1, 1]);
+        let b = &s[1];
+        assert_eq!((b.finished, b.per_run.len()), (0, 0));
+        assert!(b.final_success.is_nan() && b.wall_time.is_nan() && b.auc.is_nan() && b.to_50.is_none());
+        assert_eq!(b.success.mean, vec![100.0]);
+        let _ = std::fs::remove_dir_all(&root);
+    }
 }
