@@ -59,7 +59,8 @@ for f in scenarios/experiments/*.toml scenarios/experiments/extended/*.toml; do
   list=$(target/release/readerlab experiment "$f" "${quick[@]}" --list)
   total=$(printf '%s\n' "$list" | grep -c .)
   finished=$(printf '%s\n' "$list" | grep -c $'\tFinished\t' || true)
-  # Runs copied from another experiment's (reused-from.txt) cost nothing here: not summed.
+  # Runs copied from another experiment's (reused-from.txt) cost nothing here: not summed; nor
+  # are interrupted runs (one in progress would count its time so far).
   copied=0 seconds=0
   while read -r dir; do
     if [ -f "$dir/reused-from.txt" ]; then
@@ -67,7 +68,7 @@ for f in scenarios/experiments/*.toml scenarios/experiments/extended/*.toml; do
     elif [ -f "$dir/metrics.csv" ]; then
       seconds=$(tail -n 1 "$dir/metrics.csv" | awk -F, -v s="$seconds" '$1 != "episode" { s += $NF } END { printf "%.0f", s }')
     fi
-  done < <(printf '%s\n' "$list" | cut -f5)
+  done < <(printf '%s\n' "$list" | grep $'\tFinished\t' | cut -f5)
   # Reports older than the record (docs/results/runs) were made from runs that were not kept:
   # the report's own "runs finished" column says what it was made from.
   # Its run time: the report's wall time per run times its runs (copied runs included).
