@@ -45,7 +45,7 @@ pub fn summarise(experiment: &Experiment, runs: &[Run]) -> Result<Vec<SettingSum
     let mut out = Vec::new();
     for (i, setting) in experiment.settings.iter().enumerate() {
         let mine: Vec<&Run> = runs.iter().filter(|r| r.setting == i).collect();
-        let (mut all, mut whole): (Vec<RunMetrics>, Vec<RunMetrics>) = (Vec::new(), Vec::new());
+        let (mut all, mut is_finished): (Vec<RunMetrics>, Vec<bool>) = (Vec::new(), Vec::new());
         let mut finished = 0;
         for run in &mine {
             let s = status(run, experiment.episodes);
@@ -54,16 +54,18 @@ pub fn summarise(experiment: &Experiment, runs: &[Run]) -> Result<Vec<SettingSum
                 let m = read_metrics(&path)?;
                 if s == Status::Finished {
                     finished += 1;
-                    whole.push(m.clone());
                 }
                 all.push(m);
+                is_finished.push(s == Status::Finished);
             } else if s == Status::Finished {
                 finished += 1;
             }
         }
-        let success_curve = |runs: &[RunMetrics]| mean_and_stderr(&runs.iter().map(|m| moving_mean(&m.success, window).into_iter().map(|v| 100.0 * v).collect()).collect::<Vec<_>>());
+        let every: Vec<&RunMetrics> = all.iter().collect();
+        let whole: Vec<&RunMetrics> = all.iter().zip(&is_finished).filter(|(_, f)| **f).map(|(m, _)| m).collect();
+        let success_curve = |runs: &[&RunMetrics]| mean_and_stderr(&runs.iter().map(|m| moving_mean(&m.success, window).into_iter().map(|v| 100.0 * v).collect()).collect::<Vec<_>>());
         let raw = |f: &dyn Fn(&RunMetrics) -> &Vec<f64>| mean_and_stderr(&all.iter().map(|m| f(m).clone()).collect::<Vec<_>>());
-        let success = success_curve(&all);
+        let success = success_curve(&every);
         let returns = mean_and_stderr(&all.iter().map(|m| moving_mean(&m.returns, window)).collect::<Vec<_>>());
         let whole_success = success_curve(&whole);
         let last_window = |v: &Vec<f64>| v.iter().rev().take(window).sum::<f64>() / v.len().min(window).max(1) as f64;
