@@ -252,5 +252,6 @@ fn demonstration_line(experiment: &Experiment) -> Result<Vec<(String, f64)>, Fai
         return Ok(Vec::new());
     }
     let mean = demos.iter().map(|d| d.episode_return()).sum::<f64>() / demos.len() as f64;
-    Ok(vec![(format!("demonstration return ({} episodes)", demos.len()), mean)])
+    let episodes = if demos.len() == 1 { "1 episode".to_string() } else { format!("{} episodes", demos.len()) };
+    Ok(vec![(format!("demonstration return ({episodes})"), mean)])
 }
