@@ -5,6 +5,7 @@
 
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
+use std::sync::atomic::{AtomicU64, Ordering};
 
 use plotters::coord::Shift;
 use plotters::prelude::*;
@@ -144,6 +145,15 @@ where
     Ok(())
 }
 
+/// `DIR/.NAME.partial-PID-N.EXT` beside `path`: unique to this process and to this call (N counts
+/// the calls), and still ending in `EXT`, which the image backend reads the format from.
+pub(crate) fn temporary_beside(path: &Path, ext: &str) -> PathBuf {
+    static CALLS: AtomicU64 = AtomicU64::new(0);
+    let call = CALLS.fetch_add(1, Ordering::Relaxed);
+    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    path.with_file_name(format!(".{name}.partial-{}-{call}.{ext}", std::process::id()))
+}
+
 /// Write `<stem>.png` and `<stem>.svg`.
 pub fn write(figure: &Figure<'_>, stem: &Path) -> Result<(), String> {
     font_setup()?;
@@ -152,12 +162,58 @@ pub fn write(figure: &Figure<'_>, stem: &Path) -> Result<(), String> {
     }
     let png = stem.with_extension("png");
     let svg = stem.with_extension("svg");
-    // Drawn under temporary names, then renamed: a reader never sees half a figure.
-    let png_tmp = stem.with_extension("png.partial.png");
-    let svg_tmp = stem.with_extension("svg.partial.svg");
+    // Drawn under temporary names, then renamed: a reader never sees half a figure. The names are
+    // unique to this write, so two processes finishing the same experiment at once (two
+    // `--jobs 1` workers on one folder) do not rename each other's files away.
+    let png_tmp = temporary_beside(&png, "png");
+    let svg_tmp = temporary_beside(&svg, "svg");
     draw(BitMapBackend::new(&png_tmp, (1000, 620)).into_drawing_area(), figure).map_err(|e| format!("{}: {e}", png.display()))?;
     draw(SVGBackend::new(&svg_tmp, (1000, 620)).into_drawing_area(), figure).map_err(|e| format!("{}: {e}", svg.display()))?;
     std::fs::rename(&png_tmp, &png).map_err(|e| format!("{}: {e}", png.display()))?;
     std::fs::rename(&svg_tmp, &svg).map_err(|e| format!("{}: {e}", svg.display()))?;
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Writers that finish together (two workers of one experiment, or threads here) each leave a
+    /// whole figure and no temporary file; with one shared temporary name, one of them failed.
+    #[test]
+    fn concurrent_writes_of_one_figure_all_succeed() {
+        let dir = std::env::temp_dir().join(format!("readerlab-plot-race-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        let curve = Curve { mean: vec![0.0, 1.0, 0.5, 2.0], stderr: vec![0.1; 4], runs: vec![2; 4] };
+        let stem = dir.join("race");
+        std::thread::scope(|scope| {
+            let workers: Vec<_> = (0..6)
+                .map(|_| {
+                    scope.spawn(|| {
+                        let figure = Figure { title: "race".into(), x_label: "episode", y_label: "return", lines: vec![Line { label: "a", curve: &curve, dashed: false, colour: 0 }], reference: Vec::new(), log_y: false };
+                        (0..3).map(|_| write(&figure, &stem)).collect::<Result<Vec<_>, _>>()
+                    })
+                })
+                .collect();
+            for worker in workers {
+                worker.join().unwrap().unwrap();
+            }
+        });
+        let mut names: Vec<String> = std::fs::read_dir(&dir).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect();
+        names.sort();
+        assert_eq!(names, ["race.png", "race.svg"]);
+        assert!(std::fs::metadata(stem.with_extension("png")).unwrap().len() > 0);
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn temporary_names_differ_per_call_and_keep_the_extension() {
+        let a = temporary_beside(Path::new("out/fig.png"), "png");
+        let b = temporary_beside(Path::new("out/fig.png"), "png");
+        assert_ne!(a, b);
+        assert_eq!(a.parent(), Some(Path::new("out")));
+        assert_eq!(a.extension().and_then(|e| e.to_str()), Some("png"));
+        assert!(a.file_name().unwrap().to_string_lossy().starts_with(".fig.png.partial-"));
+    }
 }

@@ -178,7 +178,7 @@ pub fn write(experiment: &Experiment, summaries: &[SettingSummary], reference: &
         }
     }
     let report = stem.with_extension("md");
-    let partial = stem.with_extension("md.partial");
+    let partial = crate::plot::temporary_beside(&report, "md");
     std::fs::write(&partial, md).map_err(|e| format!("{}: {e}", partial.display()))?;
     std::fs::rename(&partial, &report).map_err(|e| format!("{}: {e}", report.display()))?;
     Ok(vec![stem.with_extension("png"), stem.with_extension("svg"), priority_stem.with_extension("png"), report])

@@ -226,7 +226,7 @@ fn slurm(experiment: &Experiment, binary: &Path, args: &Args, root: &Path, count
     let dir = absolute(root).join("slurm");
     std::fs::create_dir_all(&dir).map_err(Failure::output)?;
     let path = dir.join("array.sh");
-    let partial = dir.join("array.sh.partial");
+    let partial = dir.join(format!(".array.sh.partial-{}", std::process::id()));
     std::fs::write(&partial, script).map_err(Failure::output)?;
     std::fs::rename(&partial, &path).map_err(Failure::output)?;
     println!("{}", path.display());
