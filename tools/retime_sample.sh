@@ -33,7 +33,7 @@ mkdir -p "$out"
 worker() {
   local w=$1 i=0 name scenario seed extra
   while read -r name scenario seed extra; do
-    [ -n "$name" ] && [ "${name:0:1}" != "#" ] || continue
+    [ -n "$name" ] || continue
     if [ $((i % jobs)) -eq "$w" ]; then
       rm -rf "$out/$name"
       # shellcheck disable=SC2086 # extra holds --set options, one word each
