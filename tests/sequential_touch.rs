@@ -588,3 +588,68 @@ fn scenario_file_spells_every_default() {
         assert!(text.lines().any(|l| l.trim_start().starts_with(&format!("{key} ="))), "{key} missing from the scenario file");
     }
 }
+
+/// The difficulty axis: at layout_scale 0 every episode has the centre layout; at s each ball
+/// lies in its box `lerp(centre, region, s)`, so the spread of the layouts shrinks with s; at 1
+/// the draws are those of the whole region (the scale-free task of earlier versions, bit for bit).
+#[test]
+fn layout_scale_shrinks_the_layouts_towards_the_centre() {
+    let centre = readerlab_scenario::TOUCH_LAYOUT_CENTRE;
+    let mut fixed = task(SequentialTouchConfig { layout_scale: 0.0, ..SequentialTouchConfig::default() });
+    for seed in 0..5 {
+        fixed.reset(Some(seed));
+        assert_eq!(fixed.balls(), centre);
+    }
+    let spread = |scale: f64| {
+        let mut t = task(SequentialTouchConfig { layout_scale: scale, ..SequentialTouchConfig::default() });
+        let mut largest = 0.0f64;
+        for seed in 0..30 {
+            t.reset(Some(seed));
+            for (k, b) in t.balls().iter().enumerate() {
+                let (lo, hi) = t.config().ball_box(k);
+                assert!((0..3).all(|i| lo[i] <= b[i] && b[i] <= hi[i]), "scale {scale}: ball {k} at {b:?} outside {lo:?}..{hi:?}");
+                largest = largest.max((Vector3::from(*b) - Vector3::from(centre[k])).norm());
+            }
+        }
+        largest
+    };
+    let (quarter, half, whole) = (spread(0.25), spread(0.5), spread(1.0));
+    assert!(quarter < half && half < whole, "{quarter} {half} {whole}");
+    let c = SequentialTouchConfig::default();
+    assert_eq!(c.ball_box(1), (c.ball_region_min, c.ball_region_max), "scale 1 is the whole region exactly");
+    let zero = SequentialTouchConfig { layout_scale: 0.0, ..c };
+    assert_eq!(zero.ball_box(2), (centre[2], centre[2]), "scale 0 is the centre exactly");
+}
+
+/// In absolute mode an action value is the servo goal, [-1, 1] onto the joint's range.
+#[test]
+fn absolute_actions_set_the_goals() {
+    use readerlab_scenario::ActionMode;
+    let mut t = task(SequentialTouchConfig { action_mode: ActionMode::Absolute, ..SequentialTouchConfig::default() });
+    t.reset(Some(3));
+    let limits = t.world().model().limits();
+    t.step(&[-1.0, 1.0, 0.0, 0.5, 7.0, -0.25]).unwrap();
+    let goals = t.goals();
+    for (i, a) in [-1.0f64, 1.0, 0.0, 0.5, 1.0, -0.25].into_iter().enumerate() {
+        let [lo, hi] = limits[i];
+        let want = lo + (a + 1.0) / 2.0 * (hi - lo);
+        assert!((goals[i] - want).abs() < 1e-12, "joint {i}: {} vs {want}", goals[i]);
+    }
+
+}
+
+#[test]
+fn difficulty_keys_are_validated_with_the_key_and_the_range() {
+    let dir = temp_dir("difficulty");
+    let scale = build_error("[task]\nkind = \"sequential-touch\"\nlayout_scale = 1.5\n", &dir);
+    assert!(scale.contains("task.layout_scale") && scale.contains("[0, 1]"), "{scale}");
+    let outside = build_error("[task]\nkind = \"sequential-touch\"\nlayout_scale = 0.5\nlayout_centre = [[0.16, 0.12, -0.06], [0.18, -0.12, -0.04], [0.3, 0.1, 0.02]]\n", &dir);
+    assert!(outside.contains("task.layout_centre") && outside.contains("blue") && outside.contains("outside"), "{outside}");
+    let close = build_error("[task]\nkind = \"sequential-touch\"\nlayout_scale = 0.5\nlayout_centre = [[0.16, 0.12, -0.06], [0.16, 0.13, -0.06], [0.15, -0.1, 0.02]]\n", &dir);
+    assert!(close.contains("task.layout_centre") && close.contains("red and green"), "{close}");
+    let unreachable = build_error("[task]\nkind = \"sequential-touch\"\nlayout_scale = 0.2\nlayout_centre = [[0.16, 0.12, -0.06], [0.22, -0.22, 0.08], [0.15, 0.1, 0.02]]\n", &dir);
+    assert!(unreachable.contains("task.layout_centre") && unreachable.contains("green") && unreachable.contains("out of reach"), "{unreachable}");
+    let mode = build_error("[task]\nkind = \"sequential-touch\"\naction_mode = \"relative\"\n", &dir);
+    assert!(mode.contains("task.action_mode") && mode.contains("increment"), "{mode}");
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -39,3 +39,34 @@ fn expert_touches_a_fixed_layout_in_order() {
     assert!(set[0].terminated);
     let _ = SequentialTouch::new(config).unwrap();
 }
+
+/// The expert plans in increments of the servo goals and plays the same motion in either
+/// `action_mode` (the same goals, touches and rewards), asked for with other numbers.
+#[test]
+fn expert_plays_the_same_motion_in_both_action_modes() {
+    use readerlab_scenario::ActionMode;
+    let record = |mode: ActionMode| {
+        let config = SequentialTouchConfig { action_mode: mode, ..SequentialTouchConfig::default() };
+        let mut t = SequentialTouch::new(config).unwrap();
+        let mut expert = readerlab_demos::sequential_touch::Expert::default();
+        let mut goals = Vec::new();
+        let trajectory = readerlab_tasks::record(&mut t, Some(5), |task, obs| {
+            let touch = task.as_any().downcast_ref::<SequentialTouch>().unwrap();
+            goals.push(touch.goals());
+            readerlab_demos::Demonstrator::act(&mut expert, task, obs)
+        })
+        .unwrap();
+        (trajectory, goals)
+    };
+    let (increment, increment_goals) = record(ActionMode::Increment);
+    let (absolute, absolute_goals) = record(ActionMode::Absolute);
+    assert!(increment.terminated && absolute.terminated, "the expert succeeds in both modes");
+    assert_eq!(increment.rewards.len(), absolute.rewards.len());
+    assert_eq!(increment_goals.len(), absolute_goals.len());
+    for (a, b) in increment_goals.iter().zip(&absolute_goals) {
+        for i in 0..6 {
+            assert!((a[i] - b[i]).abs() < 1e-3, "goals differ: {a:?} {b:?}");
+        }
+    }
+    assert_ne!(increment.actions, absolute.actions);
+}

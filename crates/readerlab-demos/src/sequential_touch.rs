@@ -12,7 +12,8 @@ use crate::Demonstrator;
 /// within the task's `reach_tolerance`), take the one whose tip is nearer now; solve for the
 /// joint angles that put its tip at the ball's centre and move that arm's servo goals towards
 /// them, at `speed` (a fraction of the largest goal step). The other arm returns towards its
-/// initial pose, out of the way.
+/// initial pose, out of the way. The goals move the same way in either `action_mode`; only the
+/// action that asks for them differs.
 #[derive(Clone, Copy, Debug)]
 pub struct Expert {
     pub speed: f64,
@@ -52,6 +53,7 @@ impl Demonstrator for Expert {
             }
         }
         let step = config.max_goal_step * self.speed;
-        (0..6).map(|i| (((desired[i] - goals[i]) / config.max_goal_step).clamp(-step / config.max_goal_step, step / config.max_goal_step)) as f32).collect()
+        let increments: [f64; 6] = std::array::from_fn(|i| ((desired[i] - goals[i]) / config.max_goal_step).clamp(-step / config.max_goal_step, step / config.max_goal_step));
+        touch.action_from_increments(&increments)
     }
 }

@@ -13,7 +13,9 @@
 //!   robot clockwise on the drawing): left wheel = forward − turn, right wheel = forward + turn.
 //! - 6-joint arms (SequentialTouch): left stick y / x = left shoulder pitch / roll, left trigger =
 //!   left elbow (held left bumper reverses it); the right stick, trigger and bumper the same for
-//!   the right arm. Each value moves that joint's servo goal.
+//!   the right arm. Each value moves that joint's servo goal (with `task.action_mode =
+//!   "absolute"` it is the goal: a stick held still holds the arm, a released stick sends the
+//!   joint to the middle of its range).
 
 use std::time::{Duration, Instant};
 

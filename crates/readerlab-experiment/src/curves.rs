@@ -9,6 +9,8 @@ use std::path::Path;
 pub struct RunMetrics {
     pub returns: Vec<f64>,
     pub success: Vec<f64>,
+    /// Evaluation success (0 to 1, the policy's mean action); NaN on rows without an evaluation.
+    pub eval_success: Vec<f64>,
     /// NaN where the row has none (before learning started).
     pub demo_priority: Vec<f64>,
     pub experience_priority: Vec<f64>,
@@ -22,6 +24,8 @@ pub fn read_metrics(path: &Path) -> Result<RunMetrics, String> {
     let header: Vec<&str> = lines.next().ok_or_else(|| format!("{}: empty file", path.display()))?.split(',').collect();
     let column = |name: &str| header.iter().position(|c| *c == name).ok_or_else(|| format!("{}: no column `{name}`", path.display()));
     let (ret, success, demo, experience, wall) = (column("return")?, column("success")?, column("demo_priority")?, column("experience_priority")?, column("wall_time_s")?);
+    // Optional: a table of training episodes alone is still a run's record.
+    let eval = header.iter().position(|c| *c == "eval_success");
     let mut m = RunMetrics::default();
     for (i, line) in lines.enumerate() {
         let cells: Vec<&str> = line.split(',').collect();
@@ -36,6 +40,10 @@ pub fn read_metrics(path: &Path) -> Result<RunMetrics, String> {
         };
         m.returns.push(number(ret)?);
         m.success.push(number(success)?);
+        m.eval_success.push(match eval {
+            Some(c) => number(c)?,
+            None => f64::NAN,
+        });
         m.demo_priority.push(number(demo)?);
         m.experience_priority.push(number(experience)?);
         m.wall_time = number(wall)?;

@@ -19,11 +19,15 @@ pub struct RunStats {
     pub final_return: f64,
     pub mean_return: f64,
     pub best_success: f64,
+    /// Mean evaluation success % over the evaluations in the last `window` episodes (NaN when
+    /// there are none).
+    pub final_eval_success: f64,
 }
 
 impl RunStats {
-    /// From a run's per-episode success (0/1) and return, with the experiment's window.
-    pub fn of(success: &[f64], returns: &[f64], window: usize) -> RunStats {
+    /// From a run's per-episode success (0/1), evaluation success (0 to 1, NaN between
+    /// evaluations) and return, with the experiment's window.
+    pub fn of(success: &[f64], eval_success: &[f64], returns: &[f64], window: usize) -> RunStats {
         let smoothed: Vec<f64> = moving_mean(success, window).into_iter().map(|v| 100.0 * v).collect();
         let tail = |v: &[f64]| {
             let n = v.len().min(window);
@@ -36,6 +40,10 @@ impl RunStats {
             mean_return: area_per_episode(returns),
             // Over whole windows only (the first points average fewer episodes), unless the run
             // is shorter than one window.
+            final_eval_success: {
+                let last: Vec<f64> = eval_success.iter().rev().take(window).copied().filter(|v| v.is_finite()).collect();
+                if last.is_empty() { f64::NAN } else { 100.0 * last.iter().sum::<f64>() / last.len() as f64 }
+            },
             best_success: smoothed.iter().skip((window.max(1) - 1).min(smoothed.len().saturating_sub(1))).copied().filter(|v| v.is_finite()).fold(f64::NAN, f64::max),
         }
     }
@@ -47,6 +55,7 @@ impl RunStats {
             Measure::FinalReturn => self.final_return,
             Measure::MeanReturn => self.mean_return,
             Measure::BestSuccess => self.best_success,
+            Measure::FinalEvalSuccess => self.final_eval_success,
         }
     }
 }
@@ -229,6 +238,8 @@ mod tests {
             to_90: None,
             final_success: 0.0,
             final_success_stderr: 0.0,
+            final_eval_success: f64::NAN,
+            final_eval_success_stderr: f64::NAN,
             final_return: 0.0,
             auc: 0.0,
             wall_time: 0.0,
@@ -274,13 +285,16 @@ mod tests {
 
     #[test]
     fn run_stats_by_hand() {
-        let r = RunStats::of(&[0.0, 0.0, 1.0, 1.0], &[1.0, 2.0, 3.0, 4.0], 2);
+        let r = RunStats::of(&[0.0, 0.0, 1.0, 1.0], &[f64::NAN, 0.2, f64::NAN, 0.6], &[1.0, 2.0, 3.0, 4.0], 2);
+        assert!((r.final_eval_success - 60.0).abs() < 1e-9, "the evaluations of the last window only");
+        assert!((RunStats::of(&[0.0; 4], &[0.2, 0.4, 0.5, 0.9], &[0.0; 4], 3).final_eval_success - 60.0).abs() < 1e-9);
+        assert!(RunStats::of(&[0.0; 2], &[f64::NAN; 2], &[0.0; 2], 2).final_eval_success.is_nan(), "no evaluation: no number");
         // Windowed success %: 0, 0, 50, 100.
         assert_eq!((r.auc, r.best_success, r.final_success, r.final_return, r.mean_return), (37.5, 100.0, 100.0, 3.5, 2.5));
         // A lucky first episode is not a best window.
-        let r = RunStats::of(&[1.0, 0.0, 0.0, 0.0], &[0.0; 4], 2);
+        let r = RunStats::of(&[1.0, 0.0, 0.0, 0.0], &[f64::NAN; 4], &[0.0; 4], 2);
         assert_eq!(r.best_success, 50.0);
-        assert_eq!(RunStats::of(&[1.0], &[0.0], 2).best_success, 100.0, "a run shorter than a window");
+        assert_eq!(RunStats::of(&[1.0], &[f64::NAN], &[0.0], 2).best_success, 100.0, "a run shorter than a window");
     }
 
     #[test]

@@ -31,6 +31,10 @@ pub struct SettingSummary {
     pub final_success: f64,
     pub final_success_stderr: f64,
     pub final_return: f64,
+    /// Evaluation success (%, the mean action) over the evaluations of the last window, mean and
+    /// standard error over the finished runs (NaN without evaluations).
+    pub final_eval_success: f64,
+    pub final_eval_success_stderr: f64,
     /// Mean success (%) over all episodes (area under the success curve per episode).
     pub auc: f64,
     pub wall_time: f64,
@@ -71,11 +75,15 @@ pub fn summarise(experiment: &Experiment, runs: &[Run]) -> Result<Vec<SettingSum
         let last_window = |v: &Vec<f64>| v.iter().rev().take(window).sum::<f64>() / v.len().min(window).max(1) as f64;
         let finals = mean_and_stderr(&whole.iter().map(|m| vec![100.0 * last_window(&m.success)]).collect::<Vec<_>>());
         let mean = |values: Vec<f64>| if values.is_empty() { f64::NAN } else { values.iter().sum::<f64>() / values.len() as f64 };
+        let per_run: Vec<RunStats> = whole.iter().map(|m| RunStats::of(&m.success, &m.eval_success, &m.returns, window)).collect();
+        let evals = mean_and_stderr(&per_run.iter().map(|r| vec![r.final_eval_success]).collect::<Vec<_>>());
         out.push(SettingSummary {
             label: setting.label.clone(),
             finished,
             seeds: mine.len(),
-            per_run: whole.iter().map(|m| RunStats::of(&m.success, &m.returns, window)).collect(),
+            final_eval_success: evals.mean.first().copied().unwrap_or(f64::NAN),
+            final_eval_success_stderr: evals.stderr.first().copied().unwrap_or(f64::NAN),
+            per_run,
             to_50: first_reaching(&whole_success.mean, 50.0, window),
             to_90: first_reaching(&whole_success.mean, 90.0, window),
             final_success: finals.mean.first().copied().unwrap_or(f64::NAN),
@@ -139,18 +147,18 @@ pub fn write(experiment: &Experiment, summaries: &[SettingSummary], reference: &
         env!("CARGO_PKG_VERSION"),
     );
     let _ = writeln!(md, "![{0}]({0}.png)\n\n![priorities]({0}-priority.png)\n", experiment.name);
-    let _ = writeln!(md, "| setting | runs finished | episodes to 50% | episodes to 90% | final success % (last {window}) | final return | AUC (mean success %) | wall time per run (s) |");
-    let _ = writeln!(md, "|---|---|---|---|---|---|---|---|");
+    let _ = writeln!(md, "| setting | runs finished | episodes to 50% | episodes to 90% | final success % (last {window}) | final evaluation success % (last {window}) | final return | AUC (mean success %) | wall time per run (s) |");
+    let _ = writeln!(md, "|---|---|---|---|---|---|---|---|---|");
     let episodes = |e: Option<usize>| e.map(|e| e.to_string()).unwrap_or_else(|| "never".into());
     for s in summaries {
         if s.per_run.is_empty() {
             // No finished run yet (a partial set): nothing to average, rather than NaN cells.
-            let _ = writeln!(md, "| {} | {}/{} | — | — | — | — | — | — |", s.label, s.finished, s.seeds);
+            let _ = writeln!(md, "| {} | {}/{} | — | — | — | — | — | — | — |", s.label, s.finished, s.seeds);
             continue;
         }
         let _ = writeln!(
             md,
-            "| {} | {}/{} | {} | {} | {:.1} ± {:.1} | {:.2} | {:.1} | {:.0} |",
+            "| {} | {}/{} | {} | {} | {:.1} ± {:.1} | {} | {:.2} | {:.1} | {:.0} |",
             s.label,
             s.finished,
             s.seeds,
@@ -158,6 +166,7 @@ pub fn write(experiment: &Experiment, summaries: &[SettingSummary], reference: &
             episodes(s.to_90),
             s.final_success,
             s.final_success_stderr,
+            if s.final_eval_success.is_finite() { format!("{:.1} ± {:.1}", s.final_eval_success, s.final_eval_success_stderr) } else { "—".into() },
             s.final_return,
             s.auc,
             s.wall_time

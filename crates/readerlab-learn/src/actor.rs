@@ -21,17 +21,25 @@ pub struct Actor {
     mu: Vec<f32>,
     mu64: Vec<f64>,
     action: Vec<f32>,
+    /// The observation as the policy sees it (when it is normalised).
+    seen: Vec<f32>,
 }
 
 impl Actor {
     pub fn new(behaviour: Behaviour<'_>) -> Self {
         let d = behaviour.policy.config().act_dim;
-        Actor { state: behaviour.policy.new_state(1), raw: vec![0.0; d], mu: vec![0.0; d], mu64: vec![0.0; d], action: vec![0.0; d] }
+        Actor { state: behaviour.policy.new_state(1), raw: vec![0.0; d], mu: vec![0.0; d], mu64: vec![0.0; d], action: vec![0.0; d], seen: Vec::new() }
     }
 
     /// μ for the current observation, advancing the LSTM state.
     fn mean(&mut self, behaviour: Behaviour<'_>, observation: &[f32]) -> &[f32] {
-        behaviour.policy.step(&mut self.state, observation, &mut self.raw);
+        if behaviour.obs_norm.is_identity() {
+            behaviour.policy.step(&mut self.state, observation, &mut self.raw);
+        } else {
+            self.seen.resize(observation.len(), 0.0);
+            behaviour.obs_norm.apply_into(observation, &mut self.seen);
+            behaviour.policy.step(&mut self.state, &self.seen, &mut self.raw);
+        }
         behaviour.mean_map.apply(&self.raw, &mut self.mu);
         &self.mu
     }

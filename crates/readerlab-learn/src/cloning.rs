@@ -5,6 +5,7 @@ use rand::Rng;
 use readerlab_nn::{Adam, Float, Policy};
 
 use crate::episode::Episode;
+use crate::normalize::ObservationNorm;
 use crate::reader::{MeanMap, gather_padded, resize};
 
 /// The padded minibatch of a cloning step.
@@ -23,7 +24,7 @@ pub struct CloningBatch<F> {
 /// size). Returns the epoch's mean loss.
 pub fn behaviour_cloning_epoch<F: Float, R: Rng + ?Sized>(
     policy: &mut Policy<F>,
-    mean_map: &MeanMap,
+    (mean_map, norm): (&MeanMap, &ObservationNorm),
     sizes: (usize, usize, usize),
     demos: &[Episode],
     optimizer: &mut Adam<F>,
@@ -40,7 +41,7 @@ pub fn behaviour_cloning_epoch<F: Float, R: Rng + ?Sized>(
     for chunk in order.chunks(batch_size.max(1)) {
         let episodes: Vec<&Episode> = chunk.iter().map(|&i| &demos[i]).collect();
         let b = episodes.len();
-        let rows = gather_padded(&episodes, obs_dim, act_dim, &mut batch.observations, &mut batch.taken);
+        let rows = gather_padded(&episodes, (obs_dim, norm), act_dim, &mut batch.observations, &mut batch.taken);
         batch.steps.clear();
         batch.steps.extend(episodes.iter().map(|e| e.len()));
         let raw = policy.forward(&batch.observations, rows, b, &batch.steps);

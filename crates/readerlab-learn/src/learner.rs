@@ -3,9 +3,13 @@
 
 use rand::Rng;
 use readerlab_nn::{Adam, AdamConfig, Policy};
-use readerlab_scenario::{Algorithm, LearnerConfig};
+use readerlab_scenario::{Algorithm, LearnerConfig, ObservationNormMode};
+
+/// The checkpoint file of the observation statistics (only when `observation_norm` is not "none").
+const NORM_FILE: &str = "observation_norm.safetensors";
 
 use crate::episode::Episode;
+use crate::normalize::ObservationNorm;
 use crate::rdpgfd::Rdpgfd;
 use crate::reader::{LearnError, MeanMap, Reader, StepStats};
 use crate::replay::JointReplay;
@@ -20,11 +24,13 @@ pub enum Learner {
     Rdpgfd(Rdpgfd<f32>),
 }
 
-/// What acting needs: the policy, its mean map and the exploration variance σ².
+/// What acting needs: the policy, its mean map, the observation normalisation and the
+/// exploration variance σ².
 #[derive(Clone, Copy)]
 pub struct Behaviour<'a> {
     pub policy: &'a Policy<f32>,
     pub mean_map: &'a MeanMap,
+    pub obs_norm: &'a ObservationNorm,
     pub variance: f64,
 }
 
@@ -52,11 +58,33 @@ impl Learner {
     }
 
     pub fn behaviour(&self) -> Behaviour<'_> {
-        let (policy, mean_map) = match self {
-            Learner::Reader(r) => (&r.policy, &r.mean_map),
-            Learner::Rdpgfd(r) => (&r.policy, &r.mean_map),
+        let (policy, mean_map, obs_norm) = match self {
+            Learner::Reader(r) => (&r.policy, &r.mean_map, &r.obs_norm),
+            Learner::Rdpgfd(r) => (&r.policy, &r.mean_map, &r.obs_norm),
         };
-        Behaviour { policy, mean_map, variance: self.config().action_variance }
+        Behaviour { policy, mean_map, obs_norm, variance: self.config().action_variance }
+    }
+
+    /// What the networks see of an observation ([`crate::normalize`]).
+    pub fn observation_norm(&self) -> &ObservationNorm {
+        match self {
+            Learner::Reader(r) => &r.obs_norm,
+            Learner::Rdpgfd(r) => &r.obs_norm,
+        }
+    }
+
+    pub fn set_observation_norm(&mut self, norm: ObservationNorm) {
+        match self {
+            Learner::Reader(r) => r.obs_norm = norm,
+            Learner::Rdpgfd(r) => r.obs_norm = norm,
+        }
+    }
+
+    fn observation_size(&self) -> usize {
+        match self {
+            Learner::Reader(r) => r.observation_size(),
+            Learner::Rdpgfd(r) => r.observation_size(),
+        }
     }
 
     pub fn action_size(&self) -> usize {
@@ -93,7 +121,7 @@ impl Learner {
             Learner::Rdpgfd(r) => {
                 let sizes = (r.observation_size(), r.action_size(), r.config.batch_size);
                 let mut batch = crate::cloning::CloningBatch::default();
-                crate::cloning::behaviour_cloning_epoch(&mut r.policy, &r.mean_map, sizes, demos, optimizer, rng, &mut batch)
+                crate::cloning::behaviour_cloning_epoch(&mut r.policy, (&r.mean_map, &r.obs_norm), sizes, demos, optimizer, rng, &mut batch)
             }
         }
     }
@@ -101,6 +129,14 @@ impl Learner {
     /// The learned state as named files of a checkpoint: every network and optimiser state as
     /// safetensors. `policy.safetensors` comes first and is what evaluation reads.
     pub fn checkpoint_files(&self) -> Result<Vec<(&'static str, Vec<u8>)>, readerlab_nn::NnError> {
+        let mut files = self.network_files()?;
+        if self.config().observation_norm != ObservationNormMode::None {
+            files.push((NORM_FILE, self.observation_norm().to_safetensors(self.observation_size())?));
+        }
+        Ok(files)
+    }
+
+    fn network_files(&self) -> Result<Vec<(&'static str, Vec<u8>)>, readerlab_nn::NnError> {
         Ok(match self {
             Learner::Reader(r) => vec![
                 ("policy.safetensors", r.policy.to_safetensors()?),
@@ -142,6 +178,10 @@ impl Learner {
                 let layout = $net.params().layout().clone();
                 $adam.load_safetensors(&layout, file($name)?).map_err(|e| named($name, e))?
             }};
+        }
+        if self.config().observation_norm != ObservationNormMode::None {
+            let norm = ObservationNorm::from_safetensors(file(NORM_FILE)?, self.observation_size()).map_err(|e| format!("checkpoint/{NORM_FILE}: {e}"))?;
+            self.set_observation_norm(norm);
         }
         match self {
             Learner::Reader(r) => {

@@ -32,6 +32,7 @@ pub mod cloning;
 pub mod episode;
 pub mod io;
 pub mod learner;
+pub mod normalize;
 pub mod rdpgfd;
 pub mod reader;
 pub mod train;

@@ -27,6 +27,7 @@ use readerlab_nn::{Adam, Float, Policy, QNet};
 use readerlab_scenario::LearnerConfig;
 
 use crate::episode::Episode;
+use crate::normalize::ObservationNorm;
 use crate::reader::{LearnError, MeanMap, StepStats, adam_config, gather_padded, net_config, resize};
 use crate::replay::{EpisodeHandle, JointReplay, Sample};
 use crate::targets::episode_priority;
@@ -74,6 +75,8 @@ pub struct Rdpgfd<F> {
     pub policy_optimizer: Adam<F>,
     pub critic_optimizer: Adam<F>,
     pub mean_map: MeanMap,
+    /// What the networks see of an observation (identity unless `observation_norm` asks).
+    pub obs_norm: ObservationNorm,
     pub batch: RdpgBatch<F>,
     observation_size: usize,
     action_size: usize,
@@ -97,6 +100,7 @@ impl<F: Float> Rdpgfd<F> {
             policy_optimizer,
             critic_optimizer,
             mean_map,
+            obs_norm: ObservationNorm::identity(),
             batch: RdpgBatch::default(),
             observation_size,
             action_size,
@@ -147,7 +151,7 @@ impl<F: Float> Rdpgfd<F> {
         let batch = &mut self.batch;
         let episodes: Vec<&Episode> = batch.samples.iter().map(|s| replay.get(s.handle).expect("a sampled episode is in the replay")).collect();
         let b = episodes.len();
-        batch.rows = gather_padded(&episodes, obs_dim, act_dim, &mut batch.observations, &mut batch.taken);
+        batch.rows = gather_padded(&episodes, (obs_dim, &self.obs_norm), act_dim, &mut batch.observations, &mut batch.taken);
         batch.columns = b;
         batch.steps.clear();
         batch.steps.extend(episodes.iter().map(|e| e.len()));

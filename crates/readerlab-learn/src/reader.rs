@@ -37,6 +37,7 @@ use readerlab_nn::{Adam, AdamConfig, Float, NetConfig, Policy, PolicyReplica, Sr
 use readerlab_scenario::{LearnerConfig, MeanBound};
 
 use crate::episode::Episode;
+use crate::normalize::ObservationNorm;
 use crate::replay::{EpisodeHandle, JointReplay, Sample};
 use crate::targets::{DemoWeight, EpisodeTargets, Source, TargetInputs, TargetParams, TraceRatio};
 
@@ -208,6 +209,7 @@ struct Shared<'a, F> {
     srdn: &'a Srdn<F>,
     target: &'a Srdn<F>,
     mean_map: &'a MeanMap,
+    obs_norm: &'a ObservationNorm,
     config: &'a LearnerConfig,
     obs_dim: usize,
     act_dim: usize,
@@ -230,6 +232,8 @@ pub struct Reader<F> {
     pub policy_optimizer: Adam<F>,
     pub value_optimizer: Adam<F>,
     pub mean_map: MeanMap,
+    /// What the networks see of an observation (identity unless `observation_norm` asks).
+    pub obs_norm: ObservationNorm,
     /// Threads the [`PARTS`] parts of a learning step run on: 1 (the default) runs them one
     /// after the other on the calling thread, 2 or more runs them concurrently. It changes the
     /// speed only, never the results; it is not part of the learned state (the caller sets it).
@@ -289,7 +293,8 @@ impl<F: Float> Reader<F> {
             lengths: Vec::new(),
         };
         let cloning = crate::cloning::CloningBatch::default();
-        Reader { config, policy, srdn, target, policy_optimizer, value_optimizer, mean_map, threads: 1, observation_size, action_size, batch, cloning }
+        let obs_norm = ObservationNorm::identity();
+        Reader { config, policy, srdn, target, policy_optimizer, value_optimizer, mean_map, obs_norm, threads: 1, observation_size, action_size, batch, cloning }
     }
 
     pub fn observation_size(&self) -> usize {
@@ -365,8 +370,8 @@ impl<F: Float> Reader<F> {
         W: Fn(&mut PartWorkspace<F>, &Shared<'_, F>, &[Sample]) + Sync,
     {
         let threads = self.threads;
-        let Reader { config, policy, srdn, target, mean_map, observation_size, action_size, batch, .. } = self;
-        let shared = Shared { policy, srdn, target, mean_map, config, obs_dim: *observation_size, act_dim: *action_size };
+        let Reader { config, policy, srdn, target, mean_map, obs_norm, observation_size, action_size, batch, .. } = self;
+        let shared = Shared { policy, srdn, target, mean_map, obs_norm, config, obs_dim: *observation_size, act_dim: *action_size };
         let samples = &batch.samples[..];
         run_parts(threads, &mut batch.parts, |part| work(part, &shared, samples));
     }
@@ -384,7 +389,7 @@ impl<F: Float> Reader<F> {
     /// minibatch. Returns the epoch's mean loss.
     pub fn behaviour_cloning_epoch<R: Rng + ?Sized>(&mut self, demos: &[Episode], optimizer: &mut Adam<F>, rng: &mut R) -> f64 {
         let sizes = (self.observation_size, self.action_size, self.config.batch_size);
-        crate::cloning::behaviour_cloning_epoch(&mut self.policy, &self.mean_map, sizes, demos, optimizer, rng, &mut self.cloning)
+        crate::cloning::behaviour_cloning_epoch(&mut self.policy, (&self.mean_map, &self.obs_norm), sizes, demos, optimizer, rng, &mut self.cloning)
     }
 
     /// Networks forward over the batch (ALGORITHM.md, Networks): `μ` for every observation, the
@@ -560,13 +565,13 @@ impl<F: Float> PartWorkspace<F> {
         self.weights.clear();
         self.weights.extend(self.samples.iter().map(|s| s.weight));
         let episodes: Vec<&Episode> = self.samples.iter().map(|s| replay.get(s.handle).expect("a sampled episode is in the replay")).collect();
-        self.gather(&episodes, shared.obs_dim, shared.act_dim);
+        self.gather(&episodes, (shared.obs_dim, shared.obs_norm), shared.act_dim);
     }
 
     /// Observations, taken actions and lengths of `episodes` into the padded arrays.
-    fn gather(&mut self, episodes: &[&Episode], obs_dim: usize, act_dim: usize) {
+    fn gather(&mut self, episodes: &[&Episode], observation: (usize, &ObservationNorm), act_dim: usize) {
         self.columns = episodes.len();
-        self.rows = gather_padded(episodes, obs_dim, act_dim, &mut self.observations, &mut self.taken);
+        self.rows = gather_padded(episodes, observation, act_dim, &mut self.observations, &mut self.taken);
         self.steps.clear();
         self.steps.extend(episodes.iter().map(|e| e.len()));
         self.observation_steps.clear();
@@ -816,9 +821,10 @@ impl NormalStream {
 }
 
 /// Episodes as a padded time-major batch (DESIGN.md: a batch is a gather plus padding):
-/// `observations` `[T+1, b, obs]` and `taken` `[T+1, b, act]` (zero past each episode's end),
-/// where `T + 1` (returned) is the longest episode's length plus its final observation.
-pub(crate) fn gather_padded<F: Float>(episodes: &[&Episode], obs_dim: usize, act_dim: usize, observations: &mut Vec<F>, taken: &mut Vec<F>) -> usize {
+/// `observations` `[T+1, b, obs]` (normalised by `norm`) and `taken` `[T+1, b, act]` (zero past
+/// each episode's end), where `T + 1` (returned) is the longest episode's length plus its final
+/// observation.
+pub(crate) fn gather_padded<F: Float>(episodes: &[&Episode], (obs_dim, norm): (usize, &ObservationNorm), act_dim: usize, observations: &mut Vec<F>, taken: &mut Vec<F>) -> usize {
     let b = episodes.len();
     let rows = episodes.iter().map(|e| e.len() + 1).max().unwrap_or(0);
     resize(observations, rows * b * obs_dim);
@@ -826,8 +832,8 @@ pub(crate) fn gather_padded<F: Float>(episodes: &[&Episode], obs_dim: usize, act
     for (j, episode) in episodes.iter().enumerate() {
         for t in 0..=episode.len() {
             let at = (t * b + j) * obs_dim;
-            for (dst, &src) in observations[at..at + obs_dim].iter_mut().zip(episode.observation(t)) {
-                *dst = F::from_f64(src as f64);
+            for (i, (dst, &src)) in observations[at..at + obs_dim].iter_mut().zip(episode.observation(t)).enumerate() {
+                *dst = F::from_f64(norm.element(i, src));
             }
         }
         for t in 0..episode.len() {

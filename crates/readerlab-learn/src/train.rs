@@ -22,13 +22,14 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
 use rand_chacha::ChaCha8Rng;
-use readerlab_scenario::Scenario;
+use readerlab_scenario::{ObservationNormMode, Scenario};
 use readerlab_tasks::seeding::{Purpose, stream};
 use readerlab_tasks::{Task, Trajectory};
 
 use crate::actor::Actor;
 use crate::episode::{Episode, EpisodeParts};
 use crate::learner::Learner;
+use crate::normalize::ObservationNorm;
 use crate::reader::{LearnError, StepStats};
 use crate::replay::{JointReplay, ReplayConfig};
 
@@ -237,7 +238,10 @@ impl Trainer {
         check_demonstrations(task.as_ref(), demos)?;
         let spec = task.spec().clone();
         let mut init = stream(seed, Purpose::NetworkInit);
-        let learner = Learner::new(scenario.learner.clone(), spec.observation.size(), spec.action.size(), &spec.action.low, &spec.action.high, &mut init);
+        let mut learner = Learner::new(scenario.learner.clone(), spec.observation.size(), spec.action.size(), &spec.action.low, &spec.action.high, &mut init);
+        if scenario.learner.observation_norm == ObservationNormMode::Bounds {
+            learner.set_observation_norm(ObservationNorm::from_bounds(&spec.observation.low, &spec.observation.high));
+        }
         let mut replay = JointReplay::new(replay_config(&scenario)).map_err(|e| TrainError::Config(format!("learner: {e}")))?;
         for (index, d) in demos.iter().enumerate() {
             let mut episode = demo_episode(d).map_err(|message| TrainError::BadDemo { index, message })?;
@@ -319,6 +323,7 @@ impl Trainer {
         if epochs == 0 || self.episode > 0 || self.demo_count == 0 {
             return Ok(());
         }
+        self.fit_observation_norm();
         let mut optimizer = self.learner.cloning_optimizer(self.scenario.learner.pretrain_learning_rate);
         let demos: Vec<Episode> = self.replay.demonstrations().map(|(_, e)| e.clone()).collect();
         let mut losses = String::from("epoch,loss\n");
@@ -386,6 +391,7 @@ impl Trainer {
 
         let mut learning = None;
         if self.episode > self.scenario.learner.start_episodes {
+            self.fit_observation_norm();
             let mut sum = StepStats::default();
             let steps = self.scenario.learner.learning_steps;
             for _ in 0..steps {
@@ -428,6 +434,15 @@ impl Trainer {
         };
         observer.on_episode(&row, &trajectory);
         Ok(row)
+    }
+
+    /// `observation_norm = "replay"`: the statistics of the replay when learning first starts
+    /// (behaviour cloning or the first learning step), frozen from then on ([`crate::normalize`]).
+    fn fit_observation_norm(&mut self) {
+        if self.scenario.learner.observation_norm == ObservationNormMode::Replay && self.learner.observation_norm().is_identity() {
+            let norm = ObservationNorm::from_replay(&self.replay, self.task.spec().observation.size());
+            self.learner.set_observation_norm(norm);
+        }
     }
 
     /// Mean return and success rate of `episodes` episodes acting with the policy's mean.

@@ -305,3 +305,75 @@ fn pre_training_writes_its_loss_curve_into_the_run_folder() {
     assert!(rows[19].1 < rows[0].1, "cloning lowers the loss: {text}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn replay_observation_statistics_are_fitted_when_learning_starts_and_survive_a_resume() {
+    let mut scenario = tiny_scenario();
+    scenario.learner.observation_norm = readerlab_scenario::ObservationNormMode::Replay;
+    let demos = demos(&scenario);
+
+    // Nothing is fitted before learning starts.
+    let mut before = scenario.clone();
+    before.train.episodes = scenario.learner.start_episodes;
+    let before_dir = fresh_dir("norm-before");
+    let mut idle = Trainer::create(before.clone(), 11, &before_dir, &demos).unwrap();
+    idle.run(&mut readerlab_learn::train::Silent, &Arc::new(AtomicBool::new(false))).unwrap();
+    assert!(idle.learner.observation_norm().is_identity(), "nothing is fitted before learning starts");
+    // The replay when learning starts: the demonstrations and the first `start_episodes + 1`
+    // episodes, acted before any statistics existed (learning changes no stored observation).
+    let _ = std::fs::remove_dir_all(&before_dir);
+    before.train.episodes += 1;
+    let mut early = Trainer::create(before, 11, &before_dir, &demos).unwrap();
+    early.run(&mut readerlab_learn::train::Silent, &Arc::new(AtomicBool::new(false))).unwrap();
+    assert_eq!(early.replay.num_experience(), scenario.learner.start_episodes as usize + 1);
+    let expected = readerlab_learn::normalize::ObservationNorm::from_replay(&early.replay, 1);
+    assert!(!expected.is_identity());
+    assert_eq!(early.learner.observation_norm(), &expected);
+
+    let straight = fresh_dir("norm-straight");
+    let mut trainer = Trainer::create(scenario.clone(), 11, &straight, &demos).unwrap();
+    trainer.run(&mut readerlab_learn::train::Silent, &Arc::new(AtomicBool::new(false))).unwrap();
+    assert_eq!(trainer.learner.observation_norm(), &expected, "frozen at the first learning step");
+    let names: Vec<String> = checkpoint_bytes(&straight).into_iter().map(|(n, _, _)| n).collect();
+    assert!(names.contains(&"observation_norm.safetensors".to_string()), "{names:?}");
+
+    // Stopped before the statistics exist (episode 1) and after (episode 7): both resume bit for bit.
+    for stop_after in [1, 7] {
+        let dir = fresh_dir(&format!("norm-stop-{stop_after}"));
+        let stop = Arc::new(AtomicBool::new(false));
+        let mut first = Trainer::create(scenario.clone(), 11, &dir, &demos).unwrap();
+        first.run(&mut StopAfter(stop_after, stop.clone()), &stop).unwrap();
+        drop(first);
+        let mut resumed = Trainer::resume(&dir).unwrap();
+        resumed.run(&mut readerlab_learn::train::Silent, &Arc::new(AtomicBool::new(false))).unwrap();
+        assert_eq!(metrics_without_time(&dir), metrics_without_time(&straight), "stopped after episode {stop_after}");
+        assert_eq!(checkpoint_bytes(&dir), checkpoint_bytes(&straight), "stopped after episode {stop_after}");
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    // The normalisation changes what the networks see, so the run differs from the paper's.
+    let plain_dir = fresh_dir("norm-none");
+    let mut plain = Trainer::create(tiny_scenario(), 11, &plain_dir, &demos).unwrap();
+    plain.run(&mut readerlab_learn::train::Silent, &Arc::new(AtomicBool::new(false))).unwrap();
+    assert!(plain.learner.observation_norm().is_identity());
+    let plain_names: Vec<String> = checkpoint_bytes(&plain_dir).into_iter().map(|(n, _, _)| n).collect();
+    assert!(!plain_names.iter().any(|n| n.starts_with("observation_norm")), "the paper's runs keep their checkpoint layout: {plain_names:?}");
+    assert_ne!(metrics_without_time(&plain_dir), metrics_without_time(&straight));
+    for dir in [before_dir, straight, plain_dir] {
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+}
+
+#[test]
+fn bounds_normalisation_maps_the_declared_bounds_onto_plus_minus_one() {
+    let mut scenario = tiny_scenario();
+    scenario.learner.observation_norm = readerlab_scenario::ObservationNormMode::Bounds;
+    let demos = demos(&scenario);
+    let dir = fresh_dir("norm-bounds");
+    let trainer = Trainer::create(scenario, 2, &dir, &demos).unwrap();
+    let norm = trainer.learner.observation_norm();
+    // The car's position bounds [-1.2, 0.6]: middle -0.3, half-width 0.9.
+    assert!((norm.offset()[0] + 0.3).abs() < 1e-6 && (norm.scale()[0] - 0.9).abs() < 1e-6, "{norm:?}");
+    assert!((norm.element(0, 0.6) - 1.0).abs() < 1e-6 && (norm.element(0, -1.2) + 1.0).abs() < 1e-6);
+    let _ = std::fs::remove_dir_all(&dir);
+}

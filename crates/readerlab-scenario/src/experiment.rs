@@ -140,6 +140,9 @@ pub enum Measure {
     MeanReturn,
     /// The highest success % of any `window`-episode stretch (0: never succeeded).
     BestSuccess,
+    /// Evaluation success % (the policy's mean action) over the evaluations in the last `window`
+    /// episodes.
+    FinalEvalSuccess,
 }
 
 impl Measure {
@@ -150,6 +153,7 @@ impl Measure {
             Measure::FinalReturn => "final return",
             Measure::MeanReturn => "mean return over all episodes",
             Measure::BestSuccess => "best windowed success %",
+            Measure::FinalEvalSuccess => "final evaluation success %",
         }
     }
 }

@@ -83,6 +83,20 @@ pub enum MeanBound {
     Tanh,
 }
 
+/// How observations are scaled before they reach the networks (not in the paper; readerlab-learn's
+/// `normalize` module).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ObservationNormMode {
+    /// The task's observations as they are (the paper).
+    None,
+    /// Each element mapped from the task's declared bounds onto [-1, 1].
+    Bounds,
+    /// Each element's mean and standard deviation over the joint replay when learning starts,
+    /// frozen then (and stored in the checkpoint).
+    Replay,
+}
+
 /// `[learner]`: every hyperparameter of Table I, and the options ALGORITHM.md names.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -116,6 +130,8 @@ pub struct LearnerConfig {
     /// The policy-gradient weight of a demonstration step.
     pub demo_weight: DemoWeight,
     pub mean_bound: MeanBound,
+    /// Observation scaling before the networks (`"none"`: the paper).
+    pub observation_norm: ObservationNormMode,
     /// Clip the global gradient norm of each network to this (0: no clipping).
     pub max_grad_norm: f64,
     /// Rewards are multiplied by this before they enter the replay buffer, so targets, TD errors
@@ -167,6 +183,7 @@ impl LearnerConfig {
             trace_ratio: TraceRatio::Plain,
             demo_weight: DemoWeight::Density,
             mean_bound: MeanBound::None,
+            observation_norm: ObservationNormMode::None,
             max_grad_norm: 0.0,
             reward_scale: 1.0,
             priority_exponent: 0.3,

@@ -19,8 +19,8 @@ use std::path::{Path, PathBuf};
 
 pub use error::ScenarioError;
 pub use overrides::Override;
-pub use learn::{Algorithm, DemoSource, DemosConfig, DemoWeight, LearnerConfig, MeanBound, TraceRatio, TrainConfig};
-pub use task::{BALL_NAMES, MountainCarConfig, Placement, SequentialReachConfig, SequentialTouchConfig, TaskConfig};
+pub use learn::{Algorithm, DemoSource, DemosConfig, DemoWeight, LearnerConfig, MeanBound, ObservationNormMode, TraceRatio, TrainConfig};
+pub use task::{ActionMode, BALL_NAMES, MountainCarConfig, TOUCH_LAYOUT_CENTRE, Placement, SequentialReachConfig, SequentialTouchConfig, TaskConfig};
 
 use serde::{Deserialize, Serialize};
 

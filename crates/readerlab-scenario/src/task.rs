@@ -238,6 +238,23 @@ impl SequentialReachConfig {
     }
 }
 
+/// How a SequentialTouch action value sets its servo's goal (the paper says only that "joint
+/// angles are converted to action signals").
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ActionMode {
+    /// The goal moves by `value · max_goal_step` from where it is (exploration noise adds up
+    /// into a random walk of the goals, which the observation does not show).
+    Increment,
+    /// The goal is `value` mapped affinely from [-1, 1] onto the joint's range (noise does not
+    /// accumulate; the goal is wherever the action says).
+    Absolute,
+}
+
+/// The centre layout of the touch task's difficulty axis (`layout_scale = 0`): red and blue to the
+/// left, green to the right, every ball in the middle of the arms' reach.
+pub const TOUCH_LAYOUT_CENTRE: [[f64; 3]; 3] = [[0.16, 0.12, -0.06], [0.18, -0.12, -0.04], [0.15, 0.1, 0.02]];
+
 /// Every constant of SequentialTouch (TASKS.md section 3): the OP2's arms in rapier3d touching a
 /// red, a green and a blue ball in order. Lengths in metres in the torso frame (`body_link`:
 /// x forward, y left, z up), angles in radians, times in seconds.
@@ -270,9 +287,17 @@ pub struct SequentialTouchConfig {
     pub ball_radius: f64,
     /// A hand touches a ball when its collider is at most this far from the ball's surface.
     pub touch_tolerance: f64,
-    /// Random balls are drawn uniformly in the box `ball_region_min..ball_region_max`.
+    /// How an action value sets its servo's goal.
+    pub action_mode: ActionMode,
+    /// Random balls: ball `k` is uniform in the box between its centre `layout_centre[k]` and the
+    /// region `ball_region_min..ball_region_max`, `lerp(layout_centre[k], region, layout_scale)`
+    /// per corner: 0 is the centre layout every episode, 1 the whole region for every ball.
     pub ball_region_min: [f64; 3],
     pub ball_region_max: [f64; 3],
+    pub layout_scale: f64,
+    /// Red, green and blue centres of the difficulty axis; inside the region, apart by at least
+    /// `min_ball_separation`, and reachable.
+    pub layout_centre: [[f64; 3]; 3],
     /// Every pair of ball centres is at least this far apart.
     pub min_ball_separation: f64,
     /// A ball is reachable when the FK helper's inverse kinematics brings a hand tip within this
@@ -297,12 +322,15 @@ impl Default for SequentialTouchConfig {
             servo_damping: 0.2,
             solver_iterations: 2,
             max_goal_step: 0.3,
+            action_mode: ActionMode::Increment,
             initial_angles: [0.0; 6],
             rewards: [0.5, 2.0, 1000.0],
             ball_radius: 0.02,
             touch_tolerance: 1e-4,
             ball_region_min: [0.10, -0.22, -0.14],
             ball_region_max: [0.22, 0.22, 0.08],
+            layout_scale: 1.0,
+            layout_centre: TOUCH_LAYOUT_CENTRE,
             min_ball_separation: 0.07,
             reach_tolerance: 0.005,
             self_collision: true,
@@ -315,6 +343,15 @@ impl SequentialTouchConfig {
     /// The bundled URDF is meant.
     pub fn uses_bundled_urdf(&self) -> bool {
         self.urdf == "bundled"
+    }
+
+    /// The box ball `k` is drawn in: `lerp(layout_centre[k], region, layout_scale)` per corner,
+    /// written so that scale 1 gives the region and scale 0 the centre exactly.
+    pub fn ball_box(&self, k: usize) -> ([f64; 3], [f64; 3]) {
+        let s = self.layout_scale;
+        let c = self.layout_centre[k];
+        let lerp = |corner: [f64; 3]| std::array::from_fn(|i| c[i] * (1.0 - s) + corner[i] * s);
+        (lerp(self.ball_region_min), lerp(self.ball_region_max))
     }
 
     fn validate(&self) -> Result<(), (String, String)> {
@@ -355,6 +392,24 @@ impl SequentialTouchConfig {
             "ball_region_max",
             format!("expected every coordinate >= ball_region_min {:?}, found {:?}", self.ball_region_min, self.ball_region_max),
         )?;
+        check(
+            self.layout_scale.is_finite() && (0.0..=1.0).contains(&self.layout_scale),
+            "layout_scale",
+            format!("expected a number in [0, 1] (0: the centre layout, 1: the whole ball region), found {}", self.layout_scale),
+        )?;
+        check(self.layout_centre.iter().flatten().all(|v| v.is_finite()), "layout_centre", "expected three finite [x, y, z] centres".into())?;
+        // At scale 1 every ball takes the whole region and the centre plays no part (scenarios
+        // written before the axis existed move the region freely).
+        if self.layout_scale < 1.0 && self.targets.is_none() {
+            for (k, c) in self.layout_centre.iter().enumerate() {
+                check(
+                    (0..3).all(|i| self.ball_region_min[i] <= c[i] && c[i] <= self.ball_region_max[i]),
+                    "layout_centre",
+                    format!("the {} centre {c:?} is outside the ball region {:?}..{:?} (layout_scale < 1 draws around it)", BALL_NAMES[k], self.ball_region_min, self.ball_region_max),
+                )?;
+            }
+            check_separation(&self.layout_centre, self.min_ball_separation, "layout_centre")?;
+        }
         check(self.urdf.trim() == self.urdf && !self.urdf.is_empty(), "urdf", format!("expected \"bundled\" or a file path, found {:?}", self.urdf))?;
         check(
             self.min_ball_separation >= 2.0 * self.ball_radius,
@@ -365,16 +420,7 @@ impl SequentialTouchConfig {
             Some(targets) => {
                 check(targets.len() == 3, "targets", format!("expected three [x, y, z] ball centres (red, green, blue), found {}", targets.len()))?;
                 check(targets.iter().flatten().all(|v| v.is_finite()), "targets", "expected finite coordinates".into())?;
-                for i in 0..3 {
-                    for j in i + 1..3 {
-                        let d = distance(targets[i], targets[j]);
-                        check(
-                            d >= self.min_ball_separation,
-                            "targets",
-                            format!("balls {} and {} are {d:.4} m apart, closer than min_ball_separation ({})", BALL_NAMES[i], BALL_NAMES[j], self.min_ball_separation),
-                        )?;
-                    }
-                }
+                check_separation(targets, self.min_ball_separation, "targets")?;
             }
             None => {
                 // Three points in a box can be at most its diagonal apart; ask for at most half of
@@ -389,6 +435,16 @@ impl SequentialTouchConfig {
         }
         Ok(())
     }
+}
+
+fn check_separation(balls: &[[f64; 3]], separation: f64, key: &str) -> Result<(), (String, String)> {
+    for i in 0..balls.len() {
+        for j in i + 1..balls.len() {
+            let d = distance(balls[i], balls[j]);
+            check(d >= separation, key, format!("balls {} and {} are {d:.4} m apart, closer than min_ball_separation ({separation})", BALL_NAMES[i], BALL_NAMES[j]))?;
+        }
+    }
+    Ok(())
 }
 
 /// The balls in the required order.

@@ -148,6 +148,19 @@ pub const TASK_KINDS: &[(&str, &str)] = &[
     ("sequential-touch", "the OP2 humanoid's arms (rapier3d) touching red, green, blue balls in order, 50 steps"),
 ];
 
+/// The scenario keys that change what a task asks of the learner (its difficulty and its action
+/// encoding), with their values; `readerlab tasks` lists them.
+pub fn task_options(kind: &str) -> &'static [&'static str] {
+    match kind {
+        "sequential-reach" => &["task.placement = \"paper\" (targets 3 to 7 from the centre) | \"original\" (centre +- 2 per axis)"],
+        "sequential-touch" => &[
+            "task.layout_scale in [0, 1]: 0 the fixed centre layout (task.layout_centre) every episode, 1 each ball anywhere in task.ball_region_min..max",
+            "task.action_mode = \"increment\" (an action moves the servo goals by +-max_goal_step) | \"absolute\" (an action is the goal, [-1, 1] onto the joint's range)",
+        ],
+        _ => &[],
+    }
+}
+
 /// Why a task could not be built from its configuration.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
 pub enum BuildError {

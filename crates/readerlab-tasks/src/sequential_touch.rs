@@ -10,8 +10,10 @@
 //! # Action (6 values)
 //!
 //! In the joint order `l_sho_pitch, l_sho_roll, l_el, r_sho_pitch, r_sho_roll, r_el`. Each
-//! value is clipped to [-1, 1] and moves that servo's goal by `value · max_goal_step`; the goal
-//! is clipped to the joint's limits. The servos then track their goals (speed-limited setpoint,
+//! value is clipped to [-1, 1]. With `action_mode = "increment"` it moves that servo's goal by
+//! `value · max_goal_step`; with `"absolute"` the goal is `value` mapped affinely from [-1, 1] onto
+//! the joint's range (`lower + (value + 1)/2 · (upper − lower)`). Either way the goal is clipped
+//! to the joint's limits. The servos then track their goals (speed-limited setpoint,
 //! torque-limited implicit PD; see [`readerlab_sim::world`]) for `control_period` seconds of
 //! simulated time in substeps of `substep`.
 //!
@@ -36,8 +38,10 @@
 //! # Placement and randomness
 //!
 //! On reset, with `targets` unset, the balls are drawn in the order red, green, blue from the
-//! `seeding::stream(seed, Purpose::Environment)` generator, each uniform in the box
-//! `ball_region_min..ball_region_max` and redrawn until it is at least `min_ball_separation`
+//! `seeding::stream(seed, Purpose::Environment)` generator, ball `k` uniform in its box
+//! [`SequentialTouchConfig::ball_box`] (the box between `layout_centre[k]` and the region
+//! `ball_region_min..ball_region_max`, at `layout_scale` of the way: 0 is the centre layout, 1
+//! the whole region for every ball) and redrawn until it is at least `min_ball_separation`
 //! from the balls already placed, reachable by at least one hand (the FK helper's inverse
 //! kinematics brings a tip within `reach_tolerance` of the centre, within the joint limits), and
 //! not already touching the arms at the initial pose. With `targets` set, those centres are used
@@ -59,7 +63,7 @@ use std::sync::Arc;
 
 use nalgebra::Vector3;
 use rand::RngExt;
-use readerlab_scenario::{BALL_NAMES, SequentialTouchConfig};
+use readerlab_scenario::{ActionMode, BALL_NAMES, SequentialTouchConfig};
 use readerlab_sim::model::JOINT_NAMES;
 use readerlab_sim::{ArmModel, ArmWorld, Kinematics, ShapeKind, Side, SimConfig, SimError};
 
@@ -85,6 +89,12 @@ pub fn observation_names() -> Vec<String> {
 /// Draws of one ball before the whole layout is redrawn, and redraws before reset gives up.
 const PLACEMENT_ATTEMPTS: usize = 2_000;
 const LAYOUT_RESTARTS: usize = 50;
+
+/// A point uniform in the box `lo..hi` (three draws, one per axis).
+fn draw_in_box(rng: &mut Rng, lo: [f64; 3], hi: [f64; 3]) -> [f64; 3] {
+    let u: [f64; 3] = std::array::from_fn(|_| rng.random::<f64>());
+    std::array::from_fn(|k| lo[k] + u[k] * (hi[k] - lo[k]))
+}
 
 /// A shape in the scene snapshot.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -131,10 +141,10 @@ pub struct TouchScene {
 pub enum TouchError {
     #[error("{0}")]
     Sim(#[from] SimError),
-    #[error("task.targets: the {ball} ball at {position:?} is out of reach: the nearest hand tip gets {error:.4} m from it (task.reach_tolerance is {tolerance})")]
-    Unreachable { ball: &'static str, position: [f64; 3], error: f64, tolerance: f64 },
-    #[error("task.targets: the {ball} ball at {position:?} already touches the {side} arm at the initial pose")]
-    TouchingAtStart { ball: &'static str, position: [f64; 3], side: &'static str },
+    #[error("{key}: the {ball} ball at {position:?} is out of reach: the nearest hand tip gets {error:.4} m from it (task.reach_tolerance is {tolerance})")]
+    Unreachable { key: &'static str, ball: &'static str, position: [f64; 3], error: f64, tolerance: f64 },
+    #[error("{key}: the {ball} ball at {position:?} already touches the {side} arm at the initial pose")]
+    TouchingAtStart { key: &'static str, ball: &'static str, position: [f64; 3], side: &'static str },
     #[error("task.initial_angles: {0}")]
     InitialAngles(String),
     #[error("task.ball_region_min/max: could not place three balls {separation} m apart that a hand can reach in this region after {attempts} draws")]
@@ -221,18 +231,23 @@ impl SequentialTouch {
             touching: [[false; 3]; 2],
             running: false,
         };
-        if let Some(targets) = task.config.targets.clone() {
-            for (k, t) in targets.iter().enumerate() {
+        // A fixed layout must be playable; so must the centre that draws shrink towards.
+        let fixed = match &task.config.targets {
+            Some(targets) => Some(("task.targets", [targets[0], targets[1], targets[2]])),
+            None if task.config.layout_scale < 1.0 => Some(("task.layout_centre", task.config.layout_centre)),
+            None => None,
+        };
+        if let Some((key, balls)) = fixed {
+            for (k, t) in balls.iter().enumerate() {
                 let (error, _) = task.nearest_reach(t);
                 if error > task.config.reach_tolerance {
-                    return Err(TouchError::Unreachable { ball: BALL_NAMES[k], position: *t, error, tolerance: task.config.reach_tolerance });
+                    return Err(TouchError::Unreachable { key, ball: BALL_NAMES[k], position: *t, error, tolerance: task.config.reach_tolerance });
                 }
             }
-            let balls = [targets[0], targets[1], targets[2]];
             task.place(&balls)?;
             for side in Side::BOTH {
                 if let Some(b) = (0..3).find(|&b| task.touching[side.index()][b]) {
-                    return Err(TouchError::TouchingAtStart { ball: BALL_NAMES[b], position: balls[b], side: side.name() });
+                    return Err(TouchError::TouchingAtStart { key, ball: BALL_NAMES[b], position: balls[b], side: side.name() });
                 }
             }
         }
@@ -313,15 +328,15 @@ impl SequentialTouch {
     }
 
     fn draw_layout(&mut self) -> [[f64; 3]; 3] {
-        let (lo, hi) = (self.config.ball_region_min, self.config.ball_region_max);
+        let boxes: [([f64; 3], [f64; 3]); 3] = std::array::from_fn(|k| self.config.ball_box(k));
         let sep2 = self.config.min_ball_separation.powi(2);
         for _ in 0..LAYOUT_RESTARTS {
             let mut balls = [[0.0; 3]; 3];
             let mut placed = 0;
             'ball: while placed < 3 {
+                let (lo, hi) = boxes[placed];
                 for _ in 0..PLACEMENT_ATTEMPTS {
-                    let u: [f64; 3] = std::array::from_fn(|_| self.rng.random::<f64>());
-                    let p: [f64; 3] = std::array::from_fn(|k| lo[k] + u[k] * (hi[k] - lo[k]));
+                    let p = draw_in_box(&mut self.rng, lo, hi);
                     let apart = balls[..placed].iter().all(|o| (0..3).map(|k| (o[k] - p[k]).powi(2)).sum::<f64>() >= sep2);
                     if apart && self.nearest_reach(&p).0 <= self.config.reach_tolerance && !self.touches_start_pose(&p) {
                         balls[placed] = p;
@@ -376,22 +391,62 @@ impl SequentialTouch {
             return Ok(());
         }
         let saved = self.rng.clone();
-        let (lo, hi) = (self.config.ball_region_min, self.config.ball_region_max);
-        let mut ok = 0;
         let tries = 400;
-        for _ in 0..tries {
-            let u: [f64; 3] = std::array::from_fn(|_| self.rng.random::<f64>());
-            let p: [f64; 3] = std::array::from_fn(|k| lo[k] + u[k] * (hi[k] - lo[k]));
-            if self.nearest_reach(&p).0 <= self.config.reach_tolerance && !self.touches_start_pose(&p) {
-                ok += 1;
+        // Each ball's box separately (they are one box, the region, at layout_scale 1).
+        let distinct = if self.config.layout_scale < 1.0 { 3 } else { 1 };
+        let mut result = Ok(());
+        for k in 0..distinct {
+            let (lo, hi) = self.config.ball_box(k);
+            let mut ok = 0;
+            for _ in 0..tries {
+                let p = draw_in_box(&mut self.rng, lo, hi);
+                if self.nearest_reach(&p).0 <= self.config.reach_tolerance && !self.touches_start_pose(&p) {
+                    ok += 1;
+                }
+            }
+            // With under 2% of the box usable, placement would need hundreds of draws per ball.
+            if ok * 50 < tries {
+                result = Err(TouchError::Placement { separation: self.config.min_ball_separation, attempts: tries });
+                break;
             }
         }
         self.rng = saved;
-        // With under 2% of the region usable, placement would need hundreds of draws per ball.
-        if ok * 50 < tries {
-            return Err(TouchError::Placement { separation: self.config.min_ball_separation, attempts: tries });
+        result
+    }
+
+    /// The action that moves the servo goals by `increments` (in units of `max_goal_step`, as the
+    /// increment mode reads them) in the task's `action_mode`: demonstrators plan in increments
+    /// and play the same motion in either mode.
+    pub fn action_from_increments(&self, increments: &[f64; 6]) -> Vec<f32> {
+        match self.config.action_mode {
+            ActionMode::Increment => increments.iter().map(|&v| v as f32).collect(),
+            ActionMode::Absolute => {
+                let goals = self.world.goals();
+                let limits = self.world.model().limits();
+                (0..6)
+                    .map(|i| {
+                        let [lo, hi] = limits[i];
+                        let goal = (goals[i] + self.config.max_goal_step * increments[i].clamp(-1.0, 1.0)).clamp(lo, hi);
+                        (2.0 * (goal - lo) / (hi - lo) - 1.0).clamp(-1.0, 1.0) as f32
+                    })
+                    .collect()
+            }
         }
-        Ok(())
+    }
+
+    /// The servo goals an action asks for (clipped to [-1, 1] first).
+    fn goals_for_action(&self, action: &[f32]) -> [f64; 6] {
+        let goals = self.world.goals();
+        match self.config.action_mode {
+            ActionMode::Increment => std::array::from_fn(|i| goals[i] + self.config.max_goal_step * (action[i] as f64).clamp(-1.0, 1.0)),
+            ActionMode::Absolute => {
+                let limits = self.world.model().limits();
+                std::array::from_fn(|i| {
+                    let [lo, hi] = limits[i];
+                    lo + ((action[i] as f64).clamp(-1.0, 1.0) + 1.0) / 2.0 * (hi - lo)
+                })
+            }
+        }
     }
 
     /// Write the current observation.
@@ -478,9 +533,7 @@ impl Task for SequentialTouch {
     }
 
     fn advance(&mut self, action: &[f32], observation: &mut [f32]) -> StepOutcome {
-        let step = self.config.max_goal_step;
-        let goals = self.world.goals();
-        let next: [f64; 6] = std::array::from_fn(|i| goals[i] + step * (action[i] as f64).clamp(-1.0, 1.0));
+        let next = self.goals_for_action(action);
         self.world.set_goals(&next);
         let mut reward = 0.0;
         for _ in 0..self.world.substeps_per_step() {

@@ -27,13 +27,18 @@ pub fn run(args: Args) -> CommandResult {
                 "action_low": spec.action.low,
                 "action_high": spec.action.high,
                 "time_limit": spec.time_limit,
+                "options": readerlab_tasks::task_options(kind),
             });
             writeln!(out, "{line}").map_err(Failure::output)?;
         } else {
             writeln!(out, "{kind}\n  {summary}").map_err(Failure::output)?;
             writeln!(out, "  observation ({}): {}", spec.observation.size(), spec.observation.names.join(", ")).map_err(Failure::output)?;
             writeln!(out, "  action ({}): {}", spec.action.size(), spec.action.names.join(", ")).map_err(Failure::output)?;
-            writeln!(out, "  time limit: {} steps\n", spec.time_limit).map_err(Failure::output)?;
+            writeln!(out, "  time limit: {} steps", spec.time_limit).map_err(Failure::output)?;
+            for option in readerlab_tasks::task_options(kind) {
+                writeln!(out, "  option: {option}").map_err(Failure::output)?;
+            }
+            writeln!(out).map_err(Failure::output)?;
         }
     }
     Ok(())
