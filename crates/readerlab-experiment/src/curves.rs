@@ -51,6 +51,26 @@ pub fn read_metrics(path: &Path) -> Result<RunMetrics, String> {
     Ok(m)
 }
 
+/// A learned task lost (issue "stability"): the first evaluation at or above `HIGH` and the
+/// first later one at or below `LOW`, as 1-based episodes.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Collapse {
+    pub learned_at: usize,
+    pub lost_at: usize,
+}
+
+impl Collapse {
+    pub const HIGH: f64 = 0.9;
+    pub const LOW: f64 = 0.1;
+
+    /// In a run's per-episode evaluation success (0 to 1, NaN between evaluations).
+    pub fn find(eval_success: &[f64]) -> Option<Collapse> {
+        let learned = eval_success.iter().position(|&v| v >= Self::HIGH)?;
+        let lost = eval_success[learned + 1..].iter().position(|&v| v <= Self::LOW)?;
+        Some(Collapse { learned_at: learned + 1, lost_at: learned + 1 + lost + 1 })
+    }
+}
+
 /// The mean of the last `window` values at every index (fewer at the start), NaNs skipped.
 pub fn moving_mean(values: &[f64], window: usize) -> Vec<f64> {
     (0..values.len())
@@ -104,6 +124,17 @@ pub fn area_per_episode(curve: &[f64]) -> f64 {
 
 #[cfg(test)]
 mod tests {
+
+    #[test]
+    fn a_collapse_is_a_learned_evaluation_followed_by_a_lost_one() {
+        let nan = f64::NAN;
+        let run = [0.0, nan, 0.5, nan, 0.9, nan, 0.6, 0.1, nan, 1.0];
+        assert_eq!(Collapse::find(&run), Some(Collapse { learned_at: 5, lost_at: 8 }));
+        assert_eq!(Collapse::find(&[0.0, 0.95, 0.5, 0.2]), None, "never down to 10%");
+        assert_eq!(Collapse::find(&[0.0, 0.1, 0.8, 0.0]), None, "never up to 90%");
+        assert_eq!(Collapse::find(&[nan; 3]), None);
+    }
+
     use super::*;
 
     #[test]

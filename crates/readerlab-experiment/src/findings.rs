@@ -243,6 +243,7 @@ mod tests {
             final_return: 0.0,
             auc: 0.0,
             wall_time: 0.0,
+            collapses: Vec::new(),
         }
     }
 

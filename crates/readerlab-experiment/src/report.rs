@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 use readerlab_scenario::experiment::{Experiment, Metric};
 
 use crate::findings::{self, RunStats};
-use crate::curves::{Curve, RunMetrics, area_per_episode, first_reaching, mean_and_stderr, moving_mean, read_metrics};
+use crate::curves::{Collapse, Curve, RunMetrics, area_per_episode, first_reaching, mean_and_stderr, moving_mean, read_metrics};
 use crate::plot::{Figure, Line};
 use crate::{Run, Status, status};
 
@@ -38,6 +38,9 @@ pub struct SettingSummary {
     /// Mean success (%) over all episodes (area under the success curve per episode).
     pub auc: f64,
     pub wall_time: f64,
+    /// Runs (finished or not) whose evaluation success fell from at least 90% to at most 10%:
+    /// the seed and where.
+    pub collapses: Vec<(u64, Collapse)>,
 }
 
 /// Read every finished or interrupted run and summarise each setting. The curves take every run
@@ -50,12 +53,16 @@ pub fn summarise(experiment: &Experiment, runs: &[Run]) -> Result<Vec<SettingSum
     for (i, setting) in experiment.settings.iter().enumerate() {
         let mine: Vec<&Run> = runs.iter().filter(|r| r.setting == i).collect();
         let (mut all, mut is_finished): (Vec<RunMetrics>, Vec<bool>) = (Vec::new(), Vec::new());
+        let mut collapses = Vec::new();
         let mut finished = 0;
         for run in &mine {
             let s = status(run, experiment.episodes);
             let path = run.dir.join("metrics.csv");
             if s != Status::New && path.exists() {
                 let m = read_metrics(&path)?;
+                if let Some(c) = Collapse::find(&m.eval_success) {
+                    collapses.push((run.seed, c));
+                }
                 if s == Status::Finished {
                     finished += 1;
                 }
@@ -91,6 +98,7 @@ pub fn summarise(experiment: &Experiment, runs: &[Run]) -> Result<Vec<SettingSum
             final_return: mean(whole.iter().map(|m| last_window(&m.returns)).collect()),
             auc: area_per_episode(&whole_success.mean),
             wall_time: mean(whole.iter().map(|m| m.wall_time).collect()),
+            collapses,
             success,
             returns,
             demo_priority: raw(&|m| &m.demo_priority),
@@ -174,6 +182,16 @@ pub fn write(experiment: &Experiment, summaries: &[SettingSummary], reference: &
     }
     for (label, value) in reference {
         let _ = writeln!(md, "\n{label}: {value:.2}");
+    }
+    let collapsed: Vec<(&str, u64, Collapse)> = summaries.iter().flat_map(|s| s.collapses.iter().map(move |&(seed, c)| (s.label.as_str(), seed, c))).collect();
+    if !collapsed.is_empty() {
+        let _ = writeln!(md, "\n## Collapses\n");
+        let _ = writeln!(md, "Runs whose evaluation success (the policy's mean action) reached {:.0}% and later fell to {:.0}% or less: the task was learned, then lost.\n", 100.0 * Collapse::HIGH, 100.0 * Collapse::LOW);
+        let _ = writeln!(md, "| setting | seed | first evaluation ≥ {:.0}% (episode) | first later evaluation ≤ {:.0}% (episode) |", 100.0 * Collapse::HIGH, 100.0 * Collapse::LOW);
+        let _ = writeln!(md, "|---|---|---|---|");
+        for (label, seed, c) in collapsed {
+            let _ = writeln!(md, "| {label} | {seed} | {} | {} |", c.learned_at, c.lost_at);
+        }
     }
     if !experiment.findings.is_empty() {
         let _ = writeln!(md, "\n## The paper's findings\n");
