@@ -125,6 +125,11 @@ fn tasks_lists_sequential_touch_with_its_observation_names() {
     assert_eq!(names[23], "blue_right_dz");
     assert_eq!(touch["action"].as_array().unwrap().len(), 6);
     assert_eq!(touch["time_limit"], 50);
+    let options: Vec<&str> = touch["options"].as_array().unwrap().iter().map(|v| v.as_str().unwrap()).collect();
+    assert!(options.iter().any(|o| o.starts_with("task.layout_scale")) && options.iter().any(|o| o.starts_with("task.action_mode")), "{options:?}");
+    let text = readerlab(&["tasks"], "");
+    let text = String::from_utf8_lossy(&text.stdout);
+    assert!(text.contains("option: task.layout_scale in [0, 1]") && text.contains("option: task.action_mode = \"increment\""), "{text}");
 }
 
 #[test]
