@@ -5,14 +5,14 @@ use rand::Rng;
 use readerlab_nn::{Adam, AdamConfig, Policy};
 use readerlab_scenario::{Algorithm, LearnerConfig, ObservationNormMode};
 
-/// The checkpoint file of the observation statistics (only when `observation_norm` is not "none").
-const NORM_FILE: &str = "observation_norm.safetensors";
-
 use crate::episode::Episode;
 use crate::normalize::ObservationNorm;
 use crate::rdpgfd::Rdpgfd;
 use crate::reader::{LearnError, MeanMap, Reader, StepStats};
 use crate::replay::JointReplay;
+
+/// The checkpoint file of the observation statistics (only when `observation_norm` is not "none").
+const NORM_FILE: &str = "observation_norm.safetensors";
 
 /// One of the learning algorithms, in f32.
 #[derive(Clone, Debug)]
