@@ -9,7 +9,7 @@ use rand::RngExt;
 use readerlab_scenario::{Placement, SequentialReachConfig};
 use readerlab_tasks::seeding::{self, Purpose};
 use readerlab_tasks::sequential_reach::SequentialReach;
-use readerlab_tasks::{ActionError, Task, TaskConfig};
+use readerlab_tasks::{StepError, Task, TaskConfig};
 
 // ---------------------------------------------------------------------------------------------
 // Allocation counting (per thread, so that tests running beside each other do not interfere).
@@ -385,7 +385,7 @@ fn rewards_are_divided_by_one_plus_distance() {
     assert_eq!(task.stage(), 3);
     assert_eq!(task.next_target(), None);
     assert!(task.episode_over());
-    assert_eq!(task.step(&[0.0, 0.0]), Err(ActionError::EpisodeOver));
+    assert_eq!(task.step(&[0.0, 0.0]), Err(StepError::EpisodeOver));
 }
 
 #[test]
@@ -483,7 +483,7 @@ fn truncation_at_the_time_limit() {
     let s = step(&mut task, [0.0, 0.0]);
     assert!(s.truncated && !s.terminated && !s.info.success);
     assert!(task.episode_over());
-    assert_eq!(task.step(&[0.0, 0.0]), Err(ActionError::EpisodeOver));
+    assert_eq!(task.step(&[0.0, 0.0]), Err(StepError::EpisodeOver));
 
     // A configured limit.
     let mut task = task_with(|c| c.time_limit = 3);
@@ -514,7 +514,7 @@ fn success_on_the_last_step_sets_both_flags() {
 fn stepping_before_reset_is_refused() {
     let mut task = default_task();
     assert!(task.episode_over());
-    assert_eq!(task.step(&[0.0, 0.0]), Err(ActionError::EpisodeOver));
+    assert_eq!(task.step(&[0.0, 0.0]), Err(StepError::EpisodeOver));
     task.reset(Some(0));
     assert!(!task.episode_over());
     assert!(task.step(&[0.0, 0.0]).is_ok());
@@ -833,18 +833,18 @@ fn wrong_length_and_non_finite_actions_leave_the_state_unchanged() {
     step(&mut task, [0.3, 0.7]);
     let before = (task.position(), task.heading(), task.stage(), task.elapsed(), task.observation(), task.extras());
     let mut buffer = [123.0f32; 12];
-    let refused: [(&[f32], ActionError); 6] = [
-        (&[1.0], ActionError::WrongLength { task: "sequential-reach", expected: 2, got: 1 }),
-        (&[1.0, 0.0, 0.0], ActionError::WrongLength { task: "sequential-reach", expected: 2, got: 3 }),
-        (&[], ActionError::WrongLength { task: "sequential-reach", expected: 2, got: 0 }),
-        (&[f32::NAN, 0.0], ActionError::NotFinite { index: 0, value: f32::NAN }),
-        (&[0.0, f32::INFINITY], ActionError::NotFinite { index: 1, value: f32::INFINITY }),
-        (&[f32::NEG_INFINITY, 1.0], ActionError::NotFinite { index: 0, value: f32::NEG_INFINITY }),
+    let refused: [(&[f32], StepError); 6] = [
+        (&[1.0], StepError::WrongLength { task: "sequential-reach", expected: 2, got: 1 }),
+        (&[1.0, 0.0, 0.0], StepError::WrongLength { task: "sequential-reach", expected: 2, got: 3 }),
+        (&[], StepError::WrongLength { task: "sequential-reach", expected: 2, got: 0 }),
+        (&[f32::NAN, 0.0], StepError::NotFinite { index: 0, value: f32::NAN }),
+        (&[0.0, f32::INFINITY], StepError::NotFinite { index: 1, value: f32::INFINITY }),
+        (&[f32::NEG_INFINITY, 1.0], StepError::NotFinite { index: 0, value: f32::NEG_INFINITY }),
     ];
     for (action, expected) in refused {
         let err = task.step_into(action, &mut buffer).unwrap_err();
         match (&err, &expected) {
-            (ActionError::NotFinite { index: a, .. }, ActionError::NotFinite { index: b, .. }) => assert_eq!(a, b),
+            (StepError::NotFinite { index: a, .. }, StepError::NotFinite { index: b, .. }) => assert_eq!(a, b),
             _ => assert_eq!(err, expected),
         }
         assert_eq!(buffer, [123.0f32; 12], "the buffer was written");

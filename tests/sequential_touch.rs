@@ -567,6 +567,16 @@ fn bad_input_is_reported_with_what_and_where() {
     let region = build_error("[task]\nkind = \"sequential-touch\"\nball_region_min = [0.5, 0.5, 0.5]\nball_region_max = [0.6, 0.6, 0.6]\nmin_ball_separation = 0.04\n", &dir);
     assert!(region.contains("task.ball_region"), "{region}");
 
+    // A separation that passes the scenario's check (under half the region's diagonal) but that
+    // no three reachable balls have: refused at build, fast (this panicked at reset, and a tall
+    // region with separation 1.0 spun 12.7 s first).
+    let started = std::time::Instant::now();
+    let apart = build_error("[task]\nkind = \"sequential-touch\"\nmin_ball_separation = 0.25\n", &dir);
+    assert!(apart.contains("task.min_ball_separation") && apart.contains("0.25"), "{apart}");
+    let tall = build_error("[task]\nkind = \"sequential-touch\"\nball_region_min = [0.1, -0.22, -1.0]\nball_region_max = [0.22, 0.22, 1.0]\nmin_ball_separation = 1.0\n", &dir);
+    assert!(tall.contains("task.min_ball_separation"), "{tall}");
+    assert!(started.elapsed().as_secs_f64() < 10.0, "the checks took {:?}", started.elapsed());
+
     // A valid URDF path relative to the scenario's folder is accepted.
     std::fs::write(dir.join("copy.urdf"), readerlab_sim::model::BUNDLED_URDF).unwrap();
     let file = dir.join("ok.toml");

@@ -21,7 +21,7 @@ use pyo3::prelude::*;
 use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyList, PyString, PyTuple};
 use pyo3::intern;
 use readerlab_scenario::{Override, Scenario, ScenarioError};
-use readerlab_tasks::{ActionError, StepInfo, Task, TaskConfig, TaskSpec, validate_action};
+use readerlab_tasks::{StepError, StepInfo, Task, TaskConfig, TaskSpec, validate_action};
 
 // ---------------------------------------------------------------------------------------------
 // Configuration
@@ -171,7 +171,7 @@ fn action_array<'py>(value: &Bound<'py, PyAny>, spec: &TaskSpec) -> PyResult<Bou
 }
 
 /// Step `task` with the values of a contiguous float32 array.
-fn step_with(task: &mut dyn Task, action: &Bound<'_, PyArray1<f32>>, observation: &mut [f32]) -> Result<readerlab_tasks::StepOutcome, ActionError> {
+fn step_with(task: &mut dyn Task, action: &Bound<'_, PyArray1<f32>>, observation: &mut [f32]) -> Result<readerlab_tasks::StepOutcome, StepError> {
     // SAFETY: the array is contiguous (checked by `action_array`), and the slice lives only for
     // this call, during which the GIL is held and no Python code runs, so nothing can write to
     // the array meanwhile. Reading it directly skips rust-numpy's dynamic borrow tracking, the
@@ -180,9 +180,9 @@ fn step_with(task: &mut dyn Task, action: &Bound<'_, PyArray1<f32>>, observation
     task.step_into(values, observation)
 }
 
-fn action_error(e: ActionError) -> PyErr {
+fn action_error(e: StepError) -> PyErr {
     match e {
-        ActionError::EpisodeOver => PyRuntimeError::new_err(e.to_string()),
+        StepError::EpisodeOver | StepError::Diverged { .. } => PyRuntimeError::new_err(e.to_string()),
         _ => PyValueError::new_err(e.to_string()),
     }
 }
@@ -363,7 +363,15 @@ impl Batch {
                 self.autoreset[i] = false;
             } else {
                 // Checked above: a well-formed action for a running episode.
-                let outcome = task.advance(&actions[i * a..(i + 1) * a], observation);
+                // A diverged simulation ends that task's episode (the next step resets it); the
+                // error names the env.
+                let outcome = match task.advance(&actions[i * a..(i + 1) * a], observation) {
+                    Ok(outcome) => outcome,
+                    Err(e) => {
+                        self.autoreset[i] = true;
+                        return Err(PyRuntimeError::new_err(format!("env {i}: {e}")));
+                    }
+                };
                 out.rewards[i] = outcome.reward;
                 out.terminated[i] = outcome.terminated;
                 out.truncated[i] = outcome.truncated;

@@ -468,7 +468,8 @@ impl Dataset {
         }
         let episodes_path = dir.join("meta/episodes.jsonl");
         let text = std::fs::read_to_string(&episodes_path).map_err(|e| error(&episodes_path, format!("cannot read: {e}")))?;
-        let mut episodes = Vec::with_capacity(info.total_episodes);
+        // `total_episodes` is a claim about the file, checked below: never an allocation size.
+        let mut episodes = Vec::new();
         // Lines beyond `total_episodes` belong to an episode whose commit was interrupted.
         for (number, line) in text.lines().enumerate().take(info.total_episodes) {
             let meta: EpisodeMeta = serde_json::from_str(line).map_err(|e| error(&episodes_path, format!("line {}: {e}", number + 1)))?;
@@ -480,10 +481,11 @@ impl Dataset {
         if episodes.len() != info.total_episodes {
             return Err(error(&episodes_path, format!("has {} episodes, but meta/info.json counts {}", episodes.len(), info.total_episodes)));
         }
-        let frames: usize = episodes.iter().map(|e| e.length).sum();
-        if frames != info.total_frames {
+        let frames = episodes.iter().try_fold(0usize, |sum, e| sum.checked_add(e.length));
+        let Some(frames) = frames.filter(|&f| f == info.total_frames) else {
+            let frames = frames.map_or("more than can be counted".to_string(), |f| f.to_string());
             return Err(error(&info_path, format!("total_frames is {}, but the episodes have {frames} steps", info.total_frames)));
-        }
+        };
         Ok(Dataset { dir: dir.to_path_buf(), info, episodes })
     }
 
@@ -618,9 +620,22 @@ fn decode_episode(path: &Path, meta: &EpisodeMeta, obs: usize, act: usize) -> Re
     if let Some(t) = (0..l - 1).find(|&t| c.next_obs[t * obs..(t + 1) * obs] != c.obs[(t + 1) * obs..(t + 2) * obs]) {
         return Err(format!("row {t}: next.observation.state differs from row {}'s observation.state", t + 1));
     }
+    // meta/episodes.jsonl's summary must be the data's (an edited line would misreport a set).
+    let total: f64 = c.rewards.iter().sum();
+    if (total - meta.episode_return).abs() > 1e-9 * total.abs().max(1.0) || !meta.episode_return.is_finite() {
+        return Err(format!("the rewards sum to {total}, but meta/episodes.jsonl says the episode returned {}", meta.episode_return));
+    }
+    let truncated = c.truncated[l - 1];
+    if meta.truncated != truncated || !(truncated || meta.terminated) {
+        return Err(format!(
+            "the last row says {}, but meta/episodes.jsonl says terminated = {} and truncated = {}",
+            if truncated { "truncated" } else { "terminated" },
+            meta.terminated,
+            meta.truncated
+        ));
+    }
     let mut observations = c.obs;
     observations.extend_from_slice(&c.next_obs[(l - 1) * obs..]);
-    let truncated = c.truncated[l - 1];
     Ok(Trajectory {
         observation_size: obs,
         action_size: act,

@@ -47,7 +47,7 @@ pub enum DemoError {
     #[error("there is no {which} demonstrator for task `{kind}` yet")]
     NoDemonstrator { which: &'static str, kind: &'static str },
     #[error("the demonstrator produced an action the task refused: {0}")]
-    BadAction(#[from] readerlab_tasks::ActionError),
+    BadAction(#[from] readerlab_tasks::StepError),
     #[error("{0}")]
     Task(#[from] readerlab_tasks::BuildError),
     #[error(transparent)]

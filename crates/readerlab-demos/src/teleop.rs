@@ -55,7 +55,7 @@ pub enum TeleopError {
     #[error("input device: {0}")]
     Device(String),
     #[error("{0}")]
-    Task(#[from] readerlab_tasks::ActionError),
+    Task(#[from] readerlab_tasks::StepError),
     #[error("{0}")]
     Save(String),
 }

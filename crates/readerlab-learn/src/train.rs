@@ -287,7 +287,8 @@ impl Trainer {
         let mut init = stream(checkpoint.state.seed, Purpose::NetworkInit);
         let mut learner = Learner::new(scenario.learner.clone(), spec.observation.size(), spec.action.size(), &spec.action.low, &spec.action.high, &mut init);
         checkpoint.restore(&mut learner).map_err(resume_error)?;
-        let replay = JointReplay::from_bytes(&checkpoint.replay).map_err(|e| resume_error(format!("replay: {e}")))?;
+        let replay = JointReplay::from_bytes(&checkpoint.replay).map_err(|e| resume_error(format!("checkpoint/replay.bin: {e}")))?;
+        check_resumed_replay(&replay, &spec, &scenario, &checkpoint.state).map_err(|e| resume_error(format!("checkpoint/replay.bin: {e}")))?;
         let state = checkpoint.state;
         truncate_metrics(&dir.join("metrics.csv"), state.rows).map_err(resume_error)?;
         let actor = Actor::new(learner.behaviour());
@@ -472,6 +473,34 @@ impl Trainer {
         };
         crate::checkpoint::Checkpoint::write(&self.dir, &state, &self.learner, &self.replay).map_err(|e| io_error(&self.dir.join("checkpoint"), e))
     }
+}
+
+/// A replay read from a checkpoint must be the run's: episodes of the task's sizes, the
+/// learner's replay settings, the run's demonstrations and no more experience episodes than the
+/// run has played (a file copied from another run decodes fine and would train on).
+fn check_resumed_replay(replay: &JointReplay, spec: &readerlab_tasks::TaskSpec, scenario: &Scenario, state: &crate::checkpoint::State) -> Result<(), String> {
+    let (obs, act) = (spec.observation.size(), spec.action.size());
+    if let Some((_, e, _)) = replay.iter().find(|(_, e, _)| e.obs_dim() != obs || e.act_dim() != act) {
+        return Err(format!(
+            "holds episodes of {} observation and {} action values, but the run's task ({}) has {obs} and {act}: it belongs to another run",
+            e.obs_dim(),
+            e.act_dim(),
+            spec.name
+        ));
+    }
+    if let Some((_, e, _)) = replay.iter().find(|(_, e, _)| e.len() > spec.time_limit as usize) {
+        return Err(format!("holds an episode of {} steps, longer than the task's time limit ({}): it belongs to another run", e.len(), spec.time_limit));
+    }
+    if *replay.config() != replay_config(scenario) {
+        return Err(format!("was written with other replay settings ({:?}) than the run's scenario.toml ({:?})", replay.config(), replay_config(scenario)));
+    }
+    if replay.num_demonstrations() != state.demonstrations {
+        return Err(format!("holds {} demonstrations, but state.json says the run has {}", replay.num_demonstrations(), state.demonstrations));
+    }
+    if replay.num_experience() as u64 > u64::from(state.episode) {
+        return Err(format!("holds {} experience episodes, but state.json says the run has played {}", replay.num_experience(), state.episode));
+    }
+    Ok(())
 }
 
 fn replay_config(scenario: &Scenario) -> ReplayConfig {

@@ -171,6 +171,49 @@ fn copy_dir(from: &Path, to: &Path) {
     }
 }
 
+/// A checkpoint's replay from another run (another task's sizes, or the right sizes with other
+/// counts) decodes fine; resuming must refuse it, naming the file, instead of training on it.
+#[test]
+fn a_replay_of_another_run_is_refused_on_resume() {
+    use readerlab_learn::{Episode, EpisodeParts, JointReplay};
+    let scenario = tiny_scenario();
+    let demos = demos(&scenario);
+    let dir = fresh_dir("foreign-replay");
+    let stop = Arc::new(AtomicBool::new(false));
+    let mut first = Trainer::create(scenario, 3, &dir, &demos).unwrap();
+    first.run(&mut StopAfter(6, stop.clone()), &stop).unwrap();
+    drop(first);
+    let path = dir.join("checkpoint/replay.bin");
+    let own = JointReplay::from_bytes(&std::fs::read(&path).unwrap()).unwrap();
+    let foreign = |obs_dim: usize, act_dim: usize, count: usize| {
+        let mut replay = JointReplay::new(*own.config()).unwrap();
+        for _ in 0..count {
+            let parts = EpisodeParts {
+                obs_dim,
+                act_dim,
+                observations: vec![0.5; 11 * obs_dim],
+                actions: vec![0.1; 10 * act_dim],
+                rewards: vec![0.0; 10],
+                behaviour_log_probs: None,
+                terminated: false,
+                truncated: true,
+                is_demo: true,
+            };
+            replay.push(Episode::new(parts).unwrap()).unwrap();
+        }
+        replay.to_bytes()
+    };
+    // SequentialReach's sizes (12 observations, 2 actions).
+    std::fs::write(&path, foreign(12, 2, 2)).unwrap();
+    let message = Trainer::resume(&dir).err().expect("a replay of another task was accepted").to_string();
+    assert!(message.contains("checkpoint/replay.bin") && message.contains("12 observation") && message.contains("another run"), "{message}");
+    // The right sizes, the wrong number of demonstrations.
+    std::fs::write(&path, foreign(1, 1, 5)).unwrap();
+    let message = Trainer::resume(&dir).err().expect("a replay with other counts was accepted").to_string();
+    assert!(message.contains("checkpoint/replay.bin") && message.contains("5 demonstrations"), "{message}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 #[test]
 fn demonstrations_of_another_size_are_refused_with_both_sizes() {
     let scenario = tiny_scenario();

@@ -79,6 +79,8 @@ impl MountainCarConfig {
         ];
         for (key, value) in finite {
             check(value.is_finite(), key, format!("expected a finite number, found {value}"))?;
+            // The car's state is float32 (as Gymnasium's): constants past this make it overflow.
+            check_magnitude(value, LARGEST_CONSTANT, key)?;
         }
         check(self.min_position < self.max_position, "max_position", format!("expected more than min_position ({})", self.min_position))?;
         check(
@@ -90,7 +92,8 @@ impl MountainCarConfig {
         check(self.min_action < self.max_action, "max_action", format!("expected more than min_action ({})", self.min_action))?;
         check(self.time_limit >= 1, "time_limit", "expected at least 1 step".into())?;
         check(self.action_cost >= 0.0, "action_cost", format!("expected a cost >= 0, found {}", self.action_cost))?;
-        check(self.control_period.is_finite() && self.control_period > 0.0, "control_period", format!("expected seconds > 0, found {}", self.control_period))
+        check(self.control_period.is_finite() && self.control_period > 0.0, "control_period", format!("expected seconds > 0, found {}", self.control_period))?;
+        check_magnitude(self.control_period, LONGEST_CONTROL_PERIOD, "control_period")
     }
 }
 
@@ -197,11 +200,20 @@ impl SequentialReachConfig {
             ("control_period", self.control_period),
         ] {
             check(value.is_finite() && value > 0.0, key, format!("expected a positive number, found {value}"))?;
+            check_magnitude(value, LARGEST_CONSTANT, key)?;
         }
-        for (key, value) in [("wall_penalty", self.wall_penalty), ("min_target_separation", self.min_target_separation), ("target_min_radius", self.target_min_radius)] {
+        check_magnitude(self.control_period, LONGEST_CONTROL_PERIOD, "control_period")?;
+        for (key, value) in [
+            ("wall_penalty", self.wall_penalty),
+            ("min_target_separation", self.min_target_separation),
+            ("target_min_radius", self.target_min_radius),
+            ("target_max_radius", self.target_max_radius),
+            ("target_half_width", self.target_half_width),
+        ] {
             check(value.is_finite() && value >= 0.0, key, format!("expected a number >= 0, found {value}"))?;
+            check_magnitude(value, LARGEST_CONSTANT, key)?;
         }
-        check(self.rewards.iter().all(|r| r.is_finite()), "rewards", "expected three finite numbers".into())?;
+        check_rewards(&self.rewards)?;
         let half = self.field_size / 2.0;
         match self.placement {
             Placement::Paper => {
@@ -375,6 +387,21 @@ impl SequentialTouchConfig {
             check(value.is_finite() && value >= 0.0, key, format!("expected a number >= 0, found {value}"))?;
         }
         check(self.servo_stiffness > 0.0, "servo_stiffness", "expected a positive gain".into())?;
+        // rapier integrates in single precision: past these the arm's state overflows (or the
+        // servo's implicit spring no longer damps) within a few substeps.
+        for (key, value, largest) in [
+            ("gravity", self.gravity, 1_000.0),
+            ("servo_stiffness", self.servo_stiffness, 10_000.0),
+            ("servo_damping", self.servo_damping, 1_000.0),
+            ("max_goal_step", self.max_goal_step, 2.0 * std::f64::consts::PI),
+            ("ball_radius", self.ball_radius, 0.1),
+            ("touch_tolerance", self.touch_tolerance, 0.1),
+            ("reach_tolerance", self.reach_tolerance, 0.1),
+            ("control_period", self.control_period, LONGEST_CONTROL_PERIOD),
+        ] {
+            check_magnitude(value, largest, key)?;
+        }
+        check(self.substep >= 1e-5, "substep", format!("expected at least 1e-5 s (rapier in single precision), found {}", self.substep))?;
         check(self.substep <= self.control_period, "substep", format!("expected at most control_period ({})", self.control_period))?;
         let ratio = self.control_period / self.substep;
         check(
@@ -382,11 +409,17 @@ impl SequentialTouchConfig {
             "substep",
             format!("control_period ({}) must be a whole number of substeps; {} substeps of {} do not fit", self.control_period, ratio, self.substep),
         )?;
-        check(ratio.round() <= 100_000.0, "substep", format!("expected at most 100000 substeps per control step, found {}", ratio.round()))?;
+        check(ratio.round() <= 10_000.0, "substep", format!("expected at most 10000 substeps per control step, found {}", ratio.round()))?;
         check((1..=100).contains(&self.solver_iterations), "solver_iterations", format!("expected 1 to 100, found {}", self.solver_iterations))?;
         check(self.initial_angles.iter().all(|v| v.is_finite()), "initial_angles", "expected six finite angles".into())?;
-        check(self.rewards.iter().all(|r| r.is_finite()), "rewards", "expected three finite numbers".into())?;
-        check(self.ball_region_min.iter().chain(&self.ball_region_max).all(|v| v.is_finite()), "ball_region_min", "expected finite coordinates".into())?;
+        check_rewards(&self.rewards)?;
+        for (key, points) in [("ball_region_min", &[self.ball_region_min][..]), ("ball_region_max", &[self.ball_region_max]), ("layout_centre", &self.layout_centre)] {
+            check(
+                points.iter().flatten().all(|v| v.is_finite() && v.abs() <= LARGEST_COORDINATE),
+                key,
+                format!("expected finite coordinates within {LARGEST_COORDINATE} m of the torso, found {points:?}"),
+            )?;
+        }
         check(
             (0..3).all(|k| self.ball_region_min[k] <= self.ball_region_max[k]),
             "ball_region_max",
@@ -397,7 +430,6 @@ impl SequentialTouchConfig {
             "layout_scale",
             format!("expected a number in [0, 1] (0: the centre layout, 1: the whole ball region), found {}", self.layout_scale),
         )?;
-        check(self.layout_centre.iter().flatten().all(|v| v.is_finite()), "layout_centre", "expected three finite [x, y, z] centres".into())?;
         // At scale 1 every ball takes the whole region and the centre plays no part (scenarios
         // written before the axis existed move the region freely).
         if self.layout_scale < 1.0 && self.targets.is_none() {
@@ -419,7 +451,11 @@ impl SequentialTouchConfig {
         match &self.targets {
             Some(targets) => {
                 check(targets.len() == 3, "targets", format!("expected three [x, y, z] ball centres (red, green, blue), found {}", targets.len()))?;
-                check(targets.iter().flatten().all(|v| v.is_finite()), "targets", "expected finite coordinates".into())?;
+                check(
+                    targets.iter().flatten().all(|v| v.is_finite() && v.abs() <= LARGEST_COORDINATE),
+                    "targets",
+                    format!("expected finite coordinates within {LARGEST_COORDINATE} m of the torso"),
+                )?;
                 check_separation(targets, self.min_ball_separation, "targets")?;
             }
             None => {
@@ -530,6 +566,29 @@ impl TaskConfig {
         }
         table
     }
+}
+
+/// The largest magnitude of a 2-D task's constants: the mountain car's state is float32, and
+/// products of two constants this size stay far inside its range.
+pub const LARGEST_CONSTANT: f64 = 1e6;
+/// The largest magnitude of a reward: sums over any episode stay finite.
+pub const LARGEST_REWARD: f64 = 1e9;
+/// The longest control period (seconds per step for a human driver).
+pub const LONGEST_CONTROL_PERIOD: f64 = 60.0;
+/// SequentialTouch's balls are placed within this many metres of the torso in each axis
+/// (the arms reach about 0.25 m).
+pub const LARGEST_COORDINATE: f64 = 1.0;
+
+fn check_magnitude(value: f64, largest: f64, key: &str) -> Result<(), (String, String)> {
+    check(value.abs() <= largest, key, format!("expected a magnitude of at most {largest}, found {value}"))
+}
+
+fn check_rewards(rewards: &[f64; 3]) -> Result<(), (String, String)> {
+    check(
+        rewards.iter().all(|r| r.is_finite() && r.abs() <= LARGEST_REWARD),
+        "rewards",
+        format!("expected three finite numbers of magnitude at most {LARGEST_REWARD}, found {rewards:?}"),
+    )
 }
 
 fn check(ok: bool, key: &str, message: String) -> Result<(), (String, String)> {

@@ -121,6 +121,31 @@ fn out_of_range_values_are_refused() {
     assert!(message.contains("at most"), "{message}");
 }
 
+/// Physical constants beyond what the simulation can integrate in single precision are refused
+/// by validation (gravity 1e39 panicked inside rapier, 1e38 gave null observations and a
+/// "success").
+#[test]
+fn physical_constants_are_bounded() {
+    for (kind, key, value) in [
+        ("sequential-touch", "gravity", "1e39"),
+        ("sequential-touch", "gravity", "1e38"),
+        ("sequential-touch", "gravity", "1e30"),
+        ("sequential-touch", "servo_stiffness", "1e9"),
+        ("sequential-touch", "substep", "1e-7"),
+        ("sequential-touch", "ball_region_max", "[1e20, 0.2, 0.1]"),
+        ("sequential-touch", "rewards", "[1.0, 1e300, 1e308]"),
+        ("po-mountain-car-continuous", "gravity", "1e39"),
+        ("po-mountain-car-continuous", "max_speed", "1e300"),
+        ("sequential-reach", "field_size", "1e300"),
+    ] {
+        let (got, message) = key_error(&format!("[task]\nkind = \"{kind}\"\n{key} = {value}\n"));
+        assert_eq!(got, format!("task.{key}"), "{kind} {key} = {value}: {message}");
+        assert!(message.contains("at most") || message.contains("within") || message.contains("at least"), "{message}");
+    }
+    // The defaults and ordinary variations still validate.
+    parse("[task]\nkind = \"sequential-touch\"\ngravity = 0.0\nservo_stiffness = 100.0\n").unwrap();
+}
+
 #[test]
 fn syntax_errors_name_the_file() {
     match parse("[task\nkind = 1") {

@@ -60,15 +60,27 @@ pub struct Step {
     pub info: StepInfo,
 }
 
-/// Why an action was refused. The task's state is unchanged when a step fails.
+/// Why a step failed. An action that is refused (the first three) changes nothing; a
+/// [`StepError::Diverged`] simulation ends the episode (stepping again asks for a reset).
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
-pub enum ActionError {
+pub enum StepError {
     #[error("action has {got} values, but {task} takes {expected}")]
     WrongLength { task: &'static str, expected: usize, got: usize },
     #[error("action element {index} ({value}) is not a finite number")]
     NotFinite { index: usize, value: f32 },
     #[error("the episode is over (terminated or truncated): call reset before stepping again")]
     EpisodeOver,
+    #[error(
+        "{task}: the simulation diverged at step {step} of the episode ({what} is not a finite number); the scenario's physical constants are beyond what the simulation can integrate: make them smaller"
+    )]
+    Diverged { task: &'static str, step: u32, what: &'static str },
+}
+
+/// [`StepError::Diverged`] unless every value is finite: the check each task makes on its state
+/// after a step, so that a simulation that has blown up stops there instead of returning
+/// infinities (or panicking inside the physics engine on the next step).
+pub fn check_finite(task: &'static str, step: u32, what: &'static str, values: &[f64]) -> Result<(), StepError> {
+    if values.iter().all(|v| v.is_finite()) { Ok(()) } else { Err(StepError::Diverged { task, step, what }) }
 }
 
 /// A reinforcement-learning task with Gymnasium semantics.
@@ -85,8 +97,9 @@ pub trait Task: Send {
     fn reset_into(&mut self, seed: Option<u64>, observation: &mut [f32]);
 
     /// Apply an action that has already been checked for length and finiteness, while the
-    /// episode is running. Writes the next observation.
-    fn advance(&mut self, action: &[f32], observation: &mut [f32]) -> StepOutcome;
+    /// episode is running. Writes the next observation. Fails only with
+    /// [`StepError::Diverged`] (see [`check_finite`]), after which the episode is over.
+    fn advance(&mut self, action: &[f32], observation: &mut [f32]) -> Result<StepOutcome, StepError>;
 
     /// Whether the current episode has ended (or none was started); stepping then is an error.
     fn episode_over(&self) -> bool;
@@ -99,13 +112,13 @@ pub trait Task: Send {
     /// The concrete task, for code that needs the full state (scripted demonstrators, viewers).
     fn as_any(&self) -> &dyn Any;
 
-    /// Validate an action and step. On error nothing changes.
-    fn step_into(&mut self, action: &[f32], observation: &mut [f32]) -> Result<StepOutcome, ActionError> {
+    /// Validate an action and step. A refused action changes nothing.
+    fn step_into(&mut self, action: &[f32], observation: &mut [f32]) -> Result<StepOutcome, StepError> {
         validate_action(self.spec(), action)?;
         if self.episode_over() {
-            return Err(ActionError::EpisodeOver);
+            return Err(StepError::EpisodeOver);
         }
-        Ok(self.advance(action, observation))
+        self.advance(action, observation)
     }
 
     /// [`Task::reset_into`], returning a fresh observation vector.
@@ -116,7 +129,7 @@ pub trait Task: Send {
     }
 
     /// [`Task::step_into`], returning a fresh observation vector.
-    fn step(&mut self, action: &[f32]) -> Result<Step, ActionError> {
+    fn step(&mut self, action: &[f32]) -> Result<Step, StepError> {
         let mut observation = vec![0.0; self.spec().observation.size()];
         let outcome = self.step_into(action, &mut observation)?;
         Ok(Step {
@@ -130,12 +143,12 @@ pub trait Task: Send {
 }
 
 /// Check an action's length and that every element is finite.
-pub fn validate_action(spec: &TaskSpec, action: &[f32]) -> Result<(), ActionError> {
+pub fn validate_action(spec: &TaskSpec, action: &[f32]) -> Result<(), StepError> {
     if action.len() != spec.action.size() {
-        return Err(ActionError::WrongLength { task: spec.name, expected: spec.action.size(), got: action.len() });
+        return Err(StepError::WrongLength { task: spec.name, expected: spec.action.size(), got: action.len() });
     }
     if let Some((index, &value)) = action.iter().enumerate().find(|(_, v)| !v.is_finite()) {
-        return Err(ActionError::NotFinite { index, value });
+        return Err(StepError::NotFinite { index, value });
     }
     Ok(())
 }

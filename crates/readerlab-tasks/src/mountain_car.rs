@@ -46,7 +46,7 @@ use rand::RngExt;
 use readerlab_scenario::MountainCarConfig;
 
 use crate::seeding::{self, Purpose, Rng};
-use crate::{BoxSpec, StepInfo, StepOutcome, Task, TaskSpec};
+use crate::{BoxSpec, StepError, StepInfo, StepOutcome, Task, TaskSpec, check_finite};
 
 /// What the car reports.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -408,7 +408,7 @@ impl Task for MountainCar {
     }
 
     #[inline]
-    fn advance(&mut self, action: &[f32], observation: &mut [f32]) -> StepOutcome {
+    fn advance(&mut self, action: &[f32], observation: &mut [f32]) -> Result<StepOutcome, StepError> {
         let a = action[0];
         let force = self.force(a);
         let (x, v, terminated) = if self.fresh { self.step_double(force) } else { self.step_float32(force) };
@@ -423,7 +423,11 @@ impl Task for MountainCar {
         self.reached |= terminated;
         self.over = terminated || truncated;
         self.write_observation(observation);
-        StepOutcome { reward, terminated, truncated, info: StepInfo { success: terminated, stage: u32::from(self.reached) } }
+        if let Err(e) = check_finite(self.spec.name, self.elapsed, "the car's position, velocity or reward", &[f64::from(x), f64::from(v), reward]) {
+            self.over = true;
+            return Err(e);
+        }
+        Ok(StepOutcome { reward, terminated, truncated, info: StepInfo { success: terminated, stage: u32::from(self.reached) } })
     }
 
     fn episode_over(&self) -> bool {
@@ -442,7 +446,7 @@ impl Task for MountainCar {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::ActionError;
+
 
     fn full() -> MountainCar {
         MountainCar::new(MountainCarConfig::gymnasium(999), Observe::PositionAndVelocity)
@@ -583,7 +587,7 @@ mod tests {
                 assert_eq!(car.elapsed_steps(), t);
             }
             assert!(car.episode_over());
-            assert_eq!(car.step(&[0.0]), Err(ActionError::EpisodeOver));
+            assert_eq!(car.step(&[0.0]), Err(StepError::EpisodeOver));
         }
     }
 
@@ -614,7 +618,7 @@ mod tests {
                 assert!(car.position() >= 0.45 - 1e-7);
             }
         }
-        assert_eq!(car.step(&[0.0]), Err(ActionError::EpisodeOver));
+        assert_eq!(car.step(&[0.0]), Err(StepError::EpisodeOver));
     }
 
     #[test]
@@ -626,21 +630,40 @@ mod tests {
         let mut obs = [7.0f32; 2];
         assert_eq!(
             car.step_into(&[], &mut obs),
-            Err(ActionError::WrongLength { task: "mountain-car-continuous", expected: 1, got: 0 })
+            Err(StepError::WrongLength { task: "mountain-car-continuous", expected: 1, got: 0 })
         );
-        assert!(matches!(car.step(&[0.1, 0.2]), Err(ActionError::WrongLength { expected: 1, got: 2, .. })));
-        assert!(matches!(car.step(&[f32::NAN]), Err(ActionError::NotFinite { index: 0, .. })));
-        assert!(matches!(car.step(&[f32::INFINITY]), Err(ActionError::NotFinite { index: 0, .. })));
+        assert!(matches!(car.step(&[0.1, 0.2]), Err(StepError::WrongLength { expected: 1, got: 2, .. })));
+        assert!(matches!(car.step(&[f32::NAN]), Err(StepError::NotFinite { index: 0, .. })));
+        assert!(matches!(car.step(&[f32::INFINITY]), Err(StepError::NotFinite { index: 0, .. })));
         assert_eq!(obs, [7.0; 2], "a refused step writes no observation");
         assert_eq!((car.position(), car.velocity(), car.elapsed_steps()), before);
         assert!(car.step(&[0.5]).is_ok());
+    }
+
+    /// Constants that validation refuses (built here without it) make the float32 state
+    /// overflow: the step says so, naming the step, and ends the episode.
+    #[test]
+    fn a_diverged_simulation_is_an_error_that_ends_the_episode() {
+        let mut config = MountainCarConfig::gymnasium(999);
+        config.min_position = -1e300;
+        config.max_position = 1e300;
+        config.max_speed = 1e300;
+        config.power = 1e300;
+        config.max_action = 1e300;
+        let mut car = MountainCar::new(config, Observe::PositionAndVelocity);
+        car.reset(Some(0));
+        let err = car.step(&[3e38]).unwrap_err();
+        assert_eq!(err, StepError::Diverged { task: "mountain-car-continuous", step: 1, what: "the car's position, velocity or reward" });
+        assert!(err.to_string().contains("step 1"), "{err}");
+        assert!(car.episode_over());
+        assert_eq!(car.step(&[0.0]), Err(StepError::EpisodeOver));
     }
 
     #[test]
     fn stepping_before_a_reset_or_after_the_end_is_refused() {
         let mut car = full();
         assert!(car.episode_over());
-        assert_eq!(car.step(&[0.0]), Err(ActionError::EpisodeOver));
+        assert_eq!(car.step(&[0.0]), Err(StepError::EpisodeOver));
         let mut config = MountainCarConfig::gymnasium(999);
         config.start_position = [0.6, 0.6];
         let mut car = MountainCar::new(config, Observe::PositionAndVelocity);
@@ -648,7 +671,7 @@ mod tests {
         let s = car.step(&[0.0]).unwrap();
         assert!(s.terminated && !s.truncated && s.info.success);
         assert_eq!(s.reward, 100.0);
-        assert_eq!(car.step(&[0.0]), Err(ActionError::EpisodeOver));
+        assert_eq!(car.step(&[0.0]), Err(StepError::EpisodeOver));
         car.reset(None);
         assert!(car.step(&[0.0]).is_ok());
     }

@@ -72,7 +72,7 @@ use rand::RngExt;
 use readerlab_scenario::{Placement, SequentialReachConfig};
 
 use crate::seeding::{self, Purpose, Rng};
-use crate::{BoxSpec, StepInfo, StepOutcome, Task, TaskSpec};
+use crate::{BoxSpec, StepError, StepInfo, StepOutcome, Task, TaskSpec, check_finite};
 
 /// The number of observation elements.
 pub const OBSERVATION_SIZE: usize = 12;
@@ -366,7 +366,7 @@ impl Task for SequentialReach {
         self.observe_into(observation);
     }
 
-    fn advance(&mut self, action: &[f32], observation: &mut [f32]) -> StepOutcome {
+    fn advance(&mut self, action: &[f32], observation: &mut [f32]) -> Result<StepOutcome, StepError> {
         let cfg = &self.config;
         let a1 = (action[0] as f64).clamp(-1.0, 1.0);
         let a2 = (action[1] as f64).clamp(-1.0, 1.0);
@@ -402,7 +402,12 @@ impl Task for SequentialReach {
         self.previous_reward = reward;
         self.running = !(terminated || truncated);
         self.observe_into(observation);
-        StepOutcome { reward, terminated, truncated, info: StepInfo { success: terminated, stage: self.stage as u32 } }
+        let state = [self.position[0], self.position[1], self.heading, reward];
+        if let Err(e) = check_finite(self.spec.name, self.elapsed, "the robot's pose or the reward", &state) {
+            self.running = false;
+            return Err(e);
+        }
+        Ok(StepOutcome { reward, terminated, truncated, info: StepInfo { success: terminated, stage: self.stage as u32 } })
     }
 
     fn episode_over(&self) -> bool {

@@ -68,7 +68,7 @@ use readerlab_sim::model::JOINT_NAMES;
 use readerlab_sim::{ArmModel, ArmWorld, Kinematics, ShapeKind, Side, SimConfig, SimError};
 
 use crate::seeding::{self, Purpose, Rng};
-use crate::{BoxSpec, StepInfo, StepOutcome, Task, TaskSpec};
+use crate::{BoxSpec, StepError, StepInfo, StepOutcome, Task, TaskSpec, check_finite};
 
 /// The number of observation elements.
 pub const OBSERVATION_SIZE: usize = 24;
@@ -147,8 +147,12 @@ pub enum TouchError {
     TouchingAtStart { key: &'static str, ball: &'static str, position: [f64; 3], side: &'static str },
     #[error("task.initial_angles: {0}")]
     InitialAngles(String),
-    #[error("task.ball_region_min/max: could not place three balls {separation} m apart that a hand can reach in this region after {attempts} draws")]
-    Placement { separation: f64, attempts: usize },
+    #[error("task.ball_region_min/max: under 2% of {attempts} points drawn in a ball's box can be reached by a hand (within task.reach_tolerance, not touching the start pose): widen the region or move it towards the hands")]
+    Placement { attempts: usize },
+    #[error(
+        "task.min_ball_separation: only {good} of {layouts} random layouts of reachable balls are {separation} m apart (placement needs at least 1 in 200): lower task.min_ball_separation or widen the ball region"
+    )]
+    Separation { separation: f64, good: usize, layouts: usize },
 }
 
 /// The sequential touching task.
@@ -350,9 +354,13 @@ impl SequentialTouch {
                 return balls;
             }
         }
-        // Reset cannot return an error (Gymnasium's reset does not fail); a region this poor is
-        // refused by `check_region` when the task is built from a scenario.
-        panic!("{}", TouchError::Placement { separation: self.config.min_ball_separation, attempts: PLACEMENT_ATTEMPTS * LAYOUT_RESTARTS });
+        // Reset cannot return an error (Gymnasium's reset does not fail): `check_region` refuses
+        // (when the task is built from a scenario) regions where good layouts are rarer than 1
+        // in 200, and with more than that, 50 restarts of 2,000 draws per ball do not all fail.
+        panic!(
+            "sequential-touch: no layout found after {} draws in a region that check_region accepted",
+            PLACEMENT_ATTEMPTS * LAYOUT_RESTARTS
+        );
     }
 
     /// Whether a ball at `p` would touch an arm link in the initial pose (FK, no rapier: the
@@ -383,35 +391,57 @@ impl SequentialTouch {
         false
     }
 
-    /// Check that random placement can succeed: draw a few layouts from a scratch generator.
-    /// Used when a task is built from a scenario, so a poor region is an error there, not a
-    /// panic at reset.
+    /// Check that random placement can succeed, quickly: from a scratch generator, draw points
+    /// in each ball's box, keep those a hand can reach without touching the start pose, and
+    /// try layouts made of them for the separation. Used when a task is built from a scenario,
+    /// so a region or separation that placement could not (or only after minutes) satisfy is an
+    /// error there, not a panic or a hang at reset.
     pub fn check_region(&mut self) -> Result<(), TouchError> {
         if self.config.targets.is_some() {
             return Ok(());
         }
         let saved = self.rng.clone();
-        let tries = 400;
-        // Each ball's box separately (they are one box, the region, at layout_scale 1).
-        let distinct = if self.config.layout_scale < 1.0 { 3 } else { 1 };
-        let mut result = Ok(());
-        for k in 0..distinct {
-            let (lo, hi) = self.config.ball_box(k);
-            let mut ok = 0;
-            for _ in 0..tries {
-                let p = draw_in_box(&mut self.rng, lo, hi);
-                if self.nearest_reach(&p).0 <= self.config.reach_tolerance && !self.touches_start_pose(&p) {
-                    ok += 1;
-                }
-            }
-            // With under 2% of the box usable, placement would need hundreds of draws per ball.
-            if ok * 50 < tries {
-                result = Err(TouchError::Placement { separation: self.config.min_ball_separation, attempts: tries });
-                break;
-            }
-        }
+        let result = self.check_region_with_scratch_draws();
         self.rng = saved;
         result
+    }
+
+    fn check_region_with_scratch_draws(&mut self) -> Result<(), TouchError> {
+        const POINTS: usize = 400;
+        const LAYOUTS: usize = 4_000;
+        let separation = self.config.min_ball_separation;
+        // Each ball's box separately (they are one box, the region, at layout_scale 1).
+        let distinct = if self.config.layout_scale < 1.0 { 3 } else { 1 };
+        let mut usable: Vec<Vec<[f64; 3]>> = Vec::with_capacity(distinct);
+        for k in 0..distinct {
+            let (lo, hi) = self.config.ball_box(k);
+            let drawn: Vec<[f64; 3]> = (0..POINTS).map(|_| draw_in_box(&mut self.rng, lo, hi)).collect();
+            let points: Vec<[f64; 3]> =
+                drawn.into_iter().filter(|p| self.nearest_reach(p).0 <= self.config.reach_tolerance && !self.touches_start_pose(p)).collect();
+            // With under 2% of the box usable, placement would need hundreds of draws per ball.
+            if points.len() * 50 < POINTS {
+                return Err(TouchError::Placement { attempts: POINTS });
+            }
+            usable.push(points);
+        }
+        // Layouts of usable points, each ball from its own box: placement draws balls one by one
+        // and restarts, so it succeeds fast when a fair share of these layouts are far enough
+        // apart, and spins (or gives up) when almost none are.
+        let pick = |rng: &mut Rng, k: usize| {
+            let points = &usable[k.min(distinct - 1)];
+            points[rng.random_range(0..points.len())]
+        };
+        let apart = |a: [f64; 3], b: [f64; 3]| (0..3).map(|i| (a[i] - b[i]).powi(2)).sum::<f64>() >= separation * separation;
+        let good = (0..LAYOUTS)
+            .filter(|_| {
+                let balls = [pick(&mut self.rng, 0), pick(&mut self.rng, 1), pick(&mut self.rng, 2)];
+                apart(balls[0], balls[1]) && apart(balls[0], balls[2]) && apart(balls[1], balls[2])
+            })
+            .count();
+        if good * 200 < LAYOUTS {
+            return Err(TouchError::Separation { separation, good, layouts: LAYOUTS });
+        }
+        Ok(())
     }
 
     /// The action that moves the servo goals by `increments` (in units of `max_goal_step`, as the
@@ -447,6 +477,13 @@ impl SequentialTouch {
                 })
             }
         }
+    }
+
+    /// [`StepError::Diverged`] unless the arm's joint angles and velocities are finite.
+    fn check_state(&self) -> Result<(), StepError> {
+        let step = self.elapsed + 1;
+        check_finite(self.spec.name, step, "a joint angle", &self.world.joint_angles())?;
+        check_finite(self.spec.name, step, "a joint velocity", &self.world.joint_velocities())
     }
 
     /// Write the current observation.
@@ -532,12 +569,17 @@ impl Task for SequentialTouch {
         self.observe_into(observation);
     }
 
-    fn advance(&mut self, action: &[f32], observation: &mut [f32]) -> StepOutcome {
+    fn advance(&mut self, action: &[f32], observation: &mut [f32]) -> Result<StepOutcome, StepError> {
         let next = self.goals_for_action(action);
         self.world.set_goals(&next);
         let mut reward = 0.0;
         for _ in 0..self.world.substeps_per_step() {
             self.world.substep();
+            // A non-finite state must not reach rapier's next substep (its bounding boxes assert).
+            if let Err(e) = self.check_state() {
+                self.running = false;
+                return Err(e);
+            }
             let touching = self.world.touched();
             if self.stage < 3 && (touching[0][self.stage] || touching[1][self.stage]) {
                 reward += self.config.rewards[self.stage];
@@ -550,7 +592,7 @@ impl Task for SequentialTouch {
         let truncated = self.elapsed >= self.config.time_limit;
         self.running = !(terminated || truncated);
         self.observe_into(observation);
-        StepOutcome { reward, terminated, truncated, info: StepInfo { success: terminated, stage: self.stage as u32 } }
+        Ok(StepOutcome { reward, terminated, truncated, info: StepInfo { success: terminated, stage: self.stage as u32 } })
     }
 
     fn episode_over(&self) -> bool {

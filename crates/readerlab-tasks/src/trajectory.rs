@@ -1,6 +1,6 @@
 //! A recorded episode: what any policy, demonstrator or human produced in a task.
 
-use crate::{ActionError, StepInfo, Task};
+use crate::{StepError, StepInfo, Task};
 
 /// One episode as contiguous arrays: `L + 1` observations (the last is the final observation,
 /// which a truncated episode's value bootstraps from), `L` actions exactly as they were passed
@@ -68,7 +68,7 @@ impl Trajectory {
 
 /// Run one episode of `task` from `reset(seed)`, asking `policy` for each action given the task
 /// and the current observation, until it terminates or is truncated.
-pub fn record<F>(task: &mut dyn Task, seed: Option<u64>, mut policy: F) -> Result<Trajectory, ActionError>
+pub fn record<F>(task: &mut dyn Task, seed: Option<u64>, mut policy: F) -> Result<Trajectory, StepError>
 where
     F: FnMut(&dyn Task, &[f32]) -> Vec<f32>,
 {

@@ -1,0 +1,276 @@
+//! A property of the scenario crate and the tasks together: **every scenario that validates can
+//! be built, reset and stepped without a panic**, and a simulation that validation accepted does
+//! not diverge. Random `[task]` tables are drawn for every task kind (4,000 for each 2-D task, 150 for
+//! SequentialTouch, whose builds run inverse kinematics; `READERLAB_PROPERTY_SCALE` multiplies them), each key
+//! left at its default or set to a value within its documented range — the range's ends
+//! included, and sometimes just past them so that the validation's edges are crossed too. Those
+//! that validate are built, reset and stepped with random actions (inside and far outside
+//! [-1, 1]); a build may refuse the scenario with an error (an unreachable ball region), never
+//! panic.
+
+use std::panic::{AssertUnwindSafe, catch_unwind};
+use std::path::Path;
+
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use readerlab_scenario::Scenario;
+use readerlab_tasks::{StepError, Task};
+
+/// A value for one key: its default (left out of the table), one end of its range, a little past
+/// an end, or a draw inside (log-uniform for ranges spanning decades).
+fn number(rng: &mut ChaCha8Rng, lo: f64, hi: f64) -> Option<f64> {
+    let log = lo > 0.0 && hi / lo > 100.0;
+    Some(match rng.random_range(0..25) {
+        0..15 => return None,
+        15 | 16 => lo,
+        17 | 18 => hi,
+        19 => {
+            let past = if rng.random() { lo - (hi - lo).abs() * 0.01 - 1e-9 } else { hi + (hi - lo).abs() * 0.01 + 1e-9 };
+            if rng.random_range(0..4) == 0 { past * 1e30 } else { past }
+        }
+        _ if log => (lo.ln() + rng.random::<f64>() * (hi.ln() - lo.ln())).exp(),
+        _ => lo + rng.random::<f64>() * (hi - lo),
+    })
+}
+
+fn integer(rng: &mut ChaCha8Rng, lo: i64, hi: i64) -> Option<i64> {
+    match rng.random_range(0..25) {
+        0..15 => None,
+        15 | 16 => Some(lo),
+        17 | 18 => Some(hi),
+        19 => Some(if rng.random() { lo - 1 } else { hi + 1 }),
+        _ => Some(rng.random_range(lo..=hi)),
+    }
+}
+
+fn point(rng: &mut ChaCha8Rng, centre: [f64; 3], spread: f64) -> String {
+    let p: Vec<String> = centre.iter().map(|c| format!("{:?}", c + spread * (2.0 * rng.random::<f64>() - 1.0))).collect();
+    format!("[{}]", p.join(", "))
+}
+
+/// Builds the text of a `[task]` table key by key.
+struct Table(String);
+
+impl Table {
+    fn new(kind: &str) -> Table {
+        Table(format!("[task]\nkind = \"{kind}\"\n"))
+    }
+    fn number(&mut self, rng: &mut ChaCha8Rng, key: &str, lo: f64, hi: f64) {
+        if let Some(v) = number(rng, lo, hi) {
+            self.0 += &format!("{key} = {v:?}\n");
+        }
+    }
+    fn integer(&mut self, rng: &mut ChaCha8Rng, key: &str, lo: i64, hi: i64) {
+        if let Some(v) = integer(rng, lo, hi) {
+            self.0 += &format!("{key} = {v}\n");
+        }
+    }
+    fn raw(&mut self, key: &str, value: String) {
+        self.0 += &format!("{key} = {value}\n");
+    }
+}
+
+fn rewards(rng: &mut ChaCha8Rng, table: &mut Table) {
+    if rng.random_range(0..3) == 0 {
+        let r: Vec<String> = (0..3).map(|_| format!("{:?}", number(rng, -1e9, 1e9).unwrap_or(1.0))).collect();
+        table.raw("rewards", format!("[{}]", r.join(", ")));
+    }
+}
+
+fn mountain_car(rng: &mut ChaCha8Rng, kind: &str) -> String {
+    let mut t = Table::new(kind);
+    t.integer(rng, "time_limit", 1, 2000);
+    for (key, lo, hi) in [
+        ("min_position", -1e6, -0.5),
+        ("max_position", 0.5, 1e6),
+        ("max_speed", 1e-6, 1e6),
+        ("goal_position", -1.0, 1.0),
+        ("goal_velocity", -1e6, 1e6),
+        ("power", 1e-9, 1e6),
+        ("gravity", 0.0, 1e6),
+        ("hill_frequency", 0.0, 1e6),
+        ("min_action", -1e6, -0.1),
+        ("max_action", 0.1, 1e6),
+        ("goal_reward", -1e6, 1e6),
+        ("action_cost", 0.0, 1e6),
+        ("control_period", 1e-3, 60.0),
+    ] {
+        t.number(rng, key, lo, hi);
+    }
+    if rng.random_range(0..3) == 0 {
+        let lo = -1.0 + rng.random::<f64>() * 0.8;
+        t.raw("start_position", format!("[{lo:?}, {:?}]", lo + rng.random::<f64>() * 0.3));
+    }
+    t.0
+}
+
+fn sequential_reach(rng: &mut ChaCha8Rng) -> String {
+    let mut t = Table::new("sequential-reach");
+    t.integer(rng, "time_limit", 1, 1000);
+    for (key, lo, hi) in [
+        ("field_size", 1e-3, 1e6),
+        ("speed", 1e-6, 1e6),
+        ("half_wheelbase", 1e-6, 1e6),
+        ("max_turn", 1e-6, 1e6),
+        ("reach_radius", 1e-6, 1e6),
+        ("wall_penalty", 0.0, 1e6),
+        ("sensor_scale", 1e-6, 1e6),
+        ("target_min_radius", 0.0, 10.0),
+        ("target_max_radius", 0.0, 10.0),
+        ("target_half_width", 1e-3, 10.0),
+        ("min_target_separation", 0.0, 10.0),
+        ("control_period", 1e-3, 60.0),
+    ] {
+        t.number(rng, key, lo, hi);
+    }
+    rewards(rng, &mut t);
+    if rng.random() {
+        t.raw("divide_reward_by_distance", "false".into());
+    }
+    if rng.random() {
+        t.raw("placement", "\"original\"".into());
+    }
+    if rng.random_range(0..4) == 0 {
+        let orders = ["\"BGR\"", "\"GRB\"", "\"RRB\"", "\"rgb\""];
+        t.raw("order", orders[rng.random_range(0..orders.len())].into());
+    }
+    t.0
+}
+
+fn sequential_touch(rng: &mut ChaCha8Rng) -> String {
+    let mut t = Table::new("sequential-touch");
+    t.integer(rng, "time_limit", 1, 200);
+    // The substep must divide the control period: draw the count of substeps instead.
+    if rng.random() {
+        let period = number(rng, 1e-3, 1.0).unwrap_or(0.2);
+        let substeps = number(rng, 1.0, 10_000.0).unwrap_or(48.0).round().max(1.0);
+        t.raw("control_period", format!("{period:?}"));
+        t.raw("substep", format!("{:?}", period / substeps));
+    }
+    for (key, lo, hi) in [
+        ("gravity", 0.0, 1000.0),
+        ("servo_stiffness", 1e-6, 1e4),
+        ("servo_damping", 0.0, 1e3),
+        ("max_goal_step", 1e-6, 2.0 * std::f64::consts::PI),
+        ("ball_radius", 1e-4, 0.1),
+        ("touch_tolerance", 0.0, 0.1),
+        ("reach_tolerance", 1e-4, 0.1),
+        ("layout_scale", 0.0, 1.0),
+        ("min_ball_separation", 0.0, 0.3),
+    ] {
+        t.number(rng, key, lo, hi);
+    }
+    t.integer(rng, "solver_iterations", 1, 100);
+    rewards(rng, &mut t);
+    if rng.random_range(0..4) == 0 {
+        let a: Vec<String> = (0..6).map(|_| format!("{:?}", 3.0 * (2.0 * rng.random::<f64>() - 1.0))).collect();
+        t.raw("initial_angles", format!("[{}]", a.join(", ")));
+    }
+    if rng.random() {
+        t.raw("action_mode", "\"absolute\"".into());
+    }
+    if rng.random_range(0..4) == 0 {
+        t.raw("self_collision", "false".into());
+    }
+    match rng.random_range(0..6) {
+        0 => {
+            let spread = [0.01, 0.1, 1.0][rng.random_range(0..3)];
+            t.raw("ball_region_min", point(rng, [0.10, -0.22, -0.14], spread));
+            t.raw("ball_region_max", point(rng, [0.22, 0.22, 0.08], spread));
+        }
+        1 => {
+            let balls: Vec<String> = [[0.16, 0.12, -0.06], [0.18, -0.12, -0.04], [0.15, 0.1, 0.02]].iter().map(|&c| point(rng, c, 0.05)).collect();
+            t.raw(if rng.random() { "layout_centre" } else { "targets" }, format!("[{}]", balls.join(", ")));
+        }
+        _ => {}
+    }
+    t.0
+}
+
+/// How many times the default number of draws to make: `READERLAB_PROPERTY_SCALE=10` for a
+/// longer search than the default suite's (the touch draws cost about 0.3 s each).
+fn scale() -> usize {
+    std::env::var("READERLAB_PROPERTY_SCALE").ok().and_then(|s| s.parse().ok()).unwrap_or(1)
+}
+
+/// Draw `count` tables with `make`; build, reset and step each that validates. Returns how many
+/// validated and how many of those built.
+fn check_kind(name: &str, count: usize, steps: usize, mut make: impl FnMut(&mut ChaCha8Rng) -> String) -> (usize, usize) {
+    let count = count * scale();
+    let mut rng = ChaCha8Rng::seed_from_u64(0x5ce7a110 ^ name.len() as u64);
+    let (mut valid, mut built) = (0, 0);
+    for draw in 0..count {
+        let text = make(&mut rng);
+        let Ok(scenario) = Scenario::parse(&text, Path::new("property.toml"), &[]) else { continue };
+        valid += 1;
+        let seed = rng.random::<u64>();
+        let actions: Vec<Vec<f32>> = (0..steps * 8).map(|_| (0..8).map(|_| action(&mut rng)).collect()).collect();
+        let outcome = catch_unwind(AssertUnwindSafe(|| -> Result<bool, String> {
+            let mut task = match readerlab_tasks::build(&scenario.task) {
+                Ok(task) => task,
+                Err(e) => {
+                    assert!(!e.to_string().is_empty());
+                    return Ok(false);
+                }
+            };
+            let size = task.spec().action.size();
+            for episode in 0..2 {
+                let observation = task.reset(Some(seed + episode));
+                assert!(observation.iter().all(|v| v.is_finite()), "reset gave a non-finite observation {observation:?}");
+                for a in actions.iter().take(steps) {
+                    match task.step(&a[..size]) {
+                        Ok(step) => {
+                            assert!(step.observation.iter().all(|v| v.is_finite()) && step.reward.is_finite(), "non-finite step {step:?}");
+                            if step.terminated || step.truncated {
+                                break;
+                            }
+                        }
+                        Err(e @ StepError::Diverged { .. }) => return Err(e.to_string()),
+                        Err(e) => panic!("a well-formed action was refused: {e}"),
+                    }
+                }
+            }
+            Ok(true)
+        }));
+        match outcome {
+            Ok(Ok(true)) => built += 1,
+            Ok(Ok(false)) => {}
+            Ok(Err(diverged)) => panic!("{name} draw {draw}: a validated scenario diverged: {diverged}\n{text}"),
+            Err(_) => panic!("{name} draw {draw}: a validated scenario panicked\n{text}"),
+        }
+    }
+    (valid, built)
+}
+
+/// Mostly ordinary actions, some at and far past the bounds.
+fn action(rng: &mut ChaCha8Rng) -> f32 {
+    match rng.random_range(0..10) {
+        0 => f32::MAX * if rng.random() { 1.0 } else { -1.0 },
+        1 => 1e6 * (2.0 * rng.random::<f32>() - 1.0),
+        _ => 1.5 * (2.0 * rng.random::<f32>() - 1.0),
+    }
+}
+
+#[test]
+fn every_valid_mountain_car_scenario_steps_without_panic() {
+    for kind in ["mountain-car-continuous", "po-mountain-car-continuous"] {
+        let (valid, built) = check_kind(kind, 4_000, 40, |rng| mountain_car(rng, kind));
+        assert!(valid >= 500 && built == valid, "{kind}: {valid} draws validated, {built} built");
+    }
+}
+
+#[test]
+fn every_valid_sequential_reach_scenario_steps_without_panic() {
+    let (valid, built) = check_kind("sequential-reach", 4_000, 40, sequential_reach);
+    assert!(valid >= 500 && built == valid, "{valid} draws validated, {built} built");
+}
+
+#[test]
+fn every_valid_sequential_touch_scenario_steps_without_panic() {
+    // Each build parses the URDF, makes a rapier world and checks the region with inverse
+    // kinematics, so fewer draws than for the 2-D tasks.
+    let started = std::time::Instant::now();
+    let (valid, built) = check_kind("sequential-touch", 150, 3, sequential_touch);
+    eprintln!("sequential-touch: {valid} validated, {built} built, {:.1} s", started.elapsed().as_secs_f64());
+    assert!(valid >= 30 * scale() && built >= valid / 3, "{valid} draws validated, {built} built");
+}
