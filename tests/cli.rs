@@ -279,6 +279,75 @@ fn train_and_eval_refuse_bad_input() {
     assert_eq!(output.status.code(), Some(2));
 }
 
+/// A run killed before its first checkpoint is no dead end: `--resume` starts it afresh from
+/// its recorded scenario and seed, and ends where an uninterrupted run ends.
+#[test]
+fn resuming_a_run_without_a_checkpoint_starts_it_afresh() {
+    let dir = std::env::temp_dir().join(format!("readerlab-cli-fresh-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let out = dir.to_str().unwrap();
+    let mut args = vec!["train", "scenarios/po_mountain_car.toml", "--seed", "9", "--demos", "1", "--out", out, "--quiet", "--set", "train.episodes=4"];
+    args.extend_from_slice(TINY);
+    let first = readerlab(&args, "");
+    assert!(first.status.success(), "{}", stderr(&first));
+    let metrics = std::fs::read_to_string(dir.join("metrics.csv")).unwrap();
+    // What a kill before the first checkpoint leaves: the scenario and a partial metrics file.
+    std::fs::remove_dir_all(dir.join("checkpoint")).unwrap();
+    std::fs::write(dir.join("metrics.csv"), metrics.lines().take(2).collect::<Vec<_>>().join("\n") + "\n").unwrap();
+    let resumed = readerlab(&["train", "--resume", out, "--quiet"], "");
+    assert!(resumed.status.success(), "{}", stderr(&resumed));
+    assert!(stderr(&resumed).contains("afresh") && stderr(&resumed).contains("seed 9"), "{}", stderr(&resumed));
+    let without_time = |m: &str| m.lines().map(|l| l.rsplit_once(',').map_or(l, |(a, _)| a).to_string()).collect::<Vec<_>>();
+    assert_eq!(without_time(&std::fs::read_to_string(dir.join("metrics.csv")).unwrap()), without_time(&metrics));
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// A panic prints one line that says it is a bug, with the command, and exits 70.
+#[test]
+fn a_panic_is_one_line_and_exit_70() {
+    let output = Command::new(env!("CARGO_BIN_EXE_readerlab")).args(["tasks"]).env("READERLAB_FORCE_PANIC", "1").env("RUST_BACKTRACE", "1").output().unwrap();
+    let err = stderr(&output);
+    assert_eq!(output.status.code(), Some(70), "{err}");
+    assert_eq!(err.trim_end().lines().count(), 1, "{err}");
+    assert!(err.contains("bug in readerlab") && err.contains("readerlab tasks") && !err.contains("backtrace"), "{err}");
+}
+
+/// Small input faults, each with a message that says what is wrong.
+#[test]
+fn small_input_faults_say_what_is_wrong() {
+    let output = readerlab(&["train", "scenarios/po_mountain_car.toml", "--seed", "-1"], "");
+    assert_eq!(output.status.code(), Some(2));
+    assert!(stderr(&output).contains("expected a whole number"), "{}", stderr(&output));
+    let output = readerlab(&["experiment", "nope.toml"], "");
+    assert_input_error(&output, &["cannot read experiment file", "nope.toml"]);
+    let output = readerlab(&["train", "scenarios/po_mountain_car.toml", "--set", "task.time_limit.x=1"], "");
+    assert_input_error(&output, &["which is an integer"]);
+    let set = std::env::temp_dir().join(format!("readerlab-cli-empty-{}", std::process::id()));
+    let output = readerlab(&["demos", "record", "--scenario", "scenarios/po_mountain_car.toml", "--source", "scripted", "--episodes", "0", "--out", set.to_str().unwrap()], "");
+    assert_input_error(&output, &["--episodes"]);
+    assert!(!set.exists(), "nothing is written for an empty set");
+}
+
+/// Every command stops quietly when its reader closes standard output (`| head -1`).
+#[test]
+fn a_closed_standard_output_ends_commands_quietly() {
+    let dir = std::env::temp_dir().join(format!("readerlab-cli-pipe-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let out = dir.to_str().unwrap();
+    let mut args = vec!["train", "scenarios/po_mountain_car.toml", "--demos", "1", "--out", out, "--quiet", "--set", "train.episodes=2"];
+    args.extend_from_slice(TINY);
+    assert!(readerlab(&args, "").status.success());
+    let experiment = root().join("scenarios/experiments/po_mountain_car_demos.toml");
+    for command in [vec!["eval", out, "--episodes", "5"], vec!["tasks", "--json"], vec!["experiment", experiment.to_str().unwrap(), "--list"]] {
+        let mut child = Command::new(env!("CARGO_BIN_EXE_readerlab")).args(&command).current_dir(root()).stdout(Stdio::piped()).stderr(Stdio::piped()).spawn().unwrap();
+        drop(child.stdout.take());
+        let output = child.wait_with_output().unwrap();
+        let err = stderr(&output);
+        assert!(output.status.success() && !err.contains("panicked") && !err.contains("bug"), "{command:?}: {:?} {err}", output.status);
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 #[test]
 fn ctrl_c_writes_a_checkpoint_and_exits_cleanly() {
     let dir = std::env::temp_dir().join(format!("readerlab-cli-interrupt-{}", std::process::id()));
@@ -297,8 +366,9 @@ fn ctrl_c_writes_a_checkpoint_and_exits_cleanly() {
     assert!(status.success());
     let output = child.wait_with_output().unwrap();
     let err = String::from_utf8_lossy(&output.stderr);
-    assert!(output.status.success(), "{err}");
-    assert!(err.contains("stopped after episode"), "{err}");
+    // Stopped, not finished: 130, as a shell reports an interrupted command.
+    assert_eq!(output.status.code(), Some(130), "{err}");
+    assert!(err.contains("stopped after episode") && err.contains("--resume"), "{err}");
     let state: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.join("checkpoint/state.json")).unwrap()).unwrap();
     let episode = state["episode"].as_u64().unwrap();
     assert!((3..400).contains(&episode), "checkpoint at episode {episode}");

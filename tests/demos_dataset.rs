@@ -164,6 +164,66 @@ fn damaged_metadata_is_named() {
     assert!(message.contains("nothing") && message.contains("no such demonstration set"), "{message}");
 }
 
+/// Counts in meta/*.json are claims checked against what is on disk, never allocation sizes
+/// (`total_episodes = 10^15` allocated 72 PB and aborted; 2^64 - 1 overflowed the capacity).
+#[test]
+fn absurd_counts_in_the_metadata_are_errors() {
+    let config = task("po-mountain-car-continuous");
+    let dir = temp_dir("counts");
+    write(&dir, &config, &set(&config, DemoSource::Scripted, 2));
+    let info_path = dir.join("meta/info.json");
+    let info = std::fs::read_to_string(&info_path).unwrap();
+    for count in [1_000_000_000_000_000u64, u64::MAX] {
+        let mut edited: serde_json::Value = serde_json::from_str(&info).unwrap();
+        edited["total_episodes"] = serde_json::json!(count);
+        std::fs::write(&info_path, edited.to_string()).unwrap();
+        let message = Dataset::open(&dir).unwrap_err().to_string();
+        assert!(message.contains("episodes.jsonl") && message.contains(&count.to_string()), "{message}");
+    }
+    std::fs::write(&info_path, &info).unwrap();
+    // Episode lengths that overflow when summed.
+    let episodes_path = dir.join("meta/episodes.jsonl");
+    let episodes = std::fs::read_to_string(&episodes_path).unwrap();
+    let huge: Vec<String> = episodes
+        .lines()
+        .map(|line| {
+            let mut meta: serde_json::Value = serde_json::from_str(line).unwrap();
+            meta["length"] = serde_json::json!(u64::MAX);
+            meta.to_string()
+        })
+        .collect();
+    std::fs::write(&episodes_path, huge.join("\n") + "\n").unwrap();
+    let message = Dataset::open(&dir).unwrap_err().to_string();
+    assert!(message.contains("total_frames"), "{message}");
+    std::fs::write(&episodes_path, &episodes).unwrap();
+    Dataset::open(&dir).unwrap();
+}
+
+/// meta/episodes.jsonl's summary of an episode must agree with its parquet data.
+#[test]
+fn an_edited_episode_summary_is_noticed() {
+    let config = task("po-mountain-car-continuous");
+    let dir = temp_dir("summary");
+    write(&dir, &config, &set(&config, DemoSource::Scripted, 2));
+    let set = Dataset::open(&dir).unwrap();
+    set.episode(0).unwrap();
+    let path = dir.join("meta/episodes.jsonl");
+    let text = std::fs::read_to_string(&path).unwrap();
+    let first: serde_json::Value = serde_json::from_str(text.lines().next().unwrap()).unwrap();
+    let written = first["return"].as_f64().unwrap();
+    let mut edited = first.clone();
+    edited["return"] = serde_json::json!(written + 50.0);
+    let rest: Vec<&str> = text.lines().skip(1).collect();
+    std::fs::write(&path, format!("{}\n{}\n", edited, rest.join("\n"))).unwrap();
+    let message = Dataset::open(&dir).unwrap().episode(0).unwrap_err().to_string();
+    assert!(message.contains("episodes.jsonl") && message.contains("returned"), "{message}");
+    let mut edited = first.clone();
+    edited["truncated"] = serde_json::json!(!first["truncated"].as_bool().unwrap());
+    std::fs::write(&path, format!("{}\n{}\n", edited, rest.join("\n"))).unwrap();
+    let message = Dataset::open(&dir).unwrap().episode(0).unwrap_err().to_string();
+    assert!(message.contains("truncated"), "{message}");
+}
+
 #[test]
 fn a_set_for_another_task_is_refused_with_every_difference() {
     let config = task("mountain-car-continuous");

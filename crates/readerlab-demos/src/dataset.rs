@@ -482,10 +482,10 @@ impl Dataset {
             return Err(error(&episodes_path, format!("has {} episodes, but meta/info.json counts {}", episodes.len(), info.total_episodes)));
         }
         let frames = episodes.iter().try_fold(0usize, |sum, e| sum.checked_add(e.length));
-        let Some(frames) = frames.filter(|&f| f == info.total_frames) else {
+        if frames != Some(info.total_frames) {
             let frames = frames.map_or("more than can be counted".to_string(), |f| f.to_string());
             return Err(error(&info_path, format!("total_frames is {}, but the episodes have {frames} steps", info.total_frames)));
-        };
+        }
         Ok(Dataset { dir: dir.to_path_buf(), info, episodes })
     }
 

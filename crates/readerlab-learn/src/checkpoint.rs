@@ -83,6 +83,12 @@ impl Checkpoint {
         Ok(())
     }
 
+    /// Whether `run` has a checkpoint to resume from (the current one or, after an interrupted
+    /// swap, the previous one).
+    pub fn exists(run: &Path) -> bool {
+        run.join("checkpoint/state.json").exists() || run.join("checkpoint.old/state.json").exists()
+    }
+
     /// Read the run's checkpoint (or the previous one, if a swap was interrupted): `state.json`,
     /// the replay and every other file, which the learner then picks by name.
     pub fn read(run: &Path) -> Result<Checkpoint, String> {

@@ -248,10 +248,7 @@ impl Trainer {
             episode.scale_rewards(scenario.learner.reward_scale);
             replay.push(episode).map_err(|e| TrainError::BadDemo { index, message: e.to_string() })?;
         }
-        let header = format!(
-            "# readerlab {VERSION}; seed {seed}; resolved scenario of this run (every default written out)\n{}",
-            scenario.to_toml()
-        );
+        let header = format!("# readerlab {VERSION}; seed {seed}; {SCENARIO_HEADER_END}\n{}", scenario.to_toml());
         crate::io::write_atomic(&dir.join("scenario.toml"), header.as_bytes()).map_err(|e| io_error(&dir.join("scenario.toml"), e))?;
         crate::io::write_atomic(&dir.join("metrics.csv"), format!("{METRICS_HEADER}\n").as_bytes()).map_err(|e| io_error(&dir.join("metrics.csv"), e))?;
         let actor = Actor::new(learner.behaviour());
@@ -472,6 +469,29 @@ impl Trainer {
             demonstrations: self.demo_count,
         };
         crate::checkpoint::Checkpoint::write(&self.dir, &state, &self.learner, &self.replay).map_err(|e| io_error(&self.dir.join("checkpoint"), e))
+    }
+}
+
+const SCENARIO_HEADER_END: &str = "resolved scenario of this run (every default written out)";
+
+/// The seed a run folder's `scenario.toml` records in its first line.
+pub fn recorded_seed(scenario_text: &str) -> Option<u64> {
+    let first = scenario_text.lines().next()?.strip_prefix("# readerlab ")?;
+    first.split("; ").find_map(|part| part.strip_prefix("seed ")).and_then(|s| s.parse().ok())
+}
+
+/// Remove what a run writes before its first checkpoint (its scenario, metrics and cloning
+/// curve), so that [`Trainer::create`] can start it again in the same folder.
+pub fn clear_unstarted_run(dir: &Path) -> std::io::Result<()> {
+    for name in ["scenario.toml", "metrics.csv", "pretraining.csv"] {
+        match std::fs::remove_file(dir.join(name)) {
+            Err(e) if e.kind() != std::io::ErrorKind::NotFound => return Err(e),
+            _ => {}
+        }
+    }
+    match std::fs::remove_dir_all(dir.join("checkpoint.partial")) {
+        Err(e) if e.kind() != std::io::ErrorKind::NotFound => Err(e),
+        _ => Ok(()),
     }
 }
 

@@ -273,7 +273,7 @@ impl Experiment {
     /// Read, expand and validate an experiment file. `quick` applies its `[quick]` table.
     pub fn load(path: &Path, quick: bool) -> Result<Experiment, ScenarioError> {
         let file = path.to_path_buf();
-        let text = std::fs::read_to_string(path).map_err(|e| ScenarioError::Io { file: file.clone(), source: e })?;
+        let text = std::fs::read_to_string(path).map_err(|e| ScenarioError::Io { what: "experiment file", file: file.clone(), source: e })?;
         let key_error = |key: &str, message: String| ScenarioError::Key { file: file.clone(), key: key.to_string(), message };
         let deserializer = toml::Deserializer::parse(&text).map_err(|e| ScenarioError::Syntax { file: file.clone(), message: e.to_string().trim_end().to_string() })?;
         let parsed: ExperimentFile = serde_path_to_error::deserialize(deserializer).map_err(|e| key_error(&e.path().to_string(), e.inner().message().to_string()))?;

@@ -51,7 +51,7 @@ const TOP_LEVEL: &[&str] = &["scenario", "task", "demos", "learner", "train"];
 impl Scenario {
     /// Read and validate a scenario file, applying overrides.
     pub fn load(path: &Path, overrides: &[Override]) -> Result<Scenario, ScenarioError> {
-        let text = std::fs::read_to_string(path).map_err(|e| ScenarioError::Io { file: path.to_path_buf(), source: e })?;
+        let text = std::fs::read_to_string(path).map_err(|e| ScenarioError::Io { what: "scenario file", file: path.to_path_buf(), source: e })?;
         Scenario::parse(&text, path, overrides)
     }
 
@@ -161,4 +161,10 @@ pub(crate) fn strict<T: serde::de::DeserializeOwned>(value: toml::Value, prefix:
 fn unknown_field(message: &str) -> Option<&str> {
     let rest = message.strip_prefix("unknown field `")?;
     rest.split('`').next()
+}
+
+/// "an integer", "a string": a TOML type name with its article, for messages.
+pub(crate) fn with_article(type_name: &str) -> String {
+    let article = if type_name.starts_with(['a', 'e', 'i', 'o', 'u']) { "an" } else { "a" };
+    format!("{article} {type_name}")
 }

@@ -1,8 +1,9 @@
 //! How a command fails: a one-line message on stderr and an exit code.
 //!
 //! Usage and input errors (a bad scenario, a malformed action file, a missing file) exit with 2,
-//! as clap does for bad arguments; anything else (an output that cannot be written) with 1.
-//! Never a panic, never a backtrace.
+//! as clap does for bad arguments; anything else (an output that cannot be written) with 1; a
+//! run stopped by Ctrl-C with 130 (as a shell reports SIGINT); a bug (a panic) with 70
+//! (`EX_SOFTWARE`), after one line saying so — never a backtrace.
 
 use std::fmt::Display;
 
@@ -13,6 +14,8 @@ pub enum Failure {
     Internal(String),
     /// Standard output was closed by the reader (`| head`): stop quietly.
     OutputClosed,
+    /// Stopped by the user (Ctrl-C) with everything saved; the message says how to go on.
+    Interrupted(String),
 }
 
 impl Failure {
@@ -45,8 +48,47 @@ impl Failure {
                 1
             }
             Failure::OutputClosed => 0,
+            Failure::Interrupted(message) => {
+                eprintln!("{message}");
+                130
+            }
         }
     }
+}
+
+/// The exit code of a panic: a bug in readerlab.
+pub const BUG_EXIT_CODE: i32 = 70;
+
+/// Replace Rust's panic output (a message and a backtrace hint, on every thread that panics)
+/// with one line that says it is a bug and what to report, then exit with [`BUG_EXIT_CODE`].
+/// A panic from printing to a closed standard output (`| head`) exits quietly instead, as the
+/// commands' own writes do.
+pub fn install_panic_policy() {
+    std::panic::set_hook(Box::new(|info| {
+        let payload = info.payload();
+        let message = payload.downcast_ref::<&str>().map(|s| s.to_string()).or_else(|| payload.downcast_ref::<String>().cloned()).unwrap_or_else(|| "a panic".into());
+        if message.starts_with("failed printing to stdout") && message.contains("Broken pipe") {
+            std::process::exit(0);
+        }
+        let place = info.location().map(|l| format!(" at {}:{}", l.file(), l.line())).unwrap_or_default();
+        let command: Vec<String> = std::env::args().collect();
+        eprintln!(
+            "error: this is a bug in readerlab {} ({}{place}); please report it with the command `{}` and the scenario file it names",
+            env!("CARGO_PKG_VERSION"),
+            one_line(&message),
+            command.join(" ")
+        );
+        std::process::exit(BUG_EXIT_CODE);
+    }));
+}
+
+/// `writeln!` to standard output, returning [`Failure::OutputClosed`] when the reader has gone.
+#[macro_export]
+macro_rules! out {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        writeln!(std::io::stdout().lock(), $($arg)*).map_err($crate::failure::Failure::output)?
+    }};
 }
 
 /// Errors from parsers can span lines (TOML shows the offending line); keep the first screen short

@@ -28,6 +28,11 @@ enum Command {
 }
 
 fn main() {
+    failure::install_panic_policy();
+    // A deliberate panic, so the test suite can check the policy on the real binary.
+    if std::env::var_os("READERLAB_FORCE_PANIC").is_some() {
+        panic!("READERLAB_FORCE_PANIC is set");
+    }
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Tasks(args) => commands::tasks::run(args),

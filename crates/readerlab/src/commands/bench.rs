@@ -59,9 +59,9 @@ pub fn run(args: Args) -> CommandResult {
             for (t, obs, act) in sizes {
                 let (median, min) = readerlab_learn::bench::bench_learning_step(t, obs, act, args.threads.max(1), args.steps.max(1));
                 if args.json {
-                    println!("{}", serde_json::json!({"bench": "learner", "T": t, "obs": obs, "act": act, "threads": args.threads, "median_ms": median, "min_ms": min}));
+                    crate::out!("{}", serde_json::json!({"bench": "learner", "T": t, "obs": obs, "act": act, "threads": args.threads, "median_ms": median, "min_ms": min}));
                 } else {
-                    println!("readerlab T={t} obs={obs} act={act} batch=32 threads={}: median {median:.1} ms per learning step (min {min:.1})", args.threads);
+                    crate::out!("readerlab T={t} obs={obs} act={act} batch=32 threads={}: median {median:.1} ms per learning step (min {min:.1})", args.threads);
                 }
             }
         }
@@ -73,9 +73,9 @@ pub fn run(args: Args) -> CommandResult {
                     continue;
                 };
                 if args.json {
-                    println!("{}", serde_json::json!({"bench": "demos", "task": kind, "episodes": 64, "steps": timing.steps, "bytes": timing.bytes, "write_median_ms": timing.write.0, "write_min_ms": timing.write.1, "read_median_ms": timing.read.0, "read_min_ms": timing.read.1}));
+                    crate::out!("{}", serde_json::json!({"bench": "demos", "task": kind, "episodes": 64, "steps": timing.steps, "bytes": timing.bytes, "write_median_ms": timing.write.0, "write_min_ms": timing.write.1, "read_median_ms": timing.read.0, "read_min_ms": timing.read.1}));
                 } else {
-                    println!(
+                    crate::out!(
                         "{kind:<28} 64 episodes ({} steps, {} KiB): write median {:.1} ms (min {:.1}), read median {:.1} ms (min {:.1})",
                         timing.steps,
                         timing.bytes / 1024,
@@ -95,11 +95,11 @@ pub fn run(args: Args) -> CommandResult {
                 // One episode of `time_limit` steps, in milliseconds, at this rate (resets included).
                 let episode_ms = limit as f64 / rate * 1e3;
                 if args.json {
-                    println!("{}", serde_json::json!({"bench": "tasks", "task": kind, "steps_per_second": rate, "episode_ms": episode_ms, "time_limit": limit}));
+                    crate::out!("{}", serde_json::json!({"bench": "tasks", "task": kind, "steps_per_second": rate, "episode_ms": episode_ms, "time_limit": limit}));
                 } else if rate >= 1e5 {
-                    println!("{kind:<28} {:>8.2} M steps/s", rate / 1e6);
+                    crate::out!("{kind:<28} {:>8.2} M steps/s", rate / 1e6);
                 } else {
-                    println!("{kind:<28} {:>8.0}   steps/s  ({limit}-step episode {episode_ms:.2} ms)", rate);
+                    crate::out!("{kind:<28} {:>8.0}   steps/s  ({limit}-step episode {episode_ms:.2} ms)", rate);
                 }
             }
         }

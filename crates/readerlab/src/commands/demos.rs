@@ -58,7 +58,7 @@ struct Record {
     #[arg(long, value_name = "DIR")]
     out: PathBuf,
     /// Episode i starts from reset(seed + i) (default: the scenario's demos.seed).
-    #[arg(long)]
+    #[arg(long, allow_hyphen_values = true, value_parser = crate::commands::parse_seed)]
     seed: Option<u64>,
     /// Add to an existing set (human sources): its episodes are kept, new ones numbered after them.
     #[arg(long)]
@@ -196,6 +196,9 @@ fn header(scenario: &Scenario, source: &str, seed: u64) -> Result<Header, Failur
 }
 
 fn record(args: Record) -> CommandResult {
+    if args.episodes == 0 {
+        return Err(Failure::input("--episodes must be at least 1 (a set with no episodes cannot train anything)"));
+    }
     let mut scenario = load_scenario(&args.scenario, &args.overrides)?;
     let seed = args.seed.unwrap_or(scenario.demos.seed);
     scenario.demos.seed = seed;

@@ -19,7 +19,7 @@ pub struct Args {
     #[arg(long, default_value_t = 100)]
     episodes: u32,
     /// Seed of the evaluation resets.
-    #[arg(long, default_value_t = 0)]
+    #[arg(long, allow_hyphen_values = true, value_parser = crate::commands::parse_seed, default_value_t = 0)]
     seed: u64,
     #[command(flatten)]
     recording: RecordArgs,
@@ -45,10 +45,10 @@ pub fn run(args: Args) -> CommandResult {
     for (i, t) in trajectories.iter().enumerate() {
         total += t.episode_return();
         successes += usize::from(t.success());
-        println!("{}", json!({"episode": i, "return": t.episode_return(), "success": t.success(), "length": t.len(), "stage": t.final_info.stage}));
+        crate::out!("{}", json!({"episode": i, "return": t.episode_return(), "success": t.success(), "length": t.len(), "stage": t.final_info.stage}));
     }
     let n = trajectories.len() as f64;
-    println!(
+    crate::out!(
         "{}",
         json!({"summary": true, "task": scenario.task.kind(), "trained_episodes": trained, "episodes": trajectories.len(), "mean_return": total / n, "success_rate": successes as f64 / n, "seed": args.seed})
     );

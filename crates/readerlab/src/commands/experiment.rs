@@ -55,7 +55,7 @@ pub fn run(args: Args) -> CommandResult {
     let binary = std::env::current_exe().map_err(|e| Failure::internal(format!("cannot find the readerlab binary: {e}")))?;
     if args.list {
         for (i, r) in runs.iter().enumerate() {
-            println!("{i}\t{}\t{}\tseed {}\t{}", status(r, experiment.episodes), experiment.settings[r.setting].label, r.seed, r.dir.display());
+            crate::out!("{i}\t{}\t{}\tseed {}\t{}", status(r, experiment.episodes), experiment.settings[r.setting].label, r.seed, r.dir.display());
         }
         return Ok(());
     }
@@ -149,6 +149,9 @@ fn carry_out(binary: &Path, experiment: &Experiment, run: &Run, root: &Path) -> 
     let mut child = Command::new(binary).args(train_args(experiment, setting, run, state)).stdin(Stdio::null()).stdout(log).stderr(err).spawn().map_err(|e| format!("cannot start {}: {e}", binary.display()))?;
     held.add_process(child.id()).map_err(|e| format!("{}: cannot write the run's lock: {e}", run.dir.display()))?;
     let outcome = child.wait().map_err(|e| format!("waiting for {}: {e}", binary.display()))?;
+    if outcome.code() == Some(130) {
+        return Err(format!("run `{}` seed {} was stopped (Ctrl-C) after writing a checkpoint; run the experiment again to resume it", setting.label, run.seed));
+    }
     if !outcome.success() {
         return Err(format!("run `{}` seed {} failed ({outcome}); see {}", setting.label, run.seed, log_path.display()));
     }
@@ -229,13 +232,13 @@ fn slurm(experiment: &Experiment, binary: &Path, args: &Args, root: &Path, count
     let partial = dir.join(format!(".array.sh.partial-{}", std::process::id()));
     std::fs::write(&partial, script).map_err(Failure::output)?;
     std::fs::rename(&partial, &path).map_err(Failure::output)?;
-    println!("{}", path.display());
+    crate::out!("{}", path.display());
     if args.submit {
         let output = Command::new("sbatch").arg("--parsable").arg(&path).output().map_err(|e| Failure::input(format!("cannot run sbatch (is Slurm installed here?): {e}")))?;
         if !output.status.success() {
             return Err(Failure::input(format!("sbatch refused {}: {}", path.display(), String::from_utf8_lossy(&output.stderr).trim())));
         }
-        println!("submitted job {}", String::from_utf8_lossy(&output.stdout).trim());
+        crate::out!("submitted job {}", String::from_utf8_lossy(&output.stdout).trim());
     }
     Ok(())
 }

@@ -26,7 +26,7 @@ pub struct Args {
     #[arg(required_unless_present = "resume")]
     scenario: Option<PathBuf>,
     /// Seed of the run: the same scenario and seed give the same run.
-    #[arg(long, default_value_t = 0)]
+    #[arg(long, allow_hyphen_values = true, value_parser = crate::commands::parse_seed, default_value_t = 0)]
     seed: u64,
     /// Number of demonstration episodes (overrides `demos.count`).
     #[arg(long, value_name = "N")]
@@ -61,7 +61,7 @@ pub fn run(args: Args) -> CommandResult {
     // Checked before a run folder is made, so a bad recording path leaves nothing behind.
     let recording = args.recording.open("readerlab train")?;
     let mut trainer = match &args.resume {
-        Some(dir) => Trainer::resume(dir).map_err(Failure::input)?,
+        Some(dir) => resume(dir)?,
         None => create(&args)?,
     };
     let mut recorder = match recording {
@@ -100,8 +100,8 @@ pub fn run(args: Args) -> CommandResult {
     if let Some(recorded) = recorded {
         recorded.map_err(Failure::internal)?;
     }
-    let interrupted = stop.load(Ordering::SeqCst);
-    eprintln!(
+    let interrupted = stop.load(Ordering::SeqCst) && trainer.episode < trainer.scenario.train.episodes;
+    let summary = format!(
         "{} after episode {} of {}: {} (resume with `readerlab train --resume {}`)",
         if interrupted { "stopped" } else { "finished" },
         trainer.episode,
@@ -109,7 +109,28 @@ pub fn run(args: Args) -> CommandResult {
         trainer.dir.display(),
         trainer.dir.display()
     );
+    if interrupted {
+        return Err(Failure::Interrupted(summary));
+    }
+    eprintln!("{summary}");
     Ok(())
+}
+
+/// Resume the run in `dir`; a run stopped before its first checkpoint has nothing to lose and
+/// starts afresh from its recorded scenario and seed.
+fn resume(dir: &std::path::Path) -> Result<Trainer, Failure> {
+    if readerlab_learn::checkpoint::Checkpoint::exists(dir) || !dir.join("scenario.toml").is_file() {
+        return Trainer::resume(dir).map_err(Failure::input);
+    }
+    let path = dir.join("scenario.toml");
+    let text = std::fs::read_to_string(&path).map_err(|e| Failure::input(format!("cannot read {}: {e}", path.display())))?;
+    let seed = readerlab_learn::train::recorded_seed(&text)
+        .ok_or_else(|| Failure::input(format!("{} has no checkpoint, and its scenario.toml does not record the run's seed: start it again with `readerlab train`", dir.display())))?;
+    let scenario = load_scenario(&path, &[])?;
+    let demos: Vec<Trajectory> = readerlab_demos::demonstrations(&scenario.task, &scenario.demos, std::path::Path::new("")).map_err(Failure::input)?;
+    eprintln!("note: {} stopped before its first checkpoint; starting it afresh (scenario.toml, seed {seed})", dir.display());
+    readerlab_learn::train::clear_unstarted_run(dir).map_err(Failure::internal)?;
+    Trainer::create(scenario, seed, dir, &demos).map_err(Failure::input)
 }
 
 fn create(args: &Args) -> Result<Trainer, Failure> {
