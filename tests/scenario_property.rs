@@ -14,7 +14,7 @@ use std::path::Path;
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use readerlab_scenario::Scenario;
-use readerlab_tasks::{StepError, Task};
+use readerlab_tasks::StepError;
 
 /// A value for one key: its default (left out of the table), one end of its range, a little past
 /// an end, or a draw inside (log-uniform for ranges spanning decades).

@@ -105,7 +105,7 @@ pub fn demonstrator(task: &TaskConfig, demos: &DemosConfig) -> Result<Box<dyn De
 /// Record `demos.count` episodes with the scenario's demonstrator. Episode `i` starts from
 /// `reset(demos.seed + i)`, so a set is reproducible and a longer set extends a shorter one.
 pub fn record_set(task_config: &TaskConfig, demos: &DemosConfig) -> Result<Vec<Trajectory>, DemoError> {
-    let mut set = Vec::with_capacity(demos.count as usize);
+    let mut set = Vec::new();
     record_each(task_config, demos, None, |trajectory, _seed| {
         set.push(trajectory);
         Ok::<(), DemoError>(())

@@ -7,7 +7,7 @@
 use rand::Rng;
 use readerlab_nn::PolicyState;
 use readerlab_nn::gaussian::standard_normal_pair;
-use readerlab_tasks::{Task, Trajectory};
+use readerlab_tasks::{StepError, Task, Trajectory};
 
 use crate::episode::Episode;
 use crate::learner::Behaviour;
@@ -45,8 +45,8 @@ impl Actor {
     }
 
     /// One exploring episode from `reset(seed)`: the trajectory and the replay episode with its
-    /// behaviour log-densities.
-    pub fn explore<R: Rng + ?Sized>(&mut self, behaviour: Behaviour<'_>, task: &mut dyn Task, seed: u64, rng: &mut R) -> (Trajectory, Episode) {
+    /// behaviour log-densities. Fails only when the task's simulation diverges.
+    pub fn explore<R: Rng + ?Sized>(&mut self, behaviour: Behaviour<'_>, task: &mut dyn Task, seed: u64, rng: &mut R) -> Result<(Trajectory, Episode), StepError> {
         self.state.reset_all();
         let sigma = behaviour.variance.sqrt();
         let variance = behaviour.variance;
@@ -68,15 +68,14 @@ impl Actor {
             }
             log_mu.push(gaussian_log_density(&self.action, &self.mu64, variance));
             self.action.clone()
-        })
-        .expect("the policy's actions are finite and of the task's size");
+        })?;
         let episode = experience_episode(trajectory.clone(), log_mu);
-        (trajectory, episode)
+        Ok((trajectory, episode))
     }
 
-    /// One episode acting with the mean action.
-    pub fn greedy(&mut self, behaviour: Behaviour<'_>, task: &mut dyn Task, seed: u64) -> Trajectory {
+    /// One episode acting with the mean action. Fails only when the task's simulation diverges.
+    pub fn greedy(&mut self, behaviour: Behaviour<'_>, task: &mut dyn Task, seed: u64) -> Result<Trajectory, StepError> {
         self.state.reset_all();
-        readerlab_tasks::record(task, Some(seed), |_, observation| self.mean(behaviour, observation).to_vec()).expect("the policy's actions are finite and of the task's size")
+        readerlab_tasks::record(task, Some(seed), |_, observation| self.mean(behaviour, observation).to_vec())
     }
 }

@@ -222,7 +222,7 @@ impl JointReplay {
                 config,
                 slots: Vec::new(),
                 tree: SumTree::new(),
-                fifo: VecDeque::with_capacity(config.experience_capacity),
+                fifo: VecDeque::new(),
                 max_priority: config.initial_max_priority,
                 next_id: 0,
             },

@@ -48,6 +48,8 @@ pub enum TrainError {
     Io { path: PathBuf, message: String },
     #[error("cannot resume from {path}: {message}")]
     Resume { path: PathBuf, message: String },
+    #[error("episode {episode}: {source}")]
+    Task { episode: u32, source: readerlab_tasks::StepError },
 }
 
 fn io_error(path: &Path, e: impl std::fmt::Display) -> TrainError {
@@ -381,7 +383,10 @@ impl Trainer {
     fn train_episode(&mut self, observer: &mut dyn Observer) -> Result<EpisodeRow, TrainError> {
         let reset_seed = rand::Rng::next_u64(&mut self.streams.environment);
         observer.on_episode_start(self.episode + 1, reset_seed);
-        let (trajectory, mut episode) = self.actor.explore(self.learner.behaviour(), self.task.as_mut(), reset_seed, &mut self.streams.exploration);
+        let (trajectory, mut episode) = self
+            .actor
+            .explore(self.learner.behaviour(), self.task.as_mut(), reset_seed, &mut self.streams.exploration)
+            .map_err(|source| TrainError::Task { episode: self.episode + 1, source })?;
         episode.scale_rewards(self.scenario.learner.reward_scale);
         self.episode += 1;
         self.env_steps += trajectory.len() as u64;
@@ -409,7 +414,7 @@ impl Trainer {
         }
 
         let (eval_return, eval_success) = if self.scenario.train.eval_every > 0 && self.episode.is_multiple_of(self.scenario.train.eval_every) {
-            let (r, s) = self.evaluate(self.scenario.train.eval_episodes);
+            let (r, s) = self.evaluate(self.scenario.train.eval_episodes)?;
             (Some(r), Some(s))
         } else {
             (None, None)
@@ -444,15 +449,15 @@ impl Trainer {
     }
 
     /// Mean return and success rate of `episodes` episodes acting with the policy's mean.
-    pub fn evaluate(&mut self, episodes: u32) -> (f64, f64) {
+    pub fn evaluate(&mut self, episodes: u32) -> Result<(f64, f64), TrainError> {
         let (mut total, mut successes) = (0.0, 0u32);
         for _ in 0..episodes {
             let seed = rand::Rng::next_u64(&mut self.streams.evaluation);
-            let t = self.actor.greedy(self.learner.behaviour(), self.eval_task.as_mut(), seed);
+            let t = self.actor.greedy(self.learner.behaviour(), self.eval_task.as_mut(), seed).map_err(|source| TrainError::Task { episode: self.episode, source })?;
             total += t.episode_return();
             successes += u32::from(t.success());
         }
-        (total / episodes as f64, successes as f64 / episodes as f64)
+        Ok((total / episodes as f64, successes as f64 / episodes as f64))
     }
 
     /// Write the checkpoint atomically (DESIGN.md: write, then rename).
@@ -599,7 +604,11 @@ pub fn evaluate_saved(path: &Path, episodes: u32, seed: u64) -> Result<(Scenario
     let mut learner = Learner::new(scenario.learner.clone(), spec.observation.size(), spec.action.size(), &spec.action.low, &spec.action.high, &mut init);
     checkpoint.restore(&mut learner).map_err(resume_error)?;
     let mut actor = Actor::new(learner.behaviour());
-    let trajectories = evaluation_seeds(seed, episodes).into_iter().map(|s| actor.greedy(learner.behaviour(), task.as_mut(), s)).collect();
+    let trajectories = evaluation_seeds(seed, episodes)
+        .into_iter()
+        .map(|s| actor.greedy(learner.behaviour(), task.as_mut(), s))
+        .collect::<Result<Vec<_>, _>>()
+        .map_err(|source| TrainError::Task { episode: checkpoint.state.episode, source })?;
     Ok((scenario, checkpoint.state.episode, trajectories))
 }
 

@@ -217,8 +217,16 @@ impl LearnerConfig {
         for (key, v) in [("max_grad_norm", self.max_grad_norm), ("priority_exponent", self.priority_exponent), ("is_exponent", self.is_exponent)] {
             check(v.is_finite() && v >= 0.0, key, format!("expected a number >= 0, found {v}"))?;
         }
-        for (key, v) in [("hidden_size", self.hidden_size), ("lstm_size", self.lstm_size), ("batch_size", self.batch_size), ("experience_capacity", self.experience_capacity)] {
-            check(v >= 1, key, "expected at least 1".into())?;
+        // Upper bounds far above any useful value, so that a typo is an error here and not an
+        // allocation that aborts the process.
+        for (key, v, largest) in [
+            ("hidden_size", self.hidden_size, 4_096),
+            ("lstm_size", self.lstm_size, 4_096),
+            ("batch_size", self.batch_size, 65_536),
+            ("advantage_samples", self.advantage_samples, 65_536),
+            ("experience_capacity", self.experience_capacity, 10_000_000),
+        ] {
+            check((1..=largest).contains(&v), key, format!("expected 1 to {largest}, found {v}"))?;
         }
         Ok(())
     }
@@ -258,6 +266,7 @@ impl TrainConfig {
 impl DemosConfig {
     pub(crate) fn validate(&self) -> Result<(), (String, String)> {
         check(self.noise.is_finite() && self.noise >= 0.0, "noise", format!("expected a standard deviation >= 0, found {}", self.noise))?;
+        check(self.count <= 1_000_000, "count", format!("expected at most 1000000 demonstrations, found {}", self.count))?;
         check(self.path.as_ref().is_none_or(|p| !p.trim().is_empty()), "path", "expected the folder of a demonstration set, found an empty string".into())
     }
 }

@@ -1,0 +1,273 @@
+//! A mutation fuzzer in the default suite: real input files — scenario TOML, action JSON lines,
+//! a demonstration set's `meta/info.json` and `meta/episodes.jsonl`, a checkpoint's
+//! `state.json` — mutated at random (bytes flipped, cut, repeated, numbers replaced by extreme
+//! ones) and fed to what reads them. An error is the right answer to a bad file; **a panic, an
+//! abort or a hang fails the suite**, with the input that caused it.
+//!
+//! Each target first replays its corpus (`tests/fixtures/fuzz/<target>/`: inputs that found
+//! faults, kept as regression seeds), then mutates for a bounded time: `READERLAB_FUZZ_SECONDS`
+//! per target (default 4). The mutations are drawn from a fixed seed, so a failure is
+//! reproduced by running the test again (`READERLAB_FUZZ_SEED` picks another sequence).
+
+use std::panic::{AssertUnwindSafe, catch_unwind};
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::sync::Arc;
+use std::sync::atomic::AtomicBool;
+use std::time::{Duration, Instant};
+
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use readerlab_demos::dataset::{self, Dataset, Header};
+use readerlab_learn::train::{Silent, Trainer};
+use readerlab_scenario::{DemoSource, DemosConfig, Override, Scenario, TaskConfig};
+
+fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
+}
+
+fn budget() -> Duration {
+    let seconds = std::env::var("READERLAB_FUZZ_SECONDS").ok().and_then(|s| s.parse().ok()).unwrap_or(4.0);
+    Duration::from_secs_f64(seconds)
+}
+
+fn rng(target: &str) -> ChaCha8Rng {
+    let seed: u64 = std::env::var("READERLAB_FUZZ_SEED").ok().and_then(|s| s.parse().ok()).unwrap_or(0);
+    ChaCha8Rng::seed_from_u64(seed ^ target.bytes().fold(0u64, |h, b| h.wrapping_mul(31).wrapping_add(b.into())))
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("readerlab-fuzz-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+/// Values that have broken parsers and simulations before.
+const EXTREMES: &[&str] = &[
+    "0", "-1", "1e39", "1e38", "-1e308", "1e308", "nan", "inf", "-inf", "18446744073709551615", "18446744073709551616", "4294967296",
+    "1000000000000000", "9223372036854775807", "-9223372036854775808", "0.25", "1e-300", "2147483648", "\"\"", "[]", "{}", "true", "null",
+];
+
+/// 1 to 4 random edits of `input`.
+fn mutate(rng: &mut ChaCha8Rng, input: &[u8]) -> Vec<u8> {
+    let mut out = input.to_vec();
+    for _ in 0..rng.random_range(1..=4) {
+        let len = out.len();
+        let at = if len == 0 { 0 } else { rng.random_range(0..len) };
+        match rng.random_range(0..7) {
+            0 if len > 0 => out[at] = rng.random(),
+            1 if len > 0 => {
+                let end = (at + rng.random_range(1..=16)).min(len);
+                out.drain(at..end);
+            }
+            2 if len > 0 => {
+                let end = (at + rng.random_range(1..=32)).min(len);
+                let copy: Vec<u8> = out[at..end].to_vec();
+                out.splice(at..at, copy);
+            }
+            3 => {
+                let token = EXTREMES[rng.random_range(0..EXTREMES.len())];
+                out.splice(at..at, token.bytes());
+            }
+            4 | 5 => {
+                // Replace a number (a run of digits, with its sign and exponent) by an extreme.
+                let numbers: Vec<(usize, usize)> = number_spans(&out);
+                if let Some(&(start, end)) = numbers.get(rng.random_range(0..numbers.len().max(1))) {
+                    let token = EXTREMES[rng.random_range(0..12)];
+                    out.splice(start..end, token.bytes());
+                }
+            }
+            _ => out.truncate(at),
+        }
+    }
+    out
+}
+
+fn number_spans(text: &[u8]) -> Vec<(usize, usize)> {
+    let mut spans = Vec::new();
+    let mut i = 0;
+    while i < text.len() {
+        if text[i].is_ascii_digit() {
+            let start = if i > 0 && text[i - 1] == b'-' { i - 1 } else { i };
+            while i < text.len() && (text[i].is_ascii_digit() || b".eE+-".contains(&text[i])) {
+                i += 1;
+            }
+            spans.push((start, i));
+        }
+        i += 1;
+    }
+    spans
+}
+
+/// The corpus of a target, then mutations of `seeds` until the budget is spent; `check` must not
+/// panic on any of them.
+fn fuzz(target: &str, seeds: &[Vec<u8>], mut check: impl FnMut(&[u8])) -> usize {
+    let corpus = root().join("tests/fixtures/fuzz").join(target);
+    let mut files: Vec<PathBuf> = std::fs::read_dir(&corpus).map(|d| d.map(|e| e.unwrap().path()).collect()).unwrap_or_default();
+    files.sort();
+    assert!(!files.is_empty(), "the corpus {} is empty", corpus.display());
+    let mut run = |input: &[u8], origin: &str| {
+        if catch_unwind(AssertUnwindSafe(|| check(input))).is_err() {
+            panic!("{target}: {origin} panicked; the input was:\n{}", String::from_utf8_lossy(input));
+        }
+    };
+    for file in &files {
+        run(&std::fs::read(file).unwrap(), &file.display().to_string());
+    }
+    let mut rng = rng(target);
+    let started = Instant::now();
+    let mut cases = 0;
+    while started.elapsed() < budget() {
+        let seed = &seeds[rng.random_range(0..seeds.len())];
+        let input = mutate(&mut rng, seed);
+        run(&input, &format!("mutation {cases}"));
+        cases += 1;
+    }
+    eprintln!("{target}: {} corpus files and {cases} mutations, no panic", files.len());
+    cases
+}
+
+#[test]
+fn fuzz_scenario_files() {
+    let dir = root().join("scenarios");
+    let names = ["po_mountain_car.toml", "mountain_car_continuous.toml", "sequential_reach.toml", "sequential_touch.toml"];
+    let seeds: Vec<Vec<u8>> = names.iter().map(|n| std::fs::read(dir.join(n)).unwrap()).collect();
+    let origin = dir.join("fuzzed.toml");
+    let mut touch_builds = 0;
+    fuzz("scenario", &seeds, |input| {
+        let Ok(text) = std::str::from_utf8(input) else { return };
+        let Ok(scenario) = Scenario::parse(text, &origin, &[]) else { return };
+        // SequentialTouch builds cost inverse kinematics: build a bounded number of them.
+        if matches!(scenario.task, TaskConfig::SequentialTouch(_)) {
+            touch_builds += 1;
+            if touch_builds > 20 {
+                return;
+            }
+        }
+        let Ok(mut task) = readerlab_tasks::build(&scenario.task) else { return };
+        let size = task.spec().action.size();
+        task.reset(Some(1));
+        for t in 0..5 {
+            let action: Vec<f32> = (0..size).map(|i| ((t * 7 + i) as f32 * 0.37).sin()).collect();
+            match task.step(&action) {
+                Ok(step) if step.terminated || step.truncated => break,
+                Ok(_) => {}
+                Err(readerlab_tasks::StepError::Diverged { .. }) => panic!("a validated scenario diverged"),
+                Err(_) => break,
+            }
+        }
+    });
+}
+
+#[test]
+fn fuzz_action_lines() {
+    let seeds = vec![b"[0.5]\n[-1.0]\n[1e3]\n[0]\n".to_vec(), b"[0.1]\n".repeat(20)];
+    let dir = scratch("actions");
+    let file = dir.join("actions.jsonl");
+    let binary = env!("CARGO_BIN_EXE_readerlab");
+    let scenario = root().join("scenarios/po_mountain_car.toml");
+    fuzz("actions", &seeds, |input| {
+        std::fs::write(&file, input).unwrap();
+        let output = Command::new(binary)
+            .args(["rollout", "--scenario", scenario.to_str().unwrap(), "--actions", file.to_str().unwrap()])
+            .stdin(Stdio::null())
+            .output()
+            .unwrap();
+        let code = output.status.code();
+        assert!(matches!(code, Some(0) | Some(2)), "exit {code:?}: {}", String::from_utf8_lossy(&output.stderr));
+    });
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// A small real set to mutate the metadata of.
+fn written_set(dir: &Path) {
+    let config = TaskConfig::default_for("po-mountain-car-continuous").unwrap();
+    let episodes = readerlab_demos::record_set(&config, &DemosConfig { source: DemoSource::Scripted, count: 3, ..DemosConfig::default() }).unwrap();
+    let spec = readerlab_tasks::build(&config).unwrap().spec().clone();
+    let header = Header { spec, scenario: "[task]\nkind = \"po-mountain-car-continuous\"\n".into(), source: "scripted".into(), seed: 1_000_000, description: "fuzz".into() };
+    let seeds: Vec<Option<u64>> = (0..3).map(|i| Some(1_000_000 + i)).collect();
+    dataset::write_set(dir, &header, &episodes, &seeds).unwrap();
+}
+
+fn fuzz_dataset_file(target: &str, name: &str) {
+    let dir = scratch(target);
+    let set = dir.join("set");
+    written_set(&set);
+    let path = set.join("meta").join(name);
+    let original = std::fs::read(&path).unwrap();
+    fuzz(target, &[original.clone()], |input| {
+        std::fs::write(&path, input).unwrap();
+        if let Ok(opened) = Dataset::open(&set) {
+            let _ = opened.trajectories(None);
+        }
+    });
+    std::fs::write(&path, original).unwrap();
+    assert_eq!(Dataset::open(&set).unwrap().trajectories(None).unwrap().len(), 3);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn fuzz_dataset_info_json() {
+    fuzz_dataset_file("info", "info.json");
+}
+
+#[test]
+fn fuzz_dataset_episodes_jsonl() {
+    fuzz_dataset_file("episodes", "episodes.jsonl");
+}
+
+#[test]
+fn fuzz_checkpoint_state_json() {
+    let overrides: Vec<Override> = [
+        "task.time_limit=20",
+        "learner.hidden_size=4",
+        "learner.lstm_size=4",
+        "learner.batch_size=2",
+        "learner.advantage_samples=2",
+        "learner.learning_steps=1",
+        "learner.start_episodes=1",
+        "train.episodes=4",
+        "train.eval_every=2",
+        "train.eval_episodes=1",
+        "train.checkpoint_every=2",
+        "demos.count=1",
+    ]
+    .iter()
+    .map(|s| s.parse().unwrap())
+    .collect();
+    let scenario = Scenario::load(&root().join("scenarios/po_mountain_car.toml"), &overrides).unwrap();
+    let demos = readerlab_demos::record_set(&scenario.task, &scenario.demos).unwrap();
+    let dir = scratch("state");
+    let run = dir.join("run");
+    let stop = Arc::new(AtomicBool::new(false));
+    let mut trainer = Trainer::create(scenario, 0, &run, &demos).unwrap();
+    trainer.run(&mut Silent, &stop).unwrap();
+    drop(trainer);
+    let files: Vec<(PathBuf, Vec<u8>)> = walk(&run).into_iter().map(|p| (p.strip_prefix(&run).unwrap().to_path_buf(), std::fs::read(&p).unwrap())).collect();
+    let state = std::fs::read(run.join("checkpoint/state.json")).unwrap();
+    let case = dir.join("case");
+    fuzz("state", &[state], |input| {
+        // A fresh copy of the finished run with the mutated state.json.
+        let _ = std::fs::remove_dir_all(&case);
+        for (relative, bytes) in &files {
+            let path = case.join(relative);
+            std::fs::create_dir_all(path.parent().unwrap()).unwrap();
+            std::fs::write(path, bytes).unwrap();
+        }
+        std::fs::write(case.join("checkpoint/state.json"), input).unwrap();
+        if let Ok(mut resumed) = Trainer::resume(&case) {
+            let _ = resumed.run(&mut Silent, &stop);
+        }
+    });
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+fn walk(dir: &Path) -> Vec<PathBuf> {
+    let mut out = Vec::new();
+    for entry in std::fs::read_dir(dir).unwrap() {
+        let path = entry.unwrap().path();
+        if path.is_dir() { out.extend(walk(&path)) } else { out.push(path) }
+    }
+    out
+}
