@@ -211,7 +211,22 @@ fn a_replay_of_another_run_is_refused_on_resume() {
     std::fs::write(&path, foreign(1, 1, 5)).unwrap();
     let message = Trainer::resume(&dir).err().expect("a replay with other counts was accepted").to_string();
     assert!(message.contains("checkpoint/replay.bin") && message.contains("5 demonstrations"), "{message}");
+    std::fs::write(&path, own.to_bytes()).unwrap();
+    Trainer::resume(&dir).expect("the run's own replay resumes");
+
+    // A network of another learner (hidden_size 16, not 8).
+    let mut wider = tiny_scenario();
+    wider.learner.hidden_size = 16;
+    let other = fresh_dir("foreign-network");
+    let stop = Arc::new(AtomicBool::new(false));
+    let mut second = Trainer::create(wider, 3, &other, &demos).unwrap();
+    second.run(&mut StopAfter(5, stop.clone()), &stop).unwrap();
+    drop(second);
+    std::fs::copy(other.join("checkpoint/policy.safetensors"), dir.join("checkpoint/policy.safetensors")).unwrap();
+    let message = Trainer::resume(&dir).err().expect("a network of another learner was accepted").to_string();
+    assert!(message.contains("policy.safetensors"), "{message}");
     let _ = std::fs::remove_dir_all(&dir);
+    let _ = std::fs::remove_dir_all(&other);
 }
 
 #[test]
