@@ -287,6 +287,7 @@ impl Trainer {
         let mut learner = Learner::new(scenario.learner.clone(), spec.observation.size(), spec.action.size(), &spec.action.low, &spec.action.high, &mut init);
         checkpoint.restore(&mut learner).map_err(resume_error)?;
         let replay = JointReplay::from_bytes(&checkpoint.replay).map_err(|e| resume_error(format!("checkpoint/replay.bin: {e}")))?;
+        check_resumed_state(&checkpoint.state, &spec, &scenario).map_err(|e| resume_error(format!("checkpoint/state.json: {e}")))?;
         check_resumed_replay(&replay, &spec, &scenario, &checkpoint.state).map_err(|e| resume_error(format!("checkpoint/replay.bin: {e}")))?;
         let state = checkpoint.state;
         truncate_metrics(&dir.join("metrics.csv"), state.rows).map_err(resume_error)?;
@@ -500,6 +501,29 @@ pub fn clear_unstarted_run(dir: &Path) -> std::io::Result<()> {
     }
 }
 
+/// The counters of a checkpoint's state.json must be those a run can reach: one metrics row per
+/// episode, no more environment steps than the episodes' time limits allow, no more learning
+/// steps than the episodes' learning steps (a damaged file would otherwise overflow a counter or
+/// keep the wrong rows).
+fn check_resumed_state(state: &crate::checkpoint::State, spec: &readerlab_tasks::TaskSpec, scenario: &Scenario) -> Result<(), String> {
+    let episodes = u64::from(state.episode);
+    if state.rows != episodes {
+        return Err(format!("rows is {}, but a run writes one metrics row per episode and this one has played {episodes}", state.rows));
+    }
+    let most_steps = episodes.saturating_mul(u64::from(spec.time_limit));
+    if state.env_steps > most_steps {
+        return Err(format!("env_steps is {}, more than {episodes} episodes of at most {} steps can take", state.env_steps, spec.time_limit));
+    }
+    let most_learning = episodes.saturating_mul(u64::from(scenario.learner.learning_steps));
+    if state.learning_steps > most_learning {
+        return Err(format!("learning_steps is {}, more than {episodes} episodes of {} learning steps make", state.learning_steps, scenario.learner.learning_steps));
+    }
+    if !(state.wall_time.is_finite() && state.wall_time >= 0.0) {
+        return Err(format!("wall_time is {}, expected seconds >= 0", state.wall_time));
+    }
+    Ok(())
+}
+
 /// A replay read from a checkpoint must be the run's: episodes of the task's sizes, the
 /// learner's replay settings, the run's demonstrations and no more experience episodes than the
 /// run has played (a file copied from another run decodes fine and would train on).
@@ -568,8 +592,9 @@ fn scale(s: StepStats, n: f64) -> StepStats {
 /// recomputed by the resumed run).
 fn truncate_metrics(path: &Path, rows: u64) -> Result<(), String> {
     let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
-    let kept: Vec<&str> = text.lines().take(rows as usize + 1).collect();
-    if kept.len() != rows as usize + 1 {
+    let wanted = usize::try_from(rows).ok().and_then(|r| r.checked_add(1)).ok_or_else(|| format!("the checkpoint records {rows} metrics rows, more than a file can hold"))?;
+    let kept: Vec<&str> = text.lines().take(wanted).collect();
+    if kept.len() != wanted {
         return Err(format!("{} has {} rows but the checkpoint recorded {rows}", path.display(), kept.len().saturating_sub(1)));
     }
     crate::io::write_atomic(path, format!("{}\n", kept.join("\n")).as_bytes()).map_err(|e| format!("{}: {e}", path.display()))
