@@ -4,7 +4,7 @@
 use std::time::{Duration, Instant};
 
 use readerlab_demos::teleop::{Command, Controls, InputDevice, LineDevice, Mapping, Options, ReachMode, Reading, ScriptedDevice, Silent, Summary, teleoperate};
-use readerlab_scenario::TaskConfig;
+use readerlab_scenario::{ActionMode, TaskConfig};
 use readerlab_tasks::{Task, Trajectory};
 
 fn task(kind: &str) -> Box<dyn Task> {
@@ -165,9 +165,22 @@ fn sequential_touch_is_driven_by_two_sticks_and_the_triggers() {
     // Left stick up and the right trigger: left shoulder pitch and right elbow move.
     let controls = Controls { left: [0.0, 1.0], right_trigger: 0.5, ..Controls::default() };
     assert_eq!(Mapping::SixJoints.action(&controls, &spec), [1.0, 0.0, 0.0, 0.0, 0.0, 0.5]);
+    // With increments of the servo goals the set records the stick values themselves.
+    let increments = TaskConfig::SequentialTouch(readerlab_scenario::SequentialTouchConfig { action_mode: ActionMode::Increment, ..Default::default() });
+    let mut stepped = readerlab_tasks::build(&increments).unwrap();
     let mut device = ScriptedDevice::new(move |_, _| Reading { controls, command: None });
-    let (summary, saved) = run(touch.as_mut(), &mut device, Mapping::SixJoints, &options(1));
+    let (summary, saved) = run(stepped.as_mut(), &mut device, Mapping::SixJoints, &options(1));
     assert_eq!(summary.kept, 1);
     assert_eq!(saved[0].0.len(), spec.time_limit as usize);
     assert!(saved[0].0.actions.chunks(6).all(|a| a == [1.0, 0.0, 0.0, 0.0, 0.0, 0.5]));
+    // With absolute goals (the default) the sticks still move the goals: the recorded actions are
+    // the goals, held where no stick pushes and rising where one does, until the joint's limit.
+    let mut device = ScriptedDevice::new(move |_, _| Reading { controls, command: None });
+    let (_, saved) = run(touch.as_mut(), &mut device, Mapping::SixJoints, &options(1));
+    let actions: Vec<&[f32]> = saved[0].0.actions.chunks(6).collect();
+    for joint in [1, 2, 3, 4] {
+        assert!(actions.iter().all(|a| a[joint] == actions[0][joint]), "joint {joint} is held");
+    }
+    assert!(actions.windows(2).all(|w| w[1][0] >= w[0][0]) && actions[0][0] < actions[5][0], "the left shoulder pitch goal rises");
+    assert!(actions[0][5] < actions[3][5], "the right elbow goal rises");
 }

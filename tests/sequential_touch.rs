@@ -10,7 +10,7 @@ use std::path::{Path, PathBuf};
 
 use nalgebra::Vector3;
 use rand::{RngExt, SeedableRng};
-use readerlab_scenario::{Scenario, SequentialTouchConfig, TaskConfig};
+use readerlab_scenario::{ActionMode, Scenario, SequentialTouchConfig, TaskConfig};
 use readerlab_sim::{ArmModel, ArmWorld, Kinematics, Side, SimConfig};
 use readerlab_tasks::Task;
 use readerlab_tasks::sequential_touch::{OBSERVATION_SIZE, SequentialTouch, observation_names};
@@ -72,6 +72,12 @@ fn random_pose(rng: &mut rand_chacha::ChaCha8Rng, limits: &[[f64; 2]; 6]) -> [f6
 
 fn max_distance(a: &[Vector3<f64>; 2], b: &[Vector3<f64>; 2]) -> f64 {
     (a[0] - b[0]).norm().max((a[1] - b[1]).norm())
+}
+
+/// The default task with increments of the servo goals: the tests below that drive the arms with
+/// hand-written action sequences were written for that encoding (the default is absolute goals).
+fn increments() -> SequentialTouchConfig {
+    SequentialTouchConfig { action_mode: ActionMode::Increment, ..SequentialTouchConfig::default() }
 }
 
 fn task(config: SequentialTouchConfig) -> SequentialTouch {
@@ -288,7 +294,7 @@ fn f_same_seed_and_actions_are_bit_identical() {
 fn g_halving_the_substep_changes_little() {
     let targets = vec![[0.16, 0.12, -0.06], [0.18, -0.12, -0.04], [0.15, 0.1, 0.02]];
     let trajectory = |substep: f64| -> Vec<[Vector3<f64>; 2]> {
-        let config = SequentialTouchConfig { substep, targets: Some(targets.clone()), ..SequentialTouchConfig::default() };
+        let config = SequentialTouchConfig { substep, targets: Some(targets.clone()), ..increments() };
         let mut t = task(config);
         t.reset(Some(0));
         let mut tips = vec![t.world().hand_tips()];
@@ -382,7 +388,7 @@ fn random_layouts_are_reachable_separated_and_in_the_region() {
 /// Goals move by at most max_goal_step per step and stay within the limits.
 #[test]
 fn actions_move_goals_by_at_most_the_step() {
-    let mut t = task(SequentialTouchConfig::default());
+    let mut t = task(increments());
     t.reset(Some(1));
     let limits = t.world().model().limits();
     let before = t.goals();
@@ -398,7 +404,8 @@ fn actions_move_goals_by_at_most_the_step() {
 /// Rewards come in order only; touching a later ball first gives nothing.
 #[test]
 fn rewards_in_order_only() {
-    let mut t = task(SequentialTouchConfig::default());
+    // Zero increments hold the arms still while the balls are moved onto the hands.
+    let mut t = task(increments());
     t.reset(Some(0));
     let tips = t.world().hand_tips();
     let at = |v: Vector3<f64>| [v.x, v.y, v.z];
@@ -468,7 +475,7 @@ fn scene_snapshot() {
 /// step loop as a whole is checked for a bounded count that does not grow during an episode.
 #[test]
 fn step_loop_allocations_are_rapiers_and_bounded() {
-    let mut t = task(SequentialTouchConfig::default());
+    let mut t = task(increments());
     let mut observation = vec![0.0f32; OBSERVATION_SIZE];
     t.reset_into(Some(3), &mut observation);
     let action = [0.3f32, -0.2, 0.4, -0.3, 0.2, -0.4];
@@ -495,7 +502,7 @@ fn step_loop_allocations_are_rapiers_and_bounded() {
 #[test]
 #[ignore = "rapier 0.36 allocates inside PhysicsPipeline::step for multibodies"]
 fn step_loop_does_not_allocate() {
-    let mut t = task(SequentialTouchConfig::default());
+    let mut t = task(increments());
     let mut observation = vec![0.0f32; OBSERVATION_SIZE];
     t.reset_into(Some(3), &mut observation);
     let action = [0.3f32, -0.2, 0.4, -0.3, 0.2, -0.4];
@@ -634,7 +641,6 @@ fn layout_scale_shrinks_the_layouts_towards_the_centre() {
 /// In absolute mode an action value is the servo goal, [-1, 1] onto the joint's range.
 #[test]
 fn absolute_actions_set_the_goals() {
-    use readerlab_scenario::ActionMode;
     let mut t = task(SequentialTouchConfig { action_mode: ActionMode::Absolute, ..SequentialTouchConfig::default() });
     t.reset(Some(3));
     let limits = t.world().model().limits();

@@ -13,13 +13,24 @@
 //!   robot clockwise on the drawing): left wheel = forward − turn, right wheel = forward + turn.
 //! - 6-joint arms (SequentialTouch): left stick y / x = left shoulder pitch / roll, left trigger =
 //!   left elbow (held left bumper reverses it); the right stick, trigger and bumper the same for
-//!   the right arm. Each value moves that joint's servo goal (with `task.action_mode =
-//!   "absolute"` it is the goal: a stick held still holds the arm, a released stick sends the
-//!   joint to the middle of its range).
+//!   the right arm. Each value moves that joint's servo goal by up to `task.max_goal_step` per
+//!   step, in either `task.action_mode`: with absolute goals the loop encodes the moved goal as
+//!   the action (as the scripted demonstrator does), so a released stick holds the arm instead of
+//!   sending it to the middle of its range, and the set records the task's own actions.
 
 use std::time::{Duration, Instant};
 
+use readerlab_tasks::sequential_touch::SequentialTouch;
 use readerlab_tasks::{Task, TaskSpec, Trajectory};
+
+/// The task's action for what the controls ask: unchanged, except that SequentialTouch's
+/// values are goal increments in either action mode (see the module's mappings).
+fn task_action(task: &dyn Task, controls: Vec<f32>) -> Vec<f32> {
+    match task.as_any().downcast_ref::<SequentialTouch>() {
+        Some(touch) if controls.len() == 6 => touch.action_from_increments(&std::array::from_fn(|i| f64::from(controls[i]))),
+        _ => controls,
+    }
+}
 
 /// A controller's state. Sticks are `[x, y]` (right, up) in [-1, 1]; triggers in [0, 1].
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -246,7 +257,7 @@ pub fn teleoperate(
                 }
                 _ => {}
             }
-            let action = mapping.action(&reading.controls, &spec);
+            let action = task_action(task, mapping.action(&reading.controls, &spec));
             let outcome = task.step_into(&action, &mut observation)?;
             trajectory.actions.extend_from_slice(&action);
             trajectory.rewards.push(outcome.reward);

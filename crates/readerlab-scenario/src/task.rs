@@ -334,7 +334,9 @@ impl Default for SequentialTouchConfig {
             servo_damping: 0.2,
             solver_iterations: 2,
             max_goal_step: 0.3,
-            action_mode: ActionMode::Increment,
+            // Chosen by the calibration (scenarios/experiments/calibration/): with increments READER
+            // barely learns the task, with absolute goals it does (docs/results/NOTES.md).
+            action_mode: ActionMode::Absolute,
             initial_angles: [0.0; 6],
             rewards: [0.5, 2.0, 1000.0],
             ball_radius: 0.02,
