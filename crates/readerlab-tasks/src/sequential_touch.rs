@@ -91,6 +91,11 @@ const PLACEMENT_ATTEMPTS: usize = 2_000;
 const LAYOUT_RESTARTS: usize = 50;
 
 /// A point uniform in the box `lo..hi` (three draws, one per axis).
+/// Whether two ball centres are at least `separation` apart (placement's test and its check's).
+fn far_apart(a: &[f64; 3], b: &[f64; 3], separation: f64) -> bool {
+    (0..3).map(|k| (a[k] - b[k]).powi(2)).sum::<f64>() >= separation * separation
+}
+
 fn draw_in_box(rng: &mut Rng, lo: [f64; 3], hi: [f64; 3]) -> [f64; 3] {
     let u: [f64; 3] = std::array::from_fn(|_| rng.random::<f64>());
     std::array::from_fn(|k| lo[k] + u[k] * (hi[k] - lo[k]))
@@ -333,7 +338,6 @@ impl SequentialTouch {
 
     fn draw_layout(&mut self) -> [[f64; 3]; 3] {
         let boxes: [([f64; 3], [f64; 3]); 3] = std::array::from_fn(|k| self.config.ball_box(k));
-        let sep2 = self.config.min_ball_separation.powi(2);
         for _ in 0..LAYOUT_RESTARTS {
             let mut balls = [[0.0; 3]; 3];
             let mut placed = 0;
@@ -341,7 +345,7 @@ impl SequentialTouch {
                 let (lo, hi) = boxes[placed];
                 for _ in 0..PLACEMENT_ATTEMPTS {
                     let p = draw_in_box(&mut self.rng, lo, hi);
-                    let apart = balls[..placed].iter().all(|o| (0..3).map(|k| (o[k] - p[k]).powi(2)).sum::<f64>() >= sep2);
+                    let apart = balls[..placed].iter().all(|o| far_apart(o, &p, self.config.min_ball_separation));
                     if apart && self.nearest_reach(&p).0 <= self.config.reach_tolerance && !self.touches_start_pose(&p) {
                         balls[placed] = p;
                         placed += 1;
@@ -431,11 +435,10 @@ impl SequentialTouch {
             let points = &usable[k.min(distinct - 1)];
             points[rng.random_range(0..points.len())]
         };
-        let apart = |a: [f64; 3], b: [f64; 3]| (0..3).map(|i| (a[i] - b[i]).powi(2)).sum::<f64>() >= separation * separation;
         let good = (0..LAYOUTS)
             .filter(|_| {
                 let balls = [pick(&mut self.rng, 0), pick(&mut self.rng, 1), pick(&mut self.rng, 2)];
-                apart(balls[0], balls[1]) && apart(balls[0], balls[2]) && apart(balls[1], balls[2])
+                far_apart(&balls[0], &balls[1], separation) && far_apart(&balls[0], &balls[2], separation) && far_apart(&balls[1], &balls[2], separation)
             })
             .count();
         if good * 200 < LAYOUTS {
