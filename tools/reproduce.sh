@@ -52,7 +52,7 @@ index="$out/README.md.partial"
   echo "| experiment | report | runs finished | run time summed over the runs trained (s) |"
   echo "|---|---|---|---|"
 } > "$index"
-for f in scenarios/experiments/*.toml scenarios/experiments/extended/*.toml scenarios/experiments/calibration/*.toml; do
+for f in scenarios/experiments/*.toml scenarios/experiments/extended/*.toml scenarios/experiments/calibration/*.toml scenarios/experiments/wide/*.toml; do
   [ -f "$f" ] || continue
   name=$(sed -n 's/^name = "\(.*\)"/\1/p' "$f" | head -1)
   [ -f "$out/$name.md" ] || continue

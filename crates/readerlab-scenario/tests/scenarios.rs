@@ -233,12 +233,13 @@ fn bundled_experiments_load_with_their_findings() {
         }
     }
     assert!(claims >= 20, "{claims} findings");
-    // Beyond the set (longer budgets, fewer seeds) and the task calibrations: they load and
-    // state findings too.
+    // Beyond the set (longer budgets, fewer seeds), the task calibrations and the set as it was
+    // run before the calibration (wide/): they load and state findings too.
     let extended = toml_files(&dir.join("extended"));
     let calibration = toml_files(&dir.join("calibration"));
-    assert!(!extended.is_empty() && !calibration.is_empty());
-    for file in extended.iter().chain(&calibration) {
+    let wide = toml_files(&dir.join("wide"));
+    assert!(!extended.is_empty() && !calibration.is_empty() && !wide.is_empty());
+    for file in extended.iter().chain(&calibration).chain(&wide) {
         for quick in [false, true] {
             let e = readerlab_scenario::experiment::Experiment::load(file, quick).unwrap_or_else(|err| panic!("{err}"));
             assert!(!e.findings.is_empty(), "{}: no [[finding]]", file.display());
