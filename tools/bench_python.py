@@ -7,7 +7,9 @@ Times, with pre-drawn float32 actions in [-1, 1] and resets at episode ends:
     through ``gymnasium.make`` (its OrderEnforcing and PassiveEnvChecker wrappers);
   * ``readerlab.make_vec`` at ``--num-envs`` (steps of all sub-environments per second);
   * Gymnasium's own MountainCarContinuous-v0, through ``gymnasium.make`` and unwrapped, and its
-    SyncVectorEnv at the same size.
+    SyncVectorEnv at the same size;
+  * every readerlab id's ``make_vec`` at ``--thread-envs`` sub-environments on each of
+    ``--threads`` threads (default 1 and 2), and the speed-up over one thread.
 Prints one JSON object per measurement, then a summary. ``--rust`` takes the output of
 ``readerlab bench tasks --json`` (measured in the same run) for the per-step overhead of Python
 over the Rust step; tools/bench_python.sh runs both.
@@ -41,7 +43,7 @@ def single_rate(env, seconds):
 
 def vector_rate(env, seconds):
     n = env.num_envs
-    batches = [np.random.default_rng(i).uniform(-1, 1, size=(n, 1)).astype(np.float32) for i in range(8)]
+    batches = [np.random.default_rng(i).uniform(-1, 1, size=env.action_space.shape).astype(np.float32) for i in range(8)]
     env.reset(seed=0)
     step = env.step
     calls = 0
@@ -60,6 +62,8 @@ def main():
     p.add_argument("--seconds", type=float, default=2.0)
     p.add_argument("--num-envs", type=int, default=1024)
     p.add_argument("--rust", default="", help="JSON lines from `readerlab bench tasks --json`")
+    p.add_argument("--threads", default="1,2", help="thread counts for the per-task vector rates")
+    p.add_argument("--thread-envs", type=int, default=32, help="sub-environments for the per-task vector rates")
     a = p.parse_args()
     n = a.num_envs
     common = {"gymnasium": gymnasium.__version__, "numpy": np.__version__, "readerlab": readerlab.__version__}
@@ -97,6 +101,18 @@ def main():
     v = rates[("readerlab", "make_vec")]
     print(f"readerlab make_vec N={n}: {v / 1e6:.1f} M steps/s (target >= 10 M) = {v / ref:.0f}x Gymnasium, "
           f"{v / rates[('gymnasium', 'SyncVectorEnv')]:.0f}x its SyncVectorEnv")
+
+    threads = [int(t) for t in a.threads.split(",")]
+    m = a.thread_envs
+    for id in readerlab.ENV_IDS:
+        by_threads = {}
+        for t in threads:
+            by_threads[t] = vector_rate(readerlab.make_vec(id, num_envs=m, num_threads=t), a.seconds)
+            print(json.dumps({"bench": "python", "impl": "readerlab", "task": id, "variant": "make_vec threads",
+                              "num_envs": m, "num_threads": t, "steps_per_second": by_threads[t], **common}), flush=True)
+        base = by_threads[threads[0]]
+        line = ", ".join(f"{t} threads {r / 1e3:.1f} k steps/s ({r / base:.2f}x)" for t, r in by_threads.items())
+        print(f"{id} make_vec N={m}: {line}")
 
 
 if __name__ == "__main__":

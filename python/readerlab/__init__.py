@@ -34,7 +34,7 @@ from . import _readerlab
 
 __version__: str = _readerlab.__version__
 
-__all__ = ["ENV_IDS", "ReaderlabEnv", "ReaderlabVectorEnv", "make_vec", "load_demos", "env_id", "__version__"]
+__all__ = ["ENV_IDS", "RENDER_SIZE", "ReaderlabEnv", "ReaderlabVectorEnv", "make_vec", "load_demos", "env_id", "__version__"]
 
 # Words written as acronyms in Gymnasium ids (po-mountain-car-continuous -> POMountainCarContinuous).
 _ACRONYMS = {"po"}
@@ -66,9 +66,35 @@ def _path(scenario) -> str | None:
     return None if scenario is None else os.fspath(scenario)
 
 
-def _no_render(render_mode) -> None:
-    if render_mode is not None:
-        raise ValueError(f"readerlab environments do not render (render_mode={render_mode!r}); use the readerlab viewer or Rerun recordings")
+#: What ``render_mode="rgb_array"`` draws by default: (width, height) in pixels, Gymnasium's own
+#: MountainCar picture size. ``render_size=(w, h)`` at construction changes it.
+RENDER_SIZE = (600, 400)
+
+
+def _render_setup(render_mode, render_size, id: str) -> tuple[int, int]:
+    """Check the render arguments; the picture size. Only ``"rgb_array"`` is offered: the
+    pictures are drawn off screen (no display, no GPU), and a ``"human"`` window would need one.
+    An unknown mode is a ``TypeError``, as Gymnasium's own environments and Stable-Baselines3's
+    ``make_vec_env`` (which tries ``render_mode="rgb_array"`` first) expect."""
+    if render_mode not in (None, "rgb_array"):
+        raise TypeError(f"{id}: render_mode must be None or 'rgb_array' (pictures are drawn off screen; watch live in the Rerun viewer), got {render_mode!r}")
+    try:
+        width, height = (int(v) for v in render_size)
+    except (TypeError, ValueError):
+        raise ValueError(f"{id}: render_size must be (width, height) in pixels, got {render_size!r}") from None
+    if not (1 <= width <= 8192 and 1 <= height <= 8192):
+        raise ValueError(f"{id}: render_size must be 1 to 8192 pixels each way, got {render_size!r}")
+    return width, height
+
+
+def _render_fps(spec: dict[str, Any]) -> int:
+    """Frames per second of a video of the task: one frame per control step, in the task's time."""
+    period = spec.get("control_period") or 0.0
+    return max(1, round(1.0 / period)) if period > 0 else 30
+
+
+def _no_mode_warning(env) -> None:
+    gymnasium.logger.warn(f"{type(env).__name__}.render() was called without a render mode: pass render_mode='rgb_array' at construction")
 
 
 class ReaderlabEnv(gymnasium.Env):
@@ -83,13 +109,14 @@ class ReaderlabEnv(gymnasium.Env):
     ``ValueError`` and changes nothing.
     """
 
-    metadata: dict[str, Any] = {"render_modes": []}
+    metadata: dict[str, Any] = {"render_modes": ["rgb_array"], "render_fps": 30}
 
-    def __init__(self, kind: str, scenario=None, render_mode=None, **task_keys):
-        _no_render(render_mode)
-        self.render_mode = None
+    def __init__(self, kind: str, scenario=None, render_mode=None, render_size=RENDER_SIZE, **task_keys):
+        self._render_size = _render_setup(render_mode, render_size, env_id(kind))
+        self.render_mode = render_mode
         self._core = _readerlab.Env(kind, env_id(kind), _path(scenario), task_keys)
         spec = self._core.spec()
+        self.metadata = {**type(self).metadata, "render_fps": _render_fps(spec)}
         #: The task's spec: element names, bounds, time limit, control period.
         self.task_spec: dict[str, Any] = spec
         #: The resolved ``[task]`` table as TOML (every key written out): what this env runs.
@@ -109,9 +136,20 @@ class ReaderlabEnv(gymnasium.Env):
     def step(self, action):
         return self._core.step(action)
 
+    def render(self):
+        """The task as it is now, as a ``(height, width, 3)`` ``uint8`` RGB array (with
+        ``render_mode="rgb_array"``; ``None`` and a warning without a render mode). The 2-D
+        tasks are drawn as the terminal and Rerun views draw them; SequentialTouch as two flat
+        views of its collision shapes and balls (from the front and from the robot's right)."""
+        if self.render_mode is None:
+            _no_mode_warning(self)
+            return None
+        return self._core.render(*self._render_size)
+
 
 class ReaderlabVectorEnv(VectorEnv):
-    """``num_envs`` copies of one readerlab task, all stepped inside Rust with the GIL released.
+    """``num_envs`` copies of one readerlab task, all stepped inside Rust with the GIL released,
+    on ``num_threads`` threads (default: the cores there are; the results do not depend on it).
 
     Build it with ``readerlab.make_vec(id, num_envs=N, ...)`` or ``gymnasium.make_vec(id, N)``.
     Autoreset is Gymnasium 1.x's default next-step mode: a sub-environment whose episode ended
@@ -124,18 +162,24 @@ class ReaderlabVectorEnv(VectorEnv):
     are left out here, to keep steps free of per-environment Python work).
     """
 
-    metadata: dict[str, Any] = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": []}
+    metadata: dict[str, Any] = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": ["rgb_array"], "render_fps": 30}
 
-    def __init__(self, num_envs: int, kind: str, scenario=None, render_mode=None, **task_keys):
-        _no_render(render_mode)
-        self.render_mode = None
+    def __init__(self, num_envs: int, kind: str, scenario=None, render_mode=None, render_size=RENDER_SIZE, num_threads=None, **task_keys):
+        self._render_size = _render_setup(render_mode, render_size, env_id(kind))
+        self.render_mode = render_mode
         if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
             raise ValueError(f"{env_id(kind)}: num_envs must be a positive integer, got {num_envs!r}")
+        if num_threads is not None and (isinstance(num_threads, bool) or not isinstance(num_threads, (int, np.integer)) or num_threads < 1):
+            raise ValueError(f"{env_id(kind)}: num_threads must be a positive integer or None (the cores there are), got {num_threads!r}")
         self.num_envs = int(num_envs)
-        self._core = _readerlab.VecEnv(kind, env_id(kind), self.num_envs, _path(scenario), task_keys)
+        self._core = _readerlab.VecEnv(kind, env_id(kind), self.num_envs, _path(scenario), task_keys, None if num_threads is None else int(num_threads))
+        #: Threads a step uses: ``num_threads`` (default the machine's cores), at most one per
+        #: sub-environment. Results are the same for any number.
+        self.num_threads: int = self._core.num_threads
         spec = self._core.spec()
         self.task_spec: dict[str, Any] = spec
         self.task_toml: str = self._core.task_toml()
+        self.metadata = {**type(self).metadata, "render_fps": _render_fps(spec)}
         self.single_observation_space = _box(spec["observation_low"], spec["observation_high"])
         self.single_action_space = _box(spec["action_low"], spec["action_high"])
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
@@ -180,14 +224,24 @@ class ReaderlabVectorEnv(VectorEnv):
         info = {"success": success, "_success": self._all, "stage": stage, "_stage": self._all}
         return observations, rewards, terminated, truncated, info
 
+    def render(self):
+        """Every sub-environment's picture, a tuple of ``(height, width, 3)`` ``uint8`` arrays
+        (as Gymnasium's ``SyncVectorEnv`` returns them), with ``render_mode="rgb_array"``."""
+        if self.render_mode is None:
+            _no_mode_warning(self)
+            return None
+        return tuple(self._core.render(*self._render_size))
 
-def make_vec(id: str, num_envs: int = 1, scenario=None, **task_keys) -> ReaderlabVectorEnv:
+
+def make_vec(id: str, num_envs: int = 1, scenario=None, render_mode=None, num_threads=None, **task_keys) -> ReaderlabVectorEnv:
     """``num_envs`` copies of a registered readerlab environment as one vector environment.
 
     ``id`` is a readerlab id (``"readerlab/MountainCarContinuous-v0"``; the ``readerlab/``
-    prefix may be left out); ``scenario`` and ``task_keys`` as for ``gymnasium.make``.
+    prefix may be left out); ``scenario``, ``render_mode`` and ``task_keys`` as for
+    ``gymnasium.make``. ``num_threads`` steps the sub-environments on that many threads
+    (default: the cores there are); the results are the same bit for bit for any number.
     """
-    return ReaderlabVectorEnv(num_envs, _kind_of(id), scenario=scenario, **task_keys)
+    return ReaderlabVectorEnv(num_envs, _kind_of(id), scenario=scenario, render_mode=render_mode, num_threads=num_threads, **task_keys)
 
 
 def load_demos(path, count: int | None = None) -> list[dict[str, Any]]:

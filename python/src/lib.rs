@@ -14,8 +14,8 @@
 use std::path::{Path, PathBuf};
 use std::sync::{Mutex, MutexGuard};
 
-use numpy::ndarray::Array2;
-use numpy::{IntoPyArray, PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray1, PyUntypedArray, PyUntypedArrayMethods};
+use numpy::ndarray::{Array2, Array3, Array4};
+use numpy::{IntoPyArray, PyArray1, PyArray2, PyArray3, PyArray4, PyArrayMethods, PyReadonlyArray1, PyUntypedArray, PyUntypedArrayMethods};
 use pyo3::exceptions::{PyFileNotFoundError, PyOSError, PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyList, PyString, PyTuple};
@@ -191,6 +191,18 @@ fn poisoned() -> PyErr {
     PyRuntimeError::new_err("this environment is unusable: an earlier call panicked inside the task")
 }
 
+/// The largest picture side: 8192 pixels (a 8192 × 8192 RGB picture is 192 MiB).
+const LARGEST_PICTURE: usize = 8192;
+
+/// The task's picture, `height × width × 3` bytes ([`readerlab_tasks::picture`]).
+fn picture(task: &dyn Task, width: usize, height: usize) -> PyResult<Vec<u8>> {
+    if !(1..=LARGEST_PICTURE).contains(&width) || !(1..=LARGEST_PICTURE).contains(&height) {
+        return Err(PyValueError::new_err(format!("render size must be 1 to {LARGEST_PICTURE} pixels each way, got {width} x {height}")));
+    }
+    let sketch = task.sketch().ok_or_else(|| PyRuntimeError::new_err(format!("{} has no picture", task.spec().name)))?;
+    Ok(sketch.rasterize(width, height))
+}
+
 // ---------------------------------------------------------------------------------------------
 // One environment
 
@@ -288,6 +300,12 @@ impl Env {
         let info = state.info(py, outcome.info)?;
         Ok((observation, outcome.reward, outcome.terminated, outcome.truncated, info))
     }
+
+    /// The task as it is now, drawn as a `(height, width, 3)` `uint8` array (RGB).
+    fn render<'py>(&self, py: Python<'py>, width: usize, height: usize) -> PyResult<Bound<'py, PyArray3<u8>>> {
+        let pixels = picture(self.lock()?.task.as_ref(), width, height)?;
+        Ok(Array3::from_shape_vec((height, width, 3), pixels).expect("rasterize returns height x width x 3 bytes").into_pyarray(py))
+    }
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -314,6 +332,8 @@ struct Batch {
     autoreset: Vec<bool>,
     /// The task has been reset at least once.
     started: Vec<bool>,
+    /// How many threads a step uses (each steps a run of consecutive tasks).
+    threads: usize,
 }
 
 impl Batch {
@@ -348,47 +368,93 @@ impl Batch {
             validate_action(task.spec(), &actions[i * a..(i + 1) * a]).map_err(|e| PyValueError::new_err(format!("env {i}: {e}")))?;
         }
         let n = self.tasks.len();
+        let mut slots = vec![Slot::default(); n];
+        // Each thread steps its own run of tasks: every task has its own state and generator,
+        // so the result is the same, bit for bit, for any number of threads.
+        let chunk = n.div_ceil(self.threads.clamp(1, n));
+        let runs = self
+            .tasks
+            .chunks_mut(chunk)
+            .zip(self.observations.chunks_mut(chunk * o))
+            .zip(actions.chunks(chunk * a))
+            .zip(self.autoreset.chunks_mut(chunk))
+            .zip(slots.chunks_mut(chunk));
+        if chunk == n {
+            for ((((tasks, observations), actions), autoreset), slots) in runs {
+                step_run(tasks, observations, actions, autoreset, slots, (o, a));
+            }
+        } else {
+            std::thread::scope(|scope| {
+                for ((((tasks, observations), actions), autoreset), slots) in runs {
+                    scope.spawn(move || step_run(tasks, observations, actions, autoreset, slots, (o, a)));
+                }
+            });
+        }
+        // A diverged simulation ends that task's episode (the next step resets it); the error
+        // names the first such env.
+        if let Some((i, e)) = slots.iter().enumerate().find_map(|(i, slot)| slot.error.as_ref().map(|e| (i, e))) {
+            return Err(PyRuntimeError::new_err(format!("env {i}: {e}")));
+        }
         let mut out = StepArrays {
             observations: Vec::new(),
-            rewards: vec![0.0; n],
-            terminated: vec![false; n],
-            truncated: vec![false; n],
-            success: vec![false; n],
-            stage: vec![0; n],
+            rewards: slots.iter().map(|s| s.reward).collect(),
+            terminated: slots.iter().map(|s| s.terminated).collect(),
+            truncated: slots.iter().map(|s| s.truncated).collect(),
+            success: slots.iter().map(|s| s.success).collect(),
+            stage: slots.iter().map(|s| s.stage).collect(),
         };
-        for (i, task) in self.tasks.iter_mut().enumerate() {
-            let observation = &mut self.observations[i * o..(i + 1) * o];
-            if self.autoreset[i] {
-                task.reset_into(None, observation);
-                self.autoreset[i] = false;
-            } else {
-                // Checked above: a well-formed action for a running episode.
-                // A diverged simulation ends that task's episode (the next step resets it); the
-                // error names the env.
-                let outcome = match task.advance(&actions[i * a..(i + 1) * a], observation) {
-                    Ok(outcome) => outcome,
-                    Err(e) => {
-                        self.autoreset[i] = true;
-                        return Err(PyRuntimeError::new_err(format!("env {i}: {e}")));
-                    }
-                };
-                out.rewards[i] = outcome.reward;
-                out.terminated[i] = outcome.terminated;
-                out.truncated[i] = outcome.truncated;
-                out.success[i] = outcome.info.success;
-                out.stage[i] = i64::from(outcome.info.stage);
-                self.autoreset[i] = outcome.done();
-            }
-        }
         out.observations = self.observations.clone();
         Ok(out)
     }
 }
 
+/// What one task's step gave (all zero and false for a task reset instead of stepped).
+#[derive(Clone, Default)]
+struct Slot {
+    reward: f64,
+    terminated: bool,
+    truncated: bool,
+    success: bool,
+    stage: i64,
+    error: Option<StepError>,
+}
+
+/// Step (or, where its episode ended on the previous step, reset) a run of tasks, with their
+/// slices of the observations, the actions (checked already) and the autoreset flags.
+fn step_run(tasks: &mut [Box<dyn Task>], observations: &mut [f32], actions: &[f32], autoreset: &mut [bool], slots: &mut [Slot], (o, a): (usize, usize)) {
+    for (i, task) in tasks.iter_mut().enumerate() {
+        let observation = &mut observations[i * o..(i + 1) * o];
+        if autoreset[i] {
+            task.reset_into(None, observation);
+            autoreset[i] = false;
+            continue;
+        }
+        match task.advance(&actions[i * a..(i + 1) * a], observation) {
+            Ok(outcome) => {
+                slots[i] = Slot {
+                    reward: outcome.reward,
+                    terminated: outcome.terminated,
+                    truncated: outcome.truncated,
+                    success: outcome.info.success,
+                    stage: i64::from(outcome.info.stage),
+                    error: None,
+                };
+                autoreset[i] = outcome.done();
+            }
+            Err(e) => {
+                autoreset[i] = true;
+                slots[i].error = Some(e);
+            }
+        }
+    }
+}
+
 /// N copies of one readerlab task, stepped together.
 ///
-/// `VecEnv(kind, origin, num_envs, scenario=None, overrides=None)`. Each task has its own
-/// generator; all share one configuration.
+/// `VecEnv(kind, origin, num_envs, scenario=None, overrides=None, num_threads=None)`. Each task
+/// has its own generator; all share one configuration. A step runs on `num_threads` threads
+/// (default: the cores there are), each stepping a run of consecutive tasks, with the GIL
+/// released; the results do not depend on the number of threads.
 #[pyclass(frozen, module = "readerlab._readerlab")]
 struct VecEnv {
     batch: Mutex<Batch>,
@@ -436,11 +502,16 @@ impl VecEnv {
 #[pymethods]
 impl VecEnv {
     #[new]
-    #[pyo3(signature = (kind, origin, num_envs, scenario=None, overrides=None))]
-    fn new(kind: &str, origin: &str, num_envs: usize, scenario: Option<PathBuf>, overrides: Option<&Bound<'_, PyDict>>) -> PyResult<Self> {
+    #[pyo3(signature = (kind, origin, num_envs, scenario=None, overrides=None, num_threads=None))]
+    fn new(kind: &str, origin: &str, num_envs: usize, scenario: Option<PathBuf>, overrides: Option<&Bound<'_, PyDict>>, num_threads: Option<usize>) -> PyResult<Self> {
         if num_envs == 0 {
             return Err(PyValueError::new_err(format!("{origin}: num_envs must be at least 1")));
         }
+        let threads = match num_threads {
+            Some(0) => return Err(PyValueError::new_err(format!("{origin}: num_threads must be at least 1"))),
+            Some(n) => n,
+            None => std::thread::available_parallelism().map_or(1, |n| n.get()),
+        };
         let config = task_config(kind, origin, scenario, overrides)?;
         let tasks: Vec<Box<dyn Task>> = (0..num_envs).map(|_| build(&config, origin)).collect::<PyResult<_>>()?;
         let spec = tasks[0].spec().clone();
@@ -452,6 +523,7 @@ impl VecEnv {
             observations: vec![0.0; num_envs * observation_size],
             autoreset: vec![false; num_envs],
             started: vec![false; num_envs],
+            threads: threads.min(num_envs),
         };
         Ok(VecEnv { batch: Mutex::new(batch), config, spec, num_envs })
     }
@@ -461,9 +533,25 @@ impl VecEnv {
         self.num_envs
     }
 
+    /// How many threads a step uses (at most one per environment).
+    #[getter]
+    fn num_threads(&self) -> PyResult<usize> {
+        Ok(self.lock()?.threads)
+    }
+
     /// The single task's spec (as `Env.spec`).
     fn spec<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         spec_dict(py, &self.spec)
+    }
+
+    /// Every task as it is now: a `(num_envs, height, width, 3)` `uint8` array (RGB).
+    fn render<'py>(&self, py: Python<'py>, width: usize, height: usize) -> PyResult<Bound<'py, PyArray4<u8>>> {
+        let batch = self.lock()?;
+        let mut pixels = Vec::new();
+        for task in &batch.tasks {
+            pixels.extend(picture(task.as_ref(), width, height)?);
+        }
+        Ok(Array4::from_shape_vec((self.num_envs, height, width, 3), pixels).expect("one picture per task").into_pyarray(py))
     }
 
     fn task_toml(&self) -> String {

@@ -170,7 +170,7 @@ def test_scenario_errors():
         gymnasium.make("readerlab/MountainCarContinuous-v0", scenario=ROOT / "scenarios/sequential_reach.toml")
     with pytest.raises(ValueError, match="key `task.time_limit`: expected a number, a boolean, a string or a list, found a dict"):
         gymnasium.make("readerlab/MountainCarContinuous-v0", time_limit={"a": 1})
-    with pytest.raises(ValueError, match="do not render"):
+    with pytest.raises(TypeError, match="render_mode must be None or 'rgb_array'"):
         readerlab.ReaderlabEnv("mountain-car-continuous", render_mode="human")
     with pytest.raises(ValueError, match="unknown readerlab environment 'Nope-v0'"):
         readerlab.make_vec("Nope-v0", num_envs=2)

@@ -177,3 +177,30 @@ def test_vector_steps_run_without_the_gil():
     assert _main_thread_runs_during(lambda: env.step(actions))
     # The check itself: a call that holds the GIL (a C loop) keeps the main thread out.
     assert not _main_thread_runs_during(lambda: sum(range(20_000)))
+
+
+@pytest.mark.parametrize("id,keys", CONFIGS)
+def test_any_number_of_threads_gives_the_same_steps_bit_for_bit(id, keys):
+    n, steps = 7, 60
+    envs = {t: readerlab.make_vec(id, num_envs=n, num_threads=t, **keys) for t in (1, 2, 3, 16)}
+    assert {t: e.num_threads for t, e in envs.items()} == {1: 1, 2: 2, 3: 3, 16: n}
+    firsts = [e.reset(seed=9)[0] for e in envs.values()]
+    for other in firsts[1:]:
+        np.testing.assert_array_equal(firsts[0], other)
+    rng = np.random.default_rng(1)
+    for t in range(steps):
+        actions = rng.uniform(-1, 1, size=envs[1].action_space.shape).astype(np.float32)
+        results = [e.step(actions) for e in envs.values()]
+        for other in results[1:]:
+            for k in range(4):
+                np.testing.assert_array_equal(results[0][k], other[k], err_msg=f"step {t}, output {k}")
+            np.testing.assert_array_equal(results[0][4]["stage"], other[4]["stage"])
+
+
+def test_num_threads_is_checked_and_defaults_to_the_cores():
+    # The default is the cores this process may use (cgroup quotas and affinity counted).
+    assert 1 <= readerlab.make_vec("SequentialReach-v0", num_envs=64).num_threads <= 64
+    assert readerlab.make_vec("SequentialReach-v0", num_envs=1).num_threads == 1
+    for bad in (0, -1, 1.5, True, "2"):
+        with pytest.raises(ValueError, match="num_threads must be a positive integer"):
+            readerlab.make_vec("SequentialReach-v0", num_envs=2, num_threads=bad)

@@ -13,6 +13,7 @@
 //! `Vec`-returning forms are conveniences over them.
 
 pub mod mountain_car;
+pub mod picture;
 pub mod seeding;
 pub mod sequential_reach;
 pub mod sequential_touch;
@@ -111,6 +112,12 @@ pub trait Task: Send {
 
     /// The concrete task, for code that needs the full state (scripted demonstrators, viewers).
     fn as_any(&self) -> &dyn Any;
+
+    /// What the task looks like now, as flat shapes ([`picture`]): what Gymnasium's
+    /// `render_mode="rgb_array"` draws. `None` for a task without a picture.
+    fn sketch(&self) -> Option<picture::Sketch> {
+        None
+    }
 
     /// Validate an action and step. A refused action changes nothing.
     fn step_into(&mut self, action: &[f32], observation: &mut [f32]) -> Result<StepOutcome, StepError> {

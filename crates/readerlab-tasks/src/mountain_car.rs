@@ -45,6 +45,7 @@ use std::any::Any;
 use rand::RngExt;
 use readerlab_scenario::MountainCarConfig;
 
+use crate::picture::{INK, PAPER, Sketch};
 use crate::seeding::{self, Purpose, Rng};
 use crate::{BoxSpec, StepError, StepInfo, StepOutcome, Task, TaskSpec, check_finite};
 
@@ -440,6 +441,33 @@ impl Task for MountainCar {
 
     fn as_any(&self) -> &dyn Any {
         self
+    }
+
+    /// The track, the goal flag and the car as Gymnasium's own picture has them (track height
+    /// `0.45 sin(k x) + 0.55`, the same proportions), the car tilted with the slope.
+    fn sketch(&self) -> Option<Sketch> {
+        let c = &self.config;
+        let k = c.hill_frequency;
+        let height = |x: f64| 0.45 * (k * x).sin() + 0.55;
+        let mut sketch = Sketch::new([c.min_position, 0.0, c.max_position, 1.2], PAPER);
+        let track = |i: usize| {
+            let x = c.min_position + (c.max_position - c.min_position) * i as f64 / 100.0;
+            [x, height(x)]
+        };
+        for i in 0..100 {
+            sketch.line(track(i), track(i + 1), 0.006, INK);
+        }
+        let (g, foot) = (c.goal_position, height(c.goal_position));
+        sketch.line([g, foot], [g, foot + 0.15], 0.006, INK);
+        sketch.polygon(vec![[g, foot + 0.15], [g, foot + 0.11], [g + 0.075, foot + 0.13]], [204, 204, 0]);
+        let x = self.position();
+        let (sin, cos) = (0.45 * k * (k * x).cos()).atan().sin_cos();
+        let at = |along: f64, up: f64| [x + along * cos - up * sin, height(x) + along * sin + up * cos];
+        sketch.polygon(vec![at(-0.06, 0.03), at(0.06, 0.03), at(0.06, 0.09), at(-0.06, 0.09)], INK);
+        for along in [-0.036, 0.036] {
+            sketch.disc(at(along, 0.03), 0.024, [128, 128, 128]);
+        }
+        Some(sketch)
     }
 }
 

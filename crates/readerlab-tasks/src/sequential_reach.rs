@@ -71,6 +71,7 @@ use std::f64::consts::TAU;
 use rand::RngExt;
 use readerlab_scenario::{Placement, SequentialReachConfig};
 
+use crate::picture::{INK, PAPER, Sketch, TARGET_COLOURS, faint};
 use crate::seeding::{self, Purpose, Rng};
 use crate::{BoxSpec, StepError, StepInfo, StepOutcome, Task, TaskSpec, check_finite};
 
@@ -425,6 +426,29 @@ impl Task for SequentialReach {
 
     fn as_any(&self) -> &dyn Any {
         self
+    }
+
+    /// The field from above (y up) inside its walls: each target's reach circle, faint until it
+    /// is reached, the robot as a disc with a white stroke along its heading.
+    fn sketch(&self) -> Option<Sketch> {
+        let size = self.config.field_size;
+        let wall = size / 100.0;
+        let mut sketch = Sketch::new([-2.0 * wall, -2.0 * wall, size + 2.0 * wall, size + 2.0 * wall], PAPER);
+        for (from, to) in [([0.0, 0.0], [size, 0.0]), ([size, 0.0], [size, size]), ([size, size], [0.0, size]), ([0.0, size], [0.0, 0.0])] {
+            sketch.line(from, to, wall, INK);
+        }
+        let reached = &self.order[..self.stage.min(3)];
+        for (i, target) in self.targets.iter().enumerate() {
+            let colour = if reached.contains(&i) { TARGET_COLOURS[i] } else { faint(TARGET_COLOURS[i], PAPER) };
+            sketch.disc(*target, self.config.reach_radius, colour);
+            sketch.disc(*target, self.config.reach_radius / 4.0, TARGET_COLOURS[i]);
+        }
+        let radius = self.config.half_wheelbase.clamp(size / 60.0, size / 10.0);
+        let [x, y] = self.position;
+        sketch.disc([x, y], radius, INK);
+        let (sin, cos) = self.heading.sin_cos();
+        sketch.line([x, y], [x + 0.8 * radius * cos, y + 0.8 * radius * sin], 0.3 * radius, PAPER);
+        Some(sketch)
     }
 }
 

@@ -61,12 +61,13 @@ use std::any::Any;
 use std::path::Path;
 use std::sync::Arc;
 
-use nalgebra::Vector3;
+use nalgebra::{Point3, Vector3};
 use rand::RngExt;
 use readerlab_scenario::{ActionMode, BALL_NAMES, SequentialTouchConfig};
 use readerlab_sim::model::JOINT_NAMES;
 use readerlab_sim::{ArmModel, ArmWorld, Kinematics, ShapeKind, Side, SimConfig, SimError};
 
+use crate::picture::{LEFT_ARM, PAPER, RIGHT_ARM, Sketch, TARGET_COLOURS, TORSO, faint};
 use crate::seeding::{self, Purpose, Rng};
 use crate::{BoxSpec, StepError, StepInfo, StepOutcome, Task, TaskSpec, check_finite};
 
@@ -625,4 +626,82 @@ impl Task for SequentialTouch {
     fn as_any(&self) -> &dyn Any {
         self
     }
+
+    /// Two views side by side, both upright (z up): from the front (the robot's left on the
+    /// right of the picture) and from the robot's right side (forward to the right). Every
+    /// collision shape is projected flat — a box as the hull of its corners, a capsule as a
+    /// round-ended stroke — and painted far to near; the balls faint until touched.
+    fn sketch(&self) -> Option<Sketch> {
+        /// A flat shape in torso coordinates, before it is placed in one of the two views.
+        enum Solid {
+            Points(Vec<Point3<f64>>),
+            Stroke(Point3<f64>, Point3<f64>, f64),
+            Ball(Point3<f64>, f64),
+        }
+        let mut solids: Vec<(Solid, [u8; 3])> = Vec::new();
+        for (link, shapes) in self.world.model().shapes.iter().enumerate() {
+            let colour = match &self.link_names[link] {
+                name if name.starts_with("l_") => LEFT_ARM,
+                name if name.starts_with("r_") => RIGHT_ARM,
+                _ => TORSO,
+            };
+            for (k, shape) in shapes.iter().enumerate() {
+                let pose = self.world.shape_pose(link, k);
+                let solid = match shape.kind {
+                    ShapeKind::Box { half_extents: h } => Solid::Points(
+                        (0..8).map(|c| pose.transform_point(&Point3::new(h[0] * sign(c & 1), h[1] * sign(c & 2), h[2] * sign(c & 4)))).collect(),
+                    ),
+                    ShapeKind::Capsule { half_height, radius } => {
+                        Solid::Stroke(pose.transform_point(&Point3::new(0.0, 0.0, -half_height)), pose.transform_point(&Point3::new(0.0, 0.0, half_height)), radius)
+                    }
+                    ShapeKind::Ball { radius } => Solid::Ball(pose.transform_point(&Point3::origin()), radius),
+                };
+                solids.push((solid, colour));
+            }
+        }
+        for (b, p) in self.balls.iter().enumerate() {
+            let colour = if b < self.stage { TARGET_COLOURS[b] } else { faint(TARGET_COLOURS[b], PAPER) };
+            solids.push((Solid::Ball(Point3::new(p[0], p[1], p[2]), self.config.ball_radius), colour));
+        }
+        // What the picture frames: the arms' workspace and the ball region, fixed for the task
+        // so that the picture does not move from step to step.
+        let r = self.config.ball_radius;
+        let (lo, hi) = (self.config.ball_region_min, self.config.ball_region_max);
+        let lo = [lo[0].min(-0.12) - r, lo[1].min(-0.30) - r, lo[2].min(-0.32) - r];
+        let hi = [hi[0].max(0.30) + r, hi[1].max(0.30) + r, hi[2].max(0.20) + r];
+        let gap = 0.04;
+        let side_offset = hi[1] - lo[1] + gap;
+        let mut sketch = Sketch::new([-hi[1], lo[2], side_offset + hi[0] - lo[0] - hi[1], hi[2]], PAPER);
+        // (depth along the view, where a torso point lands in the picture) for each view.
+        type View = (fn(&Point3<f64>) -> f64, Box<dyn Fn(&Point3<f64>) -> [f64; 2]>);
+        let views: [View; 2] = [
+            (|p| p.x, Box::new(|p| [-p.y, p.z])),
+            (|p| -p.y, Box::new(move |p| [side_offset - hi[1] + p.x - lo[0], p.z])),
+        ];
+        for (depth, place) in &views {
+            let centre = |solid: &Solid| match solid {
+                Solid::Points(points) => depth(&Point3::from(points.iter().map(|p| p.coords).sum::<Vector3<f64>>() / points.len() as f64)),
+                Solid::Stroke(a, b, _) => depth(&nalgebra::center(a, b)),
+                Solid::Ball(c, _) => depth(c),
+            };
+            let mut order: Vec<usize> = (0..solids.len()).collect();
+            order.sort_by(|&a, &b| centre(&solids[a].0).total_cmp(&centre(&solids[b].0)));
+            for i in order {
+                let (solid, colour) = &solids[i];
+                match solid {
+                    Solid::Points(points) => sketch.polygon(points.iter().map(place).collect(), *colour),
+                    Solid::Stroke(a, b, radius) => sketch.line(place(a), place(b), 2.0 * radius, *colour),
+                    Solid::Ball(c, radius) => sketch.disc(place(c), *radius, *colour),
+                }
+            }
+        }
+        let divider = side_offset - hi[1] - gap / 2.0;
+        sketch.line([divider, lo[2]], [divider, hi[2]], 0.002, TORSO);
+        Some(sketch)
+    }
+}
+
+/// `-1` for a clear bit, `1` for a set one: the eight corners of a box from 0..8.
+fn sign(bit: usize) -> f64 {
+    if bit == 0 { -1.0 } else { 1.0 }
 }

@@ -6,7 +6,9 @@
 //! with y negated so that up is up on screen (hover values show −y). SequentialTouch is drawn in
 //! 3-D in its torso frame (x forward, y left, z up), exactly as the simulation poses it.
 
+// The palette is the tasks' own, so that Rerun and `render()` pictures agree.
 use readerlab_tasks::mountain_car::MountainCar;
+use readerlab_tasks::picture::{LEFT_ARM, RIGHT_ARM, TARGET_COLOURS, TORSO};
 use readerlab_tasks::sequential_reach::SequentialReach;
 use readerlab_tasks::sequential_touch::{SceneShapeKind, SequentialTouch, TouchScene};
 use readerlab_tasks::{Task, TaskSpec};
@@ -17,10 +19,6 @@ use crate::paths::{scene, signals};
 
 type Result<T = ()> = std::result::Result<T, rerun::RecordingStreamError>;
 
-const RED: [u8; 3] = [220, 50, 47];
-const GREEN: [u8; 3] = [40, 170, 70];
-const BLUE: [u8; 3] = [40, 100, 230];
-const TARGET_COLOURS: [[u8; 3]; 3] = [RED, GREEN, BLUE];
 const TARGET_NAMES: [&str; 3] = ["red", "green", "blue"];
 /// Opacity of a target not reached yet (reached ones are opaque).
 const FAINT: u8 = 70;
@@ -207,9 +205,6 @@ impl Scene {
     }
 }
 
-const TORSO: [u8; 3] = [150, 150, 150];
-const LEFT_ARM: [u8; 3] = [70, 90, 160];
-const RIGHT_ARM: [u8; 3] = [200, 120, 40];
 
 /// The colour of a link: the left arm blue, the right arm orange, the torso a see-through grey
 /// (it would hide whichever arm is behind it from the viewer's camera).
