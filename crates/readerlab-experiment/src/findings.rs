@@ -1,4 +1,4 @@
-//! The paper's findings (ALGORITHM.md, "What the paper reports") checked on an experiment's
+//! The paper's findings (docs/algorithm.md, "What the paper reports") checked on an experiment's
 //! runs: each `[[finding]]` of the experiment file is a test on per-run numbers, answered with
 //! the numbers and a verdict for the report.
 //!

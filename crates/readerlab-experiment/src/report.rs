@@ -195,7 +195,7 @@ pub fn write(experiment: &Experiment, summaries: &[SettingSummary], reference: &
     }
     if !experiment.findings.is_empty() {
         let _ = writeln!(md, "\n## The paper's findings\n");
-        let _ = writeln!(md, "Each claim of ALGORITHM.md (\"What the paper reports\") that this experiment addresses, tested on the finished runs above: per-run numbers, mean ± standard error over runs; a difference counts when it exceeds two standard errors of the difference.\n");
+        let _ = writeln!(md, "Each claim of docs/algorithm.md (\"What the paper reports\") that this experiment addresses, tested on the finished runs above: per-run numbers, mean ± standard error over runs; a difference counts when it exceeds two standard errors of the difference.\n");
         let _ = writeln!(md, "| claim | test | numbers | verdict |");
         let _ = writeln!(md, "|---|---|---|---|");
         for finding in &experiment.findings {

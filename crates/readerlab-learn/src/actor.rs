@@ -1,7 +1,7 @@
 //! Acting in a task with the current policy, one step at a time, the LSTM state carried.
 //!
 //! Exploration samples `a ~ N(μ, σ²)` and stores the *unclipped* sample with its behaviour
-//! log-density `log μ(a|X)` (ALGORITHM.md, Networks); the task clips it to its bounds.
+//! log-density `log μ(a|X)` (docs/algorithm.md, Networks); the task clips it to its bounds.
 //! Evaluation acts with the mean `μ`.
 
 use rand::Rng;

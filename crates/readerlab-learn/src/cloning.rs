@@ -1,4 +1,4 @@
-//! Behaviour-cloning pre-training of a policy (ALGORITHM.md, Training loop, step 1), shared by
+//! Behaviour-cloning pre-training of a policy (docs/algorithm.md, Training loop, step 1), shared by
 //! READER and RDPGfD: both have the same policy network and mean map.
 
 use rand::Rng;

@@ -1,12 +1,12 @@
-//! Episodes, the unit of replay (DESIGN.md, "Decisions already taken": *episodes are the unit of
+//! Episodes, the unit of replay (docs/design.md, "Decisions already taken": *episodes are the unit of
 //! replay, stored as contiguous arrays*).
 //!
 //! An episode of `L` steps holds
 //! - `L + 1` observations `X_0 … X_L`, row-major, `obs_dim` values each (`f32`, the tasks'
 //!   dtype). The final observation `X_L` is kept because a truncated episode bootstraps
-//!   `V'(X_L)` (ALGORITHM.md, "Targets");
+//!   `V'(X_L)` (docs/algorithm.md, "Targets");
 //! - `L` actions `a_0 … a_{L-1}`, `act_dim` values each (`f32`): the **unclipped** samples of the
-//!   behaviour policy, as ALGORITHM.md "Networks" requires (the environment clips, the replay
+//!   behaviour policy, as docs/algorithm.md "Networks" requires (the environment clips, the replay
 //!   does not);
 //! - `L` rewards `r_0 … r_{L-1}` as `f64`: that is the tasks' type (`readerlab_tasks::Step`), so
 //!   storing it is lossless and returns computed from the replay equal the ones the rollout
@@ -213,7 +213,7 @@ impl Episode {
         self.parts.is_demo
     }
 
-    /// Whether the last step bootstraps `V'(X_L)` (ALGORITHM.md, "Targets": at a termination
+    /// Whether the last step bootstraps `V'(X_L)` (docs/algorithm.md, "Targets": at a termination
     /// nothing is bootstrapped, at a truncation `V'(X_L)` is). Termination takes precedence when
     /// both flags are set, as in Gymnasium.
     pub fn bootstraps_at_end(&self) -> bool {
@@ -232,7 +232,7 @@ impl Episode {
         self.parts.rewards.iter().sum()
     }
 
-    /// Discounted return `Σ_t γ^t r_t` (ALGORITHM.md, "Training loop", item 3).
+    /// Discounted return `Σ_t γ^t r_t` (docs/algorithm.md, "Training loop", item 3).
     pub fn discounted_return(&self, gamma: f64) -> f64 {
         self.parts
             .rewards

@@ -1,4 +1,4 @@
-//! Files written so that a crash never leaves half of one (DESIGN.md: write, then rename).
+//! Files written so that a crash never leaves half of one (docs/design.md: write, then rename).
 
 use std::io::Write;
 use std::path::Path;

@@ -1,6 +1,6 @@
 //! READER's learning core, independent of networks and tasks.
 //!
-//! The specification is `shared/reference/ALGORITHM.md` (the paper made precise); every function
+//! The specification is `docs/algorithm.md` (the paper made precise, in this repository); every function
 //! names the section it implements.
 //!
 //! - [`episode`]: [`Episode`], the unit of replay, stored contiguously (observations `L + 1`
@@ -18,7 +18,7 @@
 //!   `(1/(N·P(i)))^β` over `N` steps, stable handles, priority statistics and a bit-exact
 //!   checkpoint format.
 //!
-//! - [`rdpgfd`]: the RDPGfD baseline (ALGORITHM.md appendix) over the same replay; [`learner`]
+//! - [`rdpgfd`]: the RDPGfD baseline (docs/algorithm.md, RDPGfD) over the same replay; [`learner`]
 //!   is the one of the two a scenario names, as the training loop, actor and checkpoints see it;
 //!   [`cloning`]: behaviour-cloning pre-training of either policy.
 //!

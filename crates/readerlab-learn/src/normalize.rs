@@ -1,5 +1,5 @@
 //! Observation normalisation, an option the paper does not have (`[learner]
-//! observation_norm`; ALGORITHM.md leaves input scaling open). Every observation element `x_i`
+//! observation_norm`; docs/algorithm.md leaves input scaling open). Every observation element `x_i`
 //! reaches the networks as `(x_i − m_i) / s_i`; the replay, the metrics and every recording keep
 //! the task's own observations.
 //!

@@ -1,4 +1,4 @@
-//! RDPGfD, the baseline (ALGORITHM.md, "RDPGfD, the baseline (appendix)"): recurrent DDPG from
+//! RDPGfD, the baseline (docs/algorithm.md, "RDPGfD, the baseline (appendix)"): recurrent DDPG from
 //! demonstrations over the same joint prioritized episodic replay as READER.
 //!
 //! A learning step:
@@ -8,7 +8,7 @@
 //! 2. [`Rdpgfd::compute_targets`]: the target policy's action `π'(X_{t+1})` and the target
 //!    critic's `Q'(X_{t+1}, π'(X_{t+1}))`, then `y_t = r_t + γ·Q'(X_{t+1}, π'(X_{t+1}))` — nothing
 //!    bootstrapped after a termination, the final observation's value after a truncation (as for
-//!    READER, ALGORITHM.md, Targets);
+//!    READER, docs/algorithm.md, Targets);
 //! 3. [`Rdpgfd::critic_loss`]: `Σ_i w_i·Σ_t (y_t − Q(X_t, a_t))²` and its gradient, the TD errors
 //!    `δ_t = |y_t − Q|` and the episode priorities `η·max δ + (1 − η)·mean δ`;
 //! 4. [`Rdpgfd::policy_loss`]: `−Σ_i w_i·Σ_t Q(X_t, π(X_t))`, whose gradient is RDPG's
@@ -174,7 +174,7 @@ impl<F: Float> Rdpgfd<F> {
         }
     }
 
-    /// Critic targets (ALGORITHM.md, RDPGfD: `r_t + γ·Q'(X_{t+1}, π'(X_{t+1}))`): the target
+    /// Critic targets (docs/algorithm.md, RDPGfD: `r_t + γ·Q'(X_{t+1}, π'(X_{t+1}))`): the target
     /// policy and the target critic over every observation, `X_L` included; at the last step
     /// of a terminated episode `y = r` (nothing is bootstrapped after a termination).
     pub fn compute_targets(&mut self) {
@@ -201,7 +201,7 @@ impl<F: Float> Rdpgfd<F> {
 
     /// The critic loss `Σ_i w_i·Σ_t (y_t − Q(X_t, a_t))²` of the batch, its gradient into the
     /// critic's (zeroed) gradient buffer, and the episodes' new priorities from `δ_t = |y_t − Q|`
-    /// (ALGORITHM.md, Prioritized episodic replay).
+    /// (docs/algorithm.md, Prioritized episodic replay).
     pub fn critic_loss(&mut self) -> f64 {
         let (rows, b) = (self.batch.rows, self.batch.columns);
         let eta = self.config.priority_eta;

@@ -1,18 +1,18 @@
 //! READER's learning step: the body of the inner loop of Algorithm 1, one function per
-//! equation (ALGORITHM.md, "Networks", "Targets", "Losses").
+//! equation (docs/algorithm.md, "Networks", "Targets", "Losses").
 //!
 //! A learning step reads like the algorithm box:
 //!
 //! 1. [`Reader::learning_step`] samples `b` episodes from the joint replay by priority;
 //! 2. [`Reader::forward`]: the policy's mean `μ_t` over every episode, `n` actions `u_i ~ π(·|X_t)`
-//!    per step, the SRDN's `V`, `Q̃` and the target SRDN's `V'`, `Q̃'` (ALGORITHM.md, Networks);
+//!    per step, the SRDN's `V`, `Q̃` and the target SRDN's `V'`, `Q̃'` (docs/algorithm.md, Networks);
 //! 3. [`Reader::compute_targets`]: `Q_ret` / `Q0`, `V_target`, `ρ̄`, `δ` and the new priority of each
-//!    episode, all constants of this step (ALGORITHM.md, Targets);
+//!    episode, all constants of this step (docs/algorithm.md, Targets);
 //! 4. [`batch_loss`]: the critic and policy losses and their gradients with respect to the
-//!    networks' outputs (ALGORITHM.md, Losses);
+//!    networks' outputs (docs/algorithm.md, Losses);
 //! 5. [`Reader::apply_gradients`]: backpropagation through time, one Adam step on each network,
 //!    the soft target update `θ'_v ← β·θ'_v + (1 − β)·θ_v`;
-//! 6. the sampled episodes' priorities are updated (ALGORITHM.md, Prioritized episodic joint
+//! 6. the sampled episodes' priorities are updated (docs/algorithm.md, Prioritized episodic joint
 //!    replay: "recorded when the episode is replayed (only then)").
 //!
 //! **Parts and threads.** The episodes of a batch are independent until their gradients are
@@ -72,7 +72,7 @@ pub struct StepStats {
     pub demonstrations: usize,
 }
 
-/// The map from the policy network's output to the Gaussian's mean (ALGORITHM.md option
+/// The map from the policy network's output to the Gaussian's mean (docs/algorithm.md option
 /// `mean_bound`): the identity, or `offset + scale·tanh(raw)` onto the action bounds.
 #[derive(Clone, Debug, PartialEq)]
 pub enum MeanMap {
@@ -116,7 +116,7 @@ impl MeanMap {
     }
 }
 
-/// `log π(a|X) = −|a − μ|²/(2σ²) − (d/2)·log(2πσ²)` (ALGORITHM.md, Networks: fixed-variance
+/// `log π(a|X) = −|a − μ|²/(2σ²) − (d/2)·log(2πσ²)` (docs/algorithm.md, Networks: fixed-variance
 /// Gaussian policy).
 pub fn gaussian_log_density(action: &[f32], mu: &[f64], variance: f64) -> f64 {
     let squared: f64 = action.iter().zip(mu).map(|(&a, &m)| (a as f64 - m).powi(2)).sum();
@@ -377,13 +377,13 @@ impl<F: Float> Reader<F> {
     }
 
     /// Split the sampled episodes into the parts and gather each part's episodes into its padded
-    /// time-major arrays (DESIGN.md: a batch is a gather plus padding).
+    /// time-major arrays (docs/design.md: a batch is a gather plus padding).
     pub fn fill_batch(&mut self, replay: &JointReplay) {
         self.split_batch(replay);
         self.for_each_part(|part, shared, samples| part.fill(replay, samples, shared));
     }
 
-    /// One epoch of behaviour cloning over the demonstrations (ALGORITHM.md, Training loop,
+    /// One epoch of behaviour cloning over the demonstrations (docs/algorithm.md, Training loop,
     /// step 1): minibatches of `batch_size` episodes in a shuffled order, the loss the mean
     /// squared error `|μ(X_t) − a_t|²` over their steps, full BPTT, one `optimizer` step per
     /// minibatch. Returns the epoch's mean loss.
@@ -392,7 +392,7 @@ impl<F: Float> Reader<F> {
         crate::cloning::behaviour_cloning_epoch(&mut self.policy, (&self.mean_map, &self.obs_norm), sizes, demos, optimizer, rng, &mut self.cloning)
     }
 
-    /// Networks forward over the batch (ALGORITHM.md, Networks): `μ` for every observation, the
+    /// Networks forward over the batch (docs/algorithm.md, Networks): `μ` for every observation, the
     /// SRDN's actions `[a_t, u_1..u_n]` with `u_i ~ N(μ_t, σ²)` drawn fresh (no gradient flows
     /// through them), the online SRDN's `V`, `Q̃` and the target SRDN's `V'`, `Q̃'`. `rng` gives
     /// one seed per part, in part order; each part draws its `u_i` from its own generator
@@ -412,7 +412,7 @@ impl<F: Float> Reader<F> {
         self.for_each_part(|part, shared, _| part.run_policy(shared));
     }
 
-    /// Per episode (ALGORITHM.md, Targets): `Q_ret` for experience and `Q0` for demonstrations,
+    /// Per episode (docs/algorithm.md, Targets): `Q_ret` for experience and `Q0` for demonstrations,
     /// `V_target`, the truncated weight `ρ̄` (with the density itself for demonstrations), `δ` and
     /// the episode's new priority `η·max δ + (1 − η)·mean δ`. These are constants of the losses.
     pub fn compute_targets(&mut self, replay: &JointReplay) {
@@ -420,7 +420,7 @@ impl<F: Float> Reader<F> {
         self.collect_priorities();
     }
 
-    /// The losses of the batch ([`batch_loss`] of every part, ALGORITHM.md, Losses) and their
+    /// The losses of the batch ([`batch_loss`] of every part, docs/algorithm.md, Losses) and their
     /// gradients with respect to the outputs: `(critic, policy)`, summed in part order.
     pub fn batch_loss(&mut self) -> (f64, f64) {
         self.for_each_part(|part, shared, _| part.loss(shared));
@@ -452,7 +452,7 @@ impl<F: Float> Reader<F> {
     }
 
     /// One Adam step on each network from the gradients in the stores, then the soft target
-    /// update `θ'_v ← β·θ'_v + (1 − β)·θ_v` (Algorithm 1; ALGORITHM.md, Losses: "one step on
+    /// update `θ'_v ← β·θ'_v + (1 − β)·θ_v` (Algorithm 1; docs/algorithm.md, Losses: "one step on
     /// each per learning step"). Nothing is applied if a gradient is not finite.
     fn optimizer_steps(&mut self) -> Result<(f64, f64), LearnError> {
         let policy_norm = self.policy.params().grad_norm();
@@ -580,7 +580,7 @@ impl<F: Float> PartWorkspace<F> {
         self.is_demo.extend(episodes.iter().map(|e| e.is_demo()));
     }
 
-    /// [`Reader::forward`] on this part (ALGORITHM.md, Networks): `μ`, the SRDN's actions
+    /// [`Reader::forward`] on this part (docs/algorithm.md, Networks): `μ`, the SRDN's actions
     /// `[a_t, u_1..u_n]` with `u_i ~ N(μ_t, σ²)` from the part's generator (seeded by `seed`),
     /// drawn over the episodes' observation steps only, then both SRDNs.
     fn forward(&mut self, shared: &Shared<'_, F>) {
@@ -609,7 +609,7 @@ impl<F: Float> PartWorkspace<F> {
         self.run_value_networks(shared);
     }
 
-    /// The policy's `μ = map(raw)` over the part (ALGORITHM.md, Networks; option `mean_bound`).
+    /// The policy's `μ = map(raw)` over the part (docs/algorithm.md, Networks; option `mean_bound`).
     fn run_policy(&mut self, shared: &Shared<'_, F>) {
         if self.columns == 0 {
             return;
@@ -620,7 +620,7 @@ impl<F: Float> PartWorkspace<F> {
     }
 
     /// The online SRDN's `V`, `Q̃` and the target SRDN's `V'`, `Q̃'` over the part
-    /// (ALGORITHM.md, Networks).
+    /// (docs/algorithm.md, Networks).
     fn run_value_networks(&mut self, shared: &Shared<'_, F>) {
         if self.columns == 0 {
             return;
@@ -634,7 +634,7 @@ impl<F: Float> PartWorkspace<F> {
         copy_f64(target.q, &mut self.q_next);
     }
 
-    /// [`Reader::compute_targets`] on this part (ALGORITHM.md, Targets).
+    /// [`Reader::compute_targets`] on this part (docs/algorithm.md, Targets).
     fn compute_targets(&mut self, replay: &JointReplay, shared: &Shared<'_, F>) {
         let params = target_params(shared.config);
         let (rows, b, act_dim) = (self.rows, self.columns, shared.act_dim);
@@ -694,7 +694,7 @@ impl<F: Float> PartWorkspace<F> {
         }
     }
 
-    /// [`batch_loss`] of the part (ALGORITHM.md, Losses), kept in `critic_loss`, `policy_loss`.
+    /// [`batch_loss`] of the part (docs/algorithm.md, Losses), kept in `critic_loss`, `policy_loss`.
     fn loss(&mut self, shared: &Shared<'_, F>) {
         (self.critic_loss, self.policy_loss) = batch_loss(self, shared.act_dim, shared.config.action_variance);
     }
@@ -744,7 +744,7 @@ where
 }
 
 /// The losses of one batch (or one part of it) and their gradients with respect to the
-/// networks' outputs (ALGORITHM.md, "Losses for one batch of episodes i with weights w_i"),
+/// networks' outputs (docs/algorithm.md, "Losses for one batch of episodes i with weights w_i"),
 /// targets held constant:
 ///
 /// - critic, experience: `w·Σ_t (Q_ret − Q̃)² + w·Σ_t (V_target − V)²`;
@@ -820,7 +820,7 @@ impl NormalStream {
     }
 }
 
-/// Episodes as a padded time-major batch (DESIGN.md: a batch is a gather plus padding):
+/// Episodes as a padded time-major batch (docs/design.md: a batch is a gather plus padding):
 /// `observations` `[T+1, b, obs]` (normalised by `norm`) and `taken` `[T+1, b, act]` (zero past
 /// each episode's end), where `T + 1` (returned) is the longest episode's length plus its final
 /// observation.

@@ -1,4 +1,4 @@
-//! The joint prioritized episodic replay (ALGORITHM.md, "Prioritized episodic replay over the
+//! The joint prioritized episodic replay (docs/algorithm.md, "Prioritized episodic replay over the
 //! joint buffer"; the paper's Section "Prioritized Episodic Demonstration and Experience Replay").
 //!
 //! - The demonstration buffer D is never evicted; the experience buffer E is a FIFO of
@@ -22,7 +22,7 @@
 //! - [`EpisodeHandle`]s carry a globally unique, never reused episode id besides the slot, so an
 //!   update for an episode that was evicted in the meantime is recognised and ignored.
 //! - Randomness comes only from the generator the caller passes to [`JointReplay::sample_into`]
-//!   (DESIGN.md: one stream per purpose).
+//!   (docs/design.md: one stream per purpose).
 //!
 //! # Checkpoints
 //! [`JointReplay`] implements `Serialize`/`Deserialize` (any serde format): the configuration,
@@ -44,7 +44,7 @@ use serde::{Deserialize, Deserializer, Serialize, Serializer};
 use crate::episode::Episode;
 use crate::sumtree::SumTree;
 
-/// Replay settings; defaults are the paper's (Table I) and ALGORITHM.md's.
+/// Replay settings; defaults are the paper's (Table I) and docs/algorithm.md's.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct ReplayConfig {
@@ -241,7 +241,7 @@ impl JointReplay {
     }
 
     /// Stores an episode in D (when [`Episode::is_demo`]) or E, with the largest priority seen so
-    /// far (ALGORITHM.md: "New episodes, demonstrations included, enter with the largest priority
+    /// far (docs/algorithm.md: "New episodes, demonstrations included, enter with the largest priority
     /// seen so far"). When E is full, its oldest episode is evicted and returned; D never is.
     pub fn push(&mut self, episode: Episode) -> Result<Pushed, ReplayError> {
         let priority = self.state.max_priority;
@@ -367,7 +367,7 @@ impl JointReplay {
         if beta == 1.0 { w } else { w.powf(beta) }
     }
 
-    /// Draws `batch_size` episodes independently, with replacement, by `P(i)` (ALGORITHM.md: "A
+    /// Draws `batch_size` episodes independently, with replacement, by `P(i)` (docs/algorithm.md: "A
     /// batch is b = 32 episodes drawn independently by P"), into `out` (cleared first), in
     /// `O(b log n)`. Each prioritized draw consumes one `f64` from `rng`; each uniform draw one
     /// `random_range(0..n)`.
@@ -415,7 +415,7 @@ impl JointReplay {
         Ok(out)
     }
 
-    /// Sets the priorities of replayed episodes (ALGORITHM.md: "recorded when the episode is
+    /// Sets the priorities of replayed episodes (docs/algorithm.md: "recorded when the episode is
     /// replayed (only then)"): each `(handle, p)` stores `p + ε`, with `p` the raw
     /// `η·max δ + (1 − η)·mean δ` of [`crate::targets::episode_priority`], and raises the running
     /// maximum. Stale handles (evicted episodes) are skipped; when a handle appears twice the last
@@ -476,7 +476,7 @@ impl JointReplay {
         })
     }
 
-    /// Average priority of demonstrations and of experience (ALGORITHM.md, "Training loop" item
+    /// Average priority of demonstrations and of experience (docs/algorithm.md, "Training loop" item
     /// 3, the paper's priority figure), sizes, `N` and the running maximum.
     pub fn stats(&self) -> PriorityStats {
         let (mut demo_sum, mut exp_sum) = (0.0, 0.0);

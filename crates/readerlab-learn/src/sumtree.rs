@@ -1,5 +1,5 @@
 //! A sum tree over non-negative leaf values: `O(log n)` update and `O(log n)` proportional draw
-//! (ALGORITHM.md, "Prioritized episodic replay": `P(i) = p_i^α / Σ_j p_j^α`; the leaves hold
+//! (docs/algorithm.md, "Prioritized episodic replay": `P(i) = p_i^α / Σ_j p_j^α`; the leaves hold
 //! `p_i^α`).
 //!
 //! Layout: a complete binary tree in one array, root at index 1, the `cap` leaves (a power of

@@ -1,4 +1,4 @@
-//! Per-episode targets, truncated weights, TD errors and priorities (ALGORITHM.md, "Targets",
+//! Per-episode targets, truncated weights, TD errors and priorities (docs/algorithm.md, "Targets",
 //! "Losses for one batch of episodes" and "Prioritized episodic replay over the joint buffer").
 //!
 //! Everything here is a pure function of one episode's per-step arrays, so it is testable without
@@ -7,11 +7,11 @@
 //! `f64` and passes slices; nothing here allocates except [`EpisodeTargets`], whose buffers are
 //! reused from one call to the next. No gradient flows through any of these numbers.
 //!
-//! Notation (ALGORITHM.md): `V'`, `Q̃'` are the **target** SRDN's outputs; `V`, `Q̃` the online
+//! Notation (docs/algorithm.md): `V'`, `Q̃'` are the **target** SRDN's outputs; `V`, `Q̃` the online
 //! SRDN's (the ones being trained, here constants); `π` the current policy; `μ` the behaviour
 //! policy recorded with the episode; `ρ_t = π(a_t|X_t) / μ(a_t|X_t)`.
 //!
-//! The end of an episode (ALGORITHM.md, "Targets", first paragraph): at the last step `L − 1`
+//! The end of an episode (docs/algorithm.md, "Targets", first paragraph): at the last step `L − 1`
 //! nothing is bootstrapped after a **termination**, and `V'(X_L)` is after a **truncation**;
 //! there is no next action to trace in either case. `terminated` below means "do not bootstrap"
 //! ([`crate::episode::Episode::bootstraps_at_end`] is its negation); when it is true `V'(X_L)` is
@@ -22,7 +22,7 @@
 
 use serde::{Deserialize, Serialize};
 
-/// How the ratio enters the Retrace trace (ALGORITHM.md, "Targets", *option* `trace_ratio`).
+/// How the ratio enters the Retrace trace (docs/algorithm.md, "Targets", *option* `trace_ratio`).
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum TraceRatio {
@@ -34,7 +34,7 @@ pub enum TraceRatio {
     DthRoot,
 }
 
-/// The policy-gradient weight of a demonstration step (ALGORITHM.md, "Losses", policy, and
+/// The policy-gradient weight of a demonstration step (docs/algorithm.md, "Losses", policy, and
 /// "Observed …": the paper's density is at most `(2πσ²)^(-d/2)` and vanishes as `d` grows; an
 /// *option* in the spirit of "offer and measure the remedies").
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
@@ -51,7 +51,7 @@ pub enum DemoWeight {
 }
 
 /// The constants the targets depend on; defaults are Table I's (γ = 0.99, λ = 1, c = 1) and
-/// ALGORITHM.md's η = 0.9.
+/// docs/algorithm.md's η = 0.9.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct TargetParams {
@@ -90,7 +90,7 @@ fn assert_len(what: &str, expected: usize, got: usize) {
 }
 
 /// Retrace traces `ρ̄_t = λ·min(1, ρ_t)` with `ρ_t = π(a_t|X_t)/μ(a_t|X_t)`, or with
-/// `ρ_t^(1/d)` in place of `ρ_t` under [`TraceRatio::DthRoot`] (ALGORITHM.md, "Targets",
+/// `ρ_t^(1/d)` in place of `ρ_t` under [`TraceRatio::DthRoot`] (docs/algorithm.md, "Targets",
 /// experience, and the `trace_ratio` option). `out[t]` for `t` in `0..L`; Retrace reads
 /// `ρ̄_1 … ρ̄_{L-1}` (ρ̄_0 is computed for completeness).
 ///
@@ -116,7 +116,7 @@ pub fn trace_coefficients(
     }
 }
 
-/// Retrace targets for an experience episode (ALGORITHM.md, "Targets", experience), computed
+/// Retrace targets for an experience episode (docs/algorithm.md, "Targets", experience), computed
 /// backwards from the end:
 ///
 /// - `Q_ret(X_{L-1}, a_{L-1}) = r_{L-1}` after a termination, `r_{L-1} + γ·V'(X_L)` after a
@@ -159,7 +159,7 @@ pub fn retrace(
     }
 }
 
-/// One-step targets for a demonstration episode (ALGORITHM.md, "Targets", demonstrations; the
+/// One-step targets for a demonstration episode (docs/algorithm.md, "Targets", demonstrations; the
 /// algorithm box's Q^TB with `c_s = 0`): `Q0(X_t, a_t) = r_t + γ·V'(X_{t+1})`, except that the
 /// last step of a terminated episode bootstraps nothing, `Q0 = r_{L-1}`.
 ///
@@ -188,7 +188,7 @@ pub fn one_step(
     }
 }
 
-/// V targets, experience only (ALGORITHM.md, "Targets", V target):
+/// V targets, experience only (docs/algorithm.md, "Targets", V target):
 /// `V_target(X_t) = min(1, ρ_t)·(Q_ret(X_t, a_t) − Q̃(X_t, a_t)) + V(X_t)`, with the **plain**
 /// ratio `ρ_t = π/μ` whatever the `trace_ratio` option (that option changes the trace only) and
 /// the online network's `Q̃`, `V` as constants.
@@ -219,7 +219,7 @@ pub fn v_targets(
     }
 }
 
-/// Truncated policy-gradient weights for experience (ALGORITHM.md, "Losses", policy):
+/// Truncated policy-gradient weights for experience (docs/algorithm.md, "Losses", policy):
 /// `ρ̄_t = min(c, ρ_t)` with `ρ_t = π(a_t|X_t)/μ(a_t|X_t)`.
 ///
 /// # Panics
@@ -233,9 +233,9 @@ pub fn policy_weights_experience(log_pi: &[f64], log_mu: &[f64], c: f64, out: &m
     }
 }
 
-/// Truncated policy-gradient weights for demonstrations (ALGORITHM.md, "Losses", policy, the
+/// Truncated policy-gradient weights for demonstrations (docs/algorithm.md, "Losses", policy, the
 /// paper's rule): `ρ̄_t = min(c, ρ_t)` with `ρ_t = π(a_t|X_t)`, the density itself — at most
-/// `(2πσ²)^(-d/2)`, often far below 1 (ALGORITHM.md, "Observed …"); or, by `rule`, its `d`-th
+/// `(2πσ²)^(-d/2)`, often far below 1 (docs/algorithm.md, "Observed …"); or, by `rule`, its `d`-th
 /// root or 1 ([`DemoWeight`]).
 ///
 /// # Panics
@@ -254,7 +254,7 @@ pub fn policy_weights_demonstration(log_pi: &[f64], c: f64, rule: DemoWeight, ac
 }
 
 /// TD errors `δ_t = |Q_target(X_t, a_t) − Q̃(X_t, a_t)|` with `Q_target = Q_ret` (experience) or
-/// `Q0` (demonstrations) and the online `Q̃` of the replay that computed them (ALGORITHM.md,
+/// `Q0` (demonstrations) and the online `Q̃` of the replay that computed them (docs/algorithm.md,
 /// "Prioritized episodic replay").
 ///
 /// # Panics
@@ -267,7 +267,7 @@ pub fn td_errors(q_target: &[f64], q_online: &[f64], out: &mut [f64]) {
     }
 }
 
-/// Episode priority `p = η·max_t δ_t + (1 − η)·mean_t δ_t` (ALGORITHM.md, "Prioritized episodic
+/// Episode priority `p = η·max_t δ_t + (1 − η)·mean_t δ_t` (docs/algorithm.md, "Prioritized episodic
 /// replay"; the paper's Equation for `p_i`, after R2D2). The replay adds its ε on top
 /// ([`crate::replay::JointReplay::update_priorities`]); this is the raw mixture.
 ///
@@ -281,7 +281,7 @@ pub fn episode_priority(deltas: &[f64], eta: f64) -> f64 {
     eta * max + (1.0 - eta) * sum / deltas.len() as f64
 }
 
-/// Where an episode came from, which decides its target (ALGORITHM.md, "Targets").
+/// Where an episode came from, which decides its target (docs/algorithm.md, "Targets").
 #[derive(Debug, Clone, Copy)]
 pub enum Source<'a> {
     /// Experience: behaviour log-densities `log μ(a_t|X_t)`, `t < L`, are known; Retrace.
@@ -332,7 +332,7 @@ pub struct EpisodeTargets {
 }
 
 impl EpisodeTargets {
-    /// Fills every field from `inputs` (ALGORITHM.md, "Targets" and "Losses"): the experience rule
+    /// Fills every field from `inputs` (docs/algorithm.md, "Targets" and "Losses"): the experience rule
     /// ([`trace_coefficients`], [`retrace`], [`v_targets`], [`policy_weights_experience`]) or the
     /// demonstration rule ([`one_step`], [`policy_weights_demonstration`]), then [`td_errors`]
     /// and [`episode_priority`]. Reuses the buffers' allocations.

@@ -1,4 +1,4 @@
-//! The training loop (ALGORITHM.md, "Training loop (Algorithm 1)"), evaluation, metrics and
+//! The training loop (docs/algorithm.md, "Training loop (Algorithm 1)"), evaluation, metrics and
 //! resumable checkpoints.
 //!
 //! ```text
@@ -137,7 +137,7 @@ pub struct RunInfo {
     pub demonstrations: usize,
 }
 
-/// The run's random streams (DESIGN.md, Determinism).
+/// The run's random streams (docs/design.md, Determinism).
 #[derive(Clone, Debug)]
 pub struct Streams {
     pub environment: ChaCha8Rng,
@@ -317,7 +317,7 @@ impl Trainer {
         self.wall_offset + self.started.elapsed().as_secs_f64()
     }
 
-    /// Behaviour-cloning pre-training of the policy on the demonstrations (ALGORITHM.md,
+    /// Behaviour-cloning pre-training of the policy on the demonstrations (docs/algorithm.md,
     /// Training loop step 1), before the first episode of a new run.
     pub fn pretrain(&mut self, observer: &mut dyn Observer) -> Result<(), TrainError> {
         let epochs = self.scenario.learner.pretrain_epochs;
@@ -461,7 +461,7 @@ impl Trainer {
         Ok((total / episodes as f64, successes as f64 / episodes as f64))
     }
 
-    /// Write the checkpoint atomically (DESIGN.md: write, then rename).
+    /// Write the checkpoint atomically (docs/design.md: write, then rename).
     pub fn checkpoint(&mut self) -> Result<(), TrainError> {
         let state = crate::checkpoint::State {
             version: VERSION.to_string(),

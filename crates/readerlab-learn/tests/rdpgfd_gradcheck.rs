@@ -1,4 +1,4 @@
-//! Finite-difference checks of RDPGfD's two losses in f64 (ALGORITHM.md, RDPGfD): the critic's
+//! Finite-difference checks of RDPGfD's two losses in f64 (docs/algorithm.md, RDPGfD): the critic's
 //! gradient equals the numerical derivative of `Σ_i w_i·Σ_t (y_t − Q(X_t, a_t))²` with the
 //! targets `y` held constant, and the policy's equals that of `−Σ_i w_i·Σ_t Q(X_t, π(X_t))`
 //! (through the critic's action input: RDPG's `∂Q/∂a · ∂π/∂θ`). Also the targets against their

@@ -1,4 +1,4 @@
-//! Finite-difference check of the complete READER loss (ALGORITHM.md, Losses) in f64: the
+//! Finite-difference check of the complete READER loss (docs/algorithm.md, Losses) in f64: the
 //! gradient that a learning step applies to every parameter of the policy and of the SRDN
 //! equals the numerical derivative of `critic + policy` with the step's targets, ρ̄, baseline
 //! and sampled actions held constant (they carry no gradient). The batch is split into the

@@ -1,4 +1,4 @@
-//! READER's two networks (ALGORITHM.md, "Networks"), batched over padded time-major episodes.
+//! READER's two networks (docs/algorithm.md, "Networks"), batched over padded time-major episodes.
 //!
 //! * [`Policy`]: obs → FC(fc, relu) → LSTM(lstm) → FC(head, relu) → linear mean μ (act dim).
 //! * [`Srdn`]: obs → FC(fc, relu) → LSTM(lstm) = h, then `V(h)` = linear and

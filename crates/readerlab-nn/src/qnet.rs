@@ -1,4 +1,4 @@
-//! RDPGfD's recurrent critic `Q(X_t, a)` (ALGORITHM.md, "RDPGfD, the baseline (appendix)").
+//! RDPGfD's recurrent critic `Q(X_t, a)` (docs/algorithm.md, "RDPGfD, the baseline (appendix)").
 //!
 //! obs → FC(fc, relu) → LSTM(lstm) = h, then `Q(h, a) = out(relu(W_h·h + b_h + W_a·a))` with
 //! `head` hidden units: the SRDN's trunk and advantage MLP without the value head and without

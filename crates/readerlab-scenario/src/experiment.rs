@@ -173,7 +173,7 @@ pub enum FindingTest {
     PriorityConverges { setting: usize, by_episode: u32 },
 }
 
-/// A result of the paper (ALGORITHM.md, "What the paper reports") and how to check it.
+/// A result of the paper (docs/algorithm.md, "What the paper reports") and how to check it.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Finding {
     pub claim: String,

@@ -1,5 +1,5 @@
 //! The `[demos]`, `[learner]` and `[train]` tables. Defaults are the paper's (Table I) for the
-//! scenario's task; ALGORITHM.md names the options the paper leaves open.
+//! scenario's task; docs/algorithm.md names the options the paper leaves open.
 
 use serde::{Deserialize, Serialize};
 
@@ -47,11 +47,11 @@ impl Default for DemosConfig {
 #[serde(rename_all = "kebab-case")]
 pub enum Algorithm {
     Reader,
-    /// The baseline of the paper's appendix (ALGORITHM.md, RDPGfD).
+    /// The baseline of the paper's appendix (docs/algorithm.md, RDPGfD).
     Rdpgfd,
 }
 
-/// How the Retrace trace uses the importance ratio (ALGORITHM.md, Targets).
+/// How the Retrace trace uses the importance ratio (docs/algorithm.md, Targets).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum TraceRatio {
@@ -61,7 +61,7 @@ pub enum TraceRatio {
     DthRoot,
 }
 
-/// The policy-gradient weight of demonstration steps (ALGORITHM.md, "Losses", policy).
+/// The policy-gradient weight of demonstration steps (docs/algorithm.md, "Losses", policy).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum DemoWeight {
@@ -73,7 +73,7 @@ pub enum DemoWeight {
     One,
 }
 
-/// How the policy's mean is produced (ALGORITHM.md, "Observed with an independent implementation").
+/// How the policy's mean is produced (docs/algorithm.md, "Observed with an independent implementation").
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum MeanBound {
@@ -97,7 +97,7 @@ pub enum ObservationNormMode {
     Replay,
 }
 
-/// `[learner]`: every hyperparameter of Table I, and the options ALGORITHM.md names.
+/// `[learner]`: every hyperparameter of Table I, and the options docs/algorithm.md names.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct LearnerConfig {
@@ -136,7 +136,7 @@ pub struct LearnerConfig {
     pub max_grad_norm: f64,
     /// Rewards are multiplied by this before they enter the replay buffer, so targets, TD errors
     /// and priorities are in scaled units; returns in the metrics stay the task's. 1 = the paper.
-    /// A remedy ALGORITHM.md's "offer and measure" rule covers: Adam moves each weight by about
+    /// A remedy (docs/algorithm.md, Targets, `reward_scale`): Adam moves each weight by about
     /// the learning rate per step, so a critic whose targets are in the thousands (SequentialTouch's
     /// 1000 for the last ball) takes many steps just to reach their scale.
     pub reward_scale: f64,
