@@ -922,24 +922,3 @@ fn steps_do_not_allocate() {
     }
     assert_eq!(allocations() - before, 0, "{steps} steps allocated");
 }
-
-/// Throughput in release: `cargo test --release -p readerlab-tasks --test sequential_reach -- --ignored --nocapture`.
-#[test]
-#[ignore]
-fn throughput() {
-    let mut task = default_task();
-    let mut obs = [0.0f32; 12];
-    task.reset_into(Some(5), &mut obs);
-    let actions = [[1.0f32, 0.3], [-0.4, 0.9], [1.0, 1.0], [0.0, -1.0], [0.7, 0.7]];
-    let n = 20_000_000u64;
-    let start = std::time::Instant::now();
-    let mut total = 0.0;
-    for i in 0..n {
-        if task.episode_over() {
-            task.reset_into(None, &mut obs);
-        }
-        total += task.step_into(&actions[(i % 5) as usize], &mut obs).unwrap().reward;
-    }
-    let secs = start.elapsed().as_secs_f64();
-    println!("{:.2} million steps/s (reward sum {total})", n as f64 / secs / 1e6);
-}

@@ -248,7 +248,7 @@ fn e_touch_follows_collider_geometry() {
                 let mut balls = FAR;
                 balls[1] = [centre.x, centre.y, centre.z];
                 w.reset(&[0.0; 6], &balls).unwrap();
-                let touching = w.touching();
+                let touching = w.measure_touches();
                 assert_eq!(touching[side.index()][1], expected, "{} hand, {what}, gap {gap}: {touching:?}", side.name());
                 assert!(!touching[1 - side.index()][1]);
                 assert!(!touching[side.index()][0] && !touching[side.index()][2]);
@@ -481,7 +481,7 @@ fn step_loop_allocations_are_rapiers_and_bounded() {
     let action = [0.3f32, -0.2, 0.4, -0.3, 0.2, -0.4];
     t.step_into(&action, &mut observation).unwrap();
     assert_eq!(allocations_in(|| t.observe_into(&mut observation)), 0, "the observation");
-    assert_eq!(allocations_in(|| { std::hint::black_box(t.world().touching()); }), 0, "the touch tests");
+    assert_eq!(allocations_in(|| { std::hint::black_box(t.world().measure_touches()); }), 0, "the touch tests");
     let substeps = t.world().substeps_per_step() as u64;
     let mut per_step = Vec::new();
     for k in 0..20 {

@@ -13,6 +13,8 @@ if [ ! -f /usr/share/fonts/truetype/dejavu/DejaVuSans.ttf ] && [ -z "${READERLAB
   DEBIAN_FRONTEND=noninteractive apt-get install -y -q fonts-dejavu-core > /dev/null \
     || { apt-get update -q > /dev/null && DEBIAN_FRONTEND=noninteractive apt-get install -y -q fonts-dejavu-core > /dev/null; }
 fi
+# The import structure (no circles inside a crate; docs/architecture.md's crate table is real).
+"$python" tools/check_imports.py
 cargo test --workspace --locked "$@"
 # The binary the integration tests ran; the Python tests use the same one.
 export READERLAB_BIN="${CARGO_TARGET_DIR:-$PWD/target}/debug/readerlab"

@@ -8,57 +8,8 @@
 
 use readerlab_scenario::experiment::{Finding, FindingTest, Measure};
 
-use crate::curves::{area_per_episode, moving_mean};
-use crate::report::SettingSummary;
+use crate::summary::SettingSummary;
 
-/// One run's numbers, as the measures name them.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
-pub struct RunStats {
-    pub auc: f64,
-    pub final_success: f64,
-    pub final_return: f64,
-    pub mean_return: f64,
-    pub best_success: f64,
-    /// Mean evaluation success % over the evaluations in the last `window` episodes (NaN when
-    /// there are none).
-    pub final_eval_success: f64,
-}
-
-impl RunStats {
-    /// From a run's per-episode success (0/1), evaluation success (0 to 1, NaN between
-    /// evaluations) and return, with the experiment's window.
-    pub fn of(success: &[f64], eval_success: &[f64], returns: &[f64], window: usize) -> RunStats {
-        let smoothed: Vec<f64> = moving_mean(success, window).into_iter().map(|v| 100.0 * v).collect();
-        let tail = |v: &[f64]| {
-            let n = v.len().min(window);
-            if n == 0 { f64::NAN } else { v[v.len() - n..].iter().sum::<f64>() / n as f64 }
-        };
-        RunStats {
-            auc: area_per_episode(&smoothed),
-            final_success: 100.0 * tail(success),
-            final_return: tail(returns),
-            mean_return: area_per_episode(returns),
-            // Over whole windows only (the first points average fewer episodes), unless the run
-            // is shorter than one window.
-            final_eval_success: {
-                let last: Vec<f64> = eval_success.iter().rev().take(window).copied().filter(|v| v.is_finite()).collect();
-                if last.is_empty() { f64::NAN } else { 100.0 * last.iter().sum::<f64>() / last.len() as f64 }
-            },
-            best_success: smoothed.iter().skip((window.max(1) - 1).min(smoothed.len().saturating_sub(1))).copied().filter(|v| v.is_finite()).fold(f64::NAN, f64::max),
-        }
-    }
-
-    pub fn get(&self, measure: Measure) -> f64 {
-        match measure {
-            Measure::Auc => self.auc,
-            Measure::FinalSuccess => self.final_success,
-            Measure::FinalReturn => self.final_return,
-            Measure::MeanReturn => self.mean_return,
-            Measure::BestSuccess => self.best_success,
-            Measure::FinalEvalSuccess => self.final_eval_success,
-        }
-    }
-}
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Verdict {
@@ -223,6 +174,7 @@ pub fn check(finding: &Finding, summaries: &[SettingSummary], demonstration: Opt
 mod tests {
     use super::*;
     use crate::curves::Curve;
+    use crate::summary::RunStats;
 
     fn summary(label: &str, aucs: &[f64]) -> SettingSummary {
         SettingSummary {

@@ -10,6 +10,7 @@ pub mod curves;
 pub mod findings;
 pub mod plot;
 pub mod report;
+pub mod summary;
 
 use std::path::{Path, PathBuf};
 

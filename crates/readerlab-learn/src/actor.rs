@@ -6,13 +6,11 @@
 
 use rand::Rng;
 use readerlab_nn::PolicyState;
-use readerlab_nn::gaussian::standard_normal_pair;
+use readerlab_nn::gaussian::{NormalStream, log_density};
 use readerlab_tasks::{StepError, Task, Trajectory};
 
 use crate::episode::Episode;
-use crate::learner::Behaviour;
-use crate::reader::gaussian_log_density;
-use crate::train::experience_episode;
+use crate::shared::Behaviour;
 
 /// Buffers for acting in one environment.
 pub struct Actor {
@@ -53,23 +51,16 @@ impl Actor {
         let mut log_mu = Vec::new();
         let trajectory = readerlab_tasks::record(task, Some(seed), |_, observation| {
             self.mean(behaviour, observation);
-            let mut spare = None;
+            // A fresh stream per step: an odd-sized action leaves its pair's spare unused.
+            let mut normals = NormalStream::default();
             for (i, a) in self.action.iter_mut().enumerate() {
-                let z = match spare.take() {
-                    Some(z) => z,
-                    None => {
-                        let (z0, z1) = standard_normal_pair(rng);
-                        spare = Some(z1);
-                        z0
-                    }
-                };
-                *a = (self.mu[i] as f64 + sigma * z) as f32;
+                *a = (self.mu[i] as f64 + sigma * normals.next(rng)) as f32;
                 self.mu64[i] = self.mu[i] as f64;
             }
-            log_mu.push(gaussian_log_density(&self.action, &self.mu64, variance));
+            log_mu.push(log_density(&self.action, &self.mu64, variance));
             self.action.clone()
         })?;
-        let episode = experience_episode(trajectory.clone(), log_mu);
+        let episode = Episode::from_rollout(trajectory.clone(), log_mu);
         Ok((trajectory, episode))
     }
 

@@ -66,7 +66,7 @@ impl Checkpoint {
         contents.push(("replay.bin", replay.to_bytes()));
         contents.push(("state.json", serde_json::to_vec_pretty(state).map_err(std::io::Error::other)?));
         for (name, bytes) in &contents {
-            crate::io::write_atomic(&partial.join(name), bytes)?;
+            readerlab_io::write_atomic(&partial.join(name), bytes)?;
         }
         let current = run.join("checkpoint");
         let old = run.join("checkpoint.old");

@@ -6,7 +6,7 @@ use readerlab_nn::{Adam, Float, Policy};
 
 use crate::episode::Episode;
 use crate::normalize::ObservationNorm;
-use crate::reader::{MeanMap, gather_padded, resize};
+use crate::shared::{MeanMap, gather_padded, resize};
 
 /// The padded minibatch of a cloning step.
 #[derive(Clone, Debug, Default)]

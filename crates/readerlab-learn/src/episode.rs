@@ -23,6 +23,7 @@
 //! runs the same validation, so a corrupt checkpoint is an error, never a silently wrong episode.
 
 use serde::{Deserialize, Deserializer, Serialize, Serializer};
+use readerlab_tasks::Trajectory;
 
 /// Why an episode was rejected.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -104,6 +105,44 @@ fn check_len(what: &'static str, expected: usize, got: usize) -> Result<(), Epis
 }
 
 impl Episode {
+    /// A rollout of the behaviour policy with the log-densities `log μ(a_t|X_t)` of its actions
+    /// (experience). A truncated rollout bootstraps from its final observation.
+    ///
+    /// # Panics
+    /// If `log_mu` does not have one entry per step or a value is not finite: a rollout of a
+    /// validated task through [`crate::actor::Actor`] always does.
+    pub fn from_rollout(trajectory: Trajectory, log_mu: Vec<f64>) -> Episode {
+        Episode::new(EpisodeParts {
+            obs_dim: trajectory.observation_size,
+            act_dim: trajectory.action_size,
+            observations: trajectory.observations,
+            actions: trajectory.actions,
+            rewards: trajectory.rewards,
+            behaviour_log_probs: Some(log_mu),
+            terminated: trajectory.terminated,
+            truncated: !trajectory.terminated,
+            is_demo: false,
+        })
+        .expect("a rollout of a validated task is a valid episode")
+    }
+
+    /// A demonstration (its behaviour policy unknown); fails, saying why, on a trajectory that
+    /// is not a valid episode (a set edited by hand).
+    pub fn from_demonstration(trajectory: &Trajectory) -> Result<Episode, String> {
+        Episode::new(EpisodeParts {
+            obs_dim: trajectory.observation_size,
+            act_dim: trajectory.action_size,
+            observations: trajectory.observations.clone(),
+            actions: trajectory.actions.clone(),
+            rewards: trajectory.rewards.clone(),
+            behaviour_log_probs: None,
+            terminated: trajectory.terminated,
+            truncated: !trajectory.terminated,
+            is_demo: true,
+        })
+        .map_err(|e| e.to_string())
+    }
+
     /// Validates `parts` into an episode. The number of steps `L` is `rewards.len()`; every
     /// other array must agree with it.
     pub fn new(parts: EpisodeParts) -> Result<Self, EpisodeError> {
@@ -255,118 +294,6 @@ impl<'de> Deserialize<'de> for Episode {
     }
 }
 
-/// Builds an episode step by step during a rollout, reusing its buffers between episodes.
-///
-/// ```
-/// use readerlab_learn::episode::EpisodeBuilder;
-/// let mut b = EpisodeBuilder::new(2, 1, false);
-/// b.start(&[0.0, 0.0]);
-/// b.push(&[0.5], Some(-0.3), 1.0, &[0.1, 0.2]);
-/// let episode = b.finish(false, true).unwrap();
-/// assert_eq!(episode.len(), 1);
-/// ```
-#[derive(Debug, Clone)]
-pub struct EpisodeBuilder {
-    parts: EpisodeParts,
-    with_behaviour: bool,
-}
-
-impl EpisodeBuilder {
-    /// A builder for episodes of the given dimensions. `is_demo` marks the episodes it builds.
-    pub fn new(obs_dim: usize, act_dim: usize, is_demo: bool) -> Self {
-        EpisodeBuilder {
-            parts: EpisodeParts {
-                obs_dim,
-                act_dim,
-                is_demo,
-                ..EpisodeParts::default()
-            },
-            with_behaviour: true,
-        }
-    }
-
-    /// A builder that reuses the allocations of `episode` (e.g. one the replay evicted).
-    pub fn recycle(episode: Episode, is_demo: bool) -> Self {
-        let mut parts = episode.into_parts();
-        parts.is_demo = is_demo;
-        let mut builder = EpisodeBuilder {
-            parts,
-            with_behaviour: true,
-        };
-        builder.clear();
-        builder
-    }
-
-    fn clear(&mut self) {
-        let p = &mut self.parts;
-        p.observations.clear();
-        p.actions.clear();
-        p.rewards.clear();
-        if let Some(v) = p.behaviour_log_probs.as_mut() {
-            v.clear();
-        }
-        p.terminated = false;
-        p.truncated = false;
-        self.with_behaviour = true;
-    }
-
-    /// Starts a new episode at observation `X_0`, discarding anything pushed before.
-    pub fn start(&mut self, first_observation: &[f32]) {
-        self.clear();
-        self.parts.observations.extend_from_slice(first_observation);
-    }
-
-    /// Number of steps pushed so far.
-    pub fn len(&self) -> usize {
-        self.parts.rewards.len()
-    }
-
-    pub fn is_empty(&self) -> bool {
-        self.parts.rewards.is_empty()
-    }
-
-    /// Appends one step: the unclipped action `a_t`, its behaviour log-density (or `None` when
-    /// unknown: then the whole episode has none), the reward `r_t` and the next observation
-    /// `X_{t+1}`. Sizes are checked by [`EpisodeBuilder::finish`].
-    pub fn push(
-        &mut self,
-        action: &[f32],
-        behaviour_log_prob: Option<f64>,
-        reward: f64,
-        next_observation: &[f32],
-    ) {
-        let p = &mut self.parts;
-        p.actions.extend_from_slice(action);
-        p.rewards.push(reward);
-        p.observations.extend_from_slice(next_observation);
-        match behaviour_log_prob {
-            Some(lp) if self.with_behaviour => {
-                p.behaviour_log_probs.get_or_insert_with(Vec::new).push(lp)
-            }
-            _ => self.with_behaviour = false,
-        }
-    }
-
-    /// Validates and returns the episode; the builder is left empty and keeps no allocation
-    /// (use [`EpisodeBuilder::recycle`] to get them back).
-    pub fn finish(&mut self, terminated: bool, truncated: bool) -> Result<Episode, EpisodeError> {
-        let fresh = EpisodeParts {
-            obs_dim: self.parts.obs_dim,
-            act_dim: self.parts.act_dim,
-            is_demo: self.parts.is_demo,
-            ..EpisodeParts::default()
-        };
-        let mut parts = std::mem::replace(&mut self.parts, fresh);
-        if !self.with_behaviour {
-            parts.behaviour_log_probs = None;
-        }
-        self.with_behaviour = true;
-        parts.terminated = terminated;
-        parts.truncated = truncated;
-        Episode::new(parts)
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -492,23 +419,23 @@ mod tests {
     }
 
     #[test]
-    fn builder_builds_and_recycles() {
-        let mut b = EpisodeBuilder::new(1, 1, false);
-        b.start(&[0.0]);
-        b.push(&[1.0], Some(-1.0), 0.5, &[1.0]);
-        b.push(&[2.0], Some(-2.0), 0.25, &[2.0]);
-        let e = b.finish(true, false).unwrap();
+    fn rollouts_and_demonstrations_become_episodes() {
+        let trajectory = readerlab_tasks::Trajectory {
+            observation_size: 1,
+            action_size: 1,
+            observations: vec![0.0, 1.0, 2.0],
+            actions: vec![1.0, 2.0],
+            rewards: vec![0.5, 0.25],
+            terminated: false,
+            truncated: true,
+            final_info: Default::default(),
+        };
+        let e = Episode::from_rollout(trajectory.clone(), vec![-1.0, -2.0]);
         assert_eq!(e.observations(), &[0.0, 1.0, 2.0]);
         assert_eq!(e.behaviour_log_probs(), Some(&[-1.0, -2.0][..]));
-        let mut b = EpisodeBuilder::recycle(e, true);
-        b.start(&[5.0]);
-        b.push(&[1.0], None, 1.0, &[6.0]);
-        let d = b.finish(false, true).unwrap();
+        assert!(!e.is_demo() && e.bootstraps_at_end());
+        let d = Episode::from_demonstration(&trajectory).unwrap();
         assert!(d.is_demo() && d.behaviour_log_probs().is_none() && d.bootstraps_at_end());
-        // Experience without log μ is refused.
-        let mut b = EpisodeBuilder::new(1, 1, false);
-        b.start(&[0.0]);
-        b.push(&[1.0], None, 0.0, &[1.0]);
-        assert_eq!(b.finish(true, false), Err(EpisodeError::MissingBehaviour));
+        assert_eq!((d.actions(), d.rewards()), (e.actions(), e.rewards()));
     }
 }

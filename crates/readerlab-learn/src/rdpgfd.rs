@@ -23,12 +23,12 @@
 //! RDPGfD runs on one thread; `threads` is ignored.
 
 use rand::Rng;
-use readerlab_nn::{Adam, Float, Policy, QNet};
+use readerlab_nn::{Adam, Float, Network, Policy, QNet};
 use readerlab_scenario::LearnerConfig;
 
 use crate::episode::Episode;
 use crate::normalize::ObservationNorm;
-use crate::reader::{LearnError, MeanMap, StepStats, adam_config, gather_padded, net_config, resize};
+use crate::shared::{Behaviour, LearnError, LearningAlgorithm, MeanMap, StepStats, adam_config, gather_padded, load_error, net_config, resize};
 use crate::replay::{EpisodeHandle, JointReplay, Sample};
 use crate::targets::episode_priority;
 
@@ -284,3 +284,56 @@ impl<F: Float> Rdpgfd<F> {
     }
 }
 
+
+/// RDPGfD in the training loop: its checkpoint is the policy, the critic, their targets and the
+/// two Adam states. It learns on one thread.
+impl LearningAlgorithm for Rdpgfd<f32> {
+    fn config(&self) -> &LearnerConfig {
+        &self.config
+    }
+
+    fn behaviour(&self) -> Behaviour<'_> {
+        Behaviour { policy: &self.policy, mean_map: &self.mean_map, obs_norm: &self.obs_norm, variance: self.config.action_variance }
+    }
+
+    fn observation_norm_mut(&mut self) -> &mut ObservationNorm {
+        &mut self.obs_norm
+    }
+
+    fn learning_step(&mut self, replay: &mut JointReplay, rng: &mut dyn Rng) -> Result<StepStats, LearnError> {
+        Rdpgfd::learning_step(self, replay, rng)
+    }
+
+    fn behaviour_cloning_epoch(&mut self, demos: &[Episode], optimizer: &mut Adam<f32>, rng: &mut dyn Rng) -> f64 {
+        let sizes = (self.observation_size, self.action_size, self.config.batch_size);
+        let mut batch = crate::cloning::CloningBatch::default();
+        crate::cloning::behaviour_cloning_epoch(&mut self.policy, (&self.mean_map, &self.obs_norm), sizes, demos, optimizer, rng, &mut batch)
+    }
+
+    fn network_files(&self) -> Result<Vec<(&'static str, Vec<u8>)>, readerlab_nn::NnError> {
+        Ok(vec![
+            ("policy.safetensors", self.policy.to_safetensors()?),
+            ("target_policy.safetensors", self.target_policy.to_safetensors()?),
+            ("critic.safetensors", self.critic.to_safetensors()?),
+            ("target_critic.safetensors", self.target_critic.to_safetensors()?),
+            ("policy_adam.safetensors", self.policy_optimizer.to_safetensors(self.policy.params().layout())?),
+            ("critic_adam.safetensors", self.critic_optimizer.to_safetensors(self.critic.params().layout())?),
+        ])
+    }
+
+    fn restore_networks<'a>(&mut self, file: &dyn Fn(&str) -> Result<&'a [u8], String>) -> Result<(), String> {
+        let load = |name: &str| file(name).map(|bytes| (name.to_string(), bytes));
+        let (name, bytes) = load("policy.safetensors")?;
+        self.policy.load_safetensors(bytes).map_err(|e| load_error(&name, e))?;
+        let (name, bytes) = load("target_policy.safetensors")?;
+        self.target_policy.load_safetensors(bytes).map_err(|e| load_error(&name, e))?;
+        let (name, bytes) = load("critic.safetensors")?;
+        self.critic.load_safetensors(bytes).map_err(|e| load_error(&name, e))?;
+        let (name, bytes) = load("target_critic.safetensors")?;
+        self.target_critic.load_safetensors(bytes).map_err(|e| load_error(&name, e))?;
+        let (name, bytes) = load("policy_adam.safetensors")?;
+        self.policy_optimizer.load_safetensors(self.policy.params().layout(), bytes).map_err(|e| load_error(&name, e))?;
+        let (name, bytes) = load("critic_adam.safetensors")?;
+        self.critic_optimizer.load_safetensors(self.critic.params().layout(), bytes).map_err(|e| load_error(&name, e))
+    }
+}

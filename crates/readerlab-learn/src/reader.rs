@@ -10,7 +10,7 @@
 //!    episode, all constants of this step (docs/algorithm.md, Targets);
 //! 4. [`batch_loss`]: the critic and policy losses and their gradients with respect to the
 //!    networks' outputs (docs/algorithm.md, Losses);
-//! 5. [`Reader::apply_gradients`]: backpropagation through time, one Adam step on each network,
+//! 5. [`Reader::backward`]: backpropagation through time; then one Adam step on each network and
 //!    the soft target update `θ'_v ← β·θ'_v + (1 − β)·θ_v`;
 //! 6. the sampled episodes' priorities are updated (docs/algorithm.md, Prioritized episodic joint
 //!    replay: "recorded when the episode is replayed (only then)").
@@ -31,14 +31,15 @@
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use readerlab_nn::gaussian::standard_normal_pair;
+use readerlab_nn::gaussian::{NormalStream, log_density, log_density_of_squared};
 use readerlab_nn::split::BatchSplit;
-use readerlab_nn::{Adam, AdamConfig, Float, NetConfig, Policy, PolicyReplica, Srdn, SrdnReplica, Widths};
-use readerlab_scenario::{LearnerConfig, MeanBound};
+use readerlab_nn::{Adam, Float, Network, Policy, PolicyReplica, Srdn, SrdnReplica};
+use readerlab_scenario::LearnerConfig;
 
 use crate::episode::Episode;
 use crate::normalize::ObservationNorm;
 use crate::replay::{EpisodeHandle, JointReplay, Sample};
+use crate::shared::{Behaviour, LearnError, LearningAlgorithm, MeanMap, StepStats, adam_config, gather_padded, load_error, net_config, resize};
 use crate::targets::{DemoWeight, EpisodeTargets, Source, TargetInputs, TargetParams, TraceRatio};
 
 /// The number of parts every sampled batch is split into (see the module documentation). It is
@@ -46,82 +47,6 @@ use crate::targets::{DemoWeight, EpisodeTargets, Source, TargetInputs, TargetPar
 /// many threads run it: the split, the generators of the `u_i` and the order of the gradient
 /// sums are those of the parts. Two parts keep two cores busy, which is what the learner has.
 pub const PARTS: usize = 2;
-
-/// What went wrong in a learning step. Nothing is applied to the networks when a step fails.
-#[derive(Debug, thiserror::Error)]
-pub enum LearnError {
-    #[error("the replay cannot be sampled: {0}")]
-    Replay(#[from] crate::replay::ReplayError),
-    #[error("the {which} is not finite ({value}); the update was not applied")]
-    NonFinite { which: &'static str, value: f64 },
-}
-
-/// Summary of one learning step, for metrics.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
-pub struct StepStats {
-    pub critic_loss: f64,
-    pub policy_loss: f64,
-    /// Mean `|Q_target − Q̃|` over the batch's steps.
-    pub mean_abs_td: f64,
-    /// Mean truncated policy weight `ρ̄` over experience steps and over demonstration steps.
-    pub mean_rho_experience: f64,
-    pub mean_rho_demonstration: f64,
-    pub policy_grad_norm: f64,
-    pub value_grad_norm: f64,
-    /// Demonstration episodes in the batch.
-    pub demonstrations: usize,
-}
-
-/// The map from the policy network's output to the Gaussian's mean (docs/algorithm.md option
-/// `mean_bound`): the identity, or `offset + scale·tanh(raw)` onto the action bounds.
-#[derive(Clone, Debug, PartialEq)]
-pub enum MeanMap {
-    Identity,
-    Tanh { offset: Vec<f64>, scale: Vec<f64> },
-}
-
-impl MeanMap {
-    pub fn new(bound: MeanBound, low: &[f32], high: &[f32]) -> Self {
-        match bound {
-            MeanBound::None => MeanMap::Identity,
-            MeanBound::Tanh => MeanMap::Tanh {
-                offset: low.iter().zip(high).map(|(&l, &h)| (l as f64 + h as f64) / 2.0).collect(),
-                scale: low.iter().zip(high).map(|(&l, &h)| (h as f64 - l as f64) / 2.0).collect(),
-            },
-        }
-    }
-
-    /// `μ = map(raw)`, element-wise over rows of `act_dim`.
-    pub fn apply<F: Float>(&self, raw: &[F], mu: &mut [F]) {
-        match self {
-            MeanMap::Identity => mu.copy_from_slice(raw),
-            MeanMap::Tanh { offset, scale } => {
-                let d = offset.len();
-                for (i, (m, &r)) in mu.iter_mut().zip(raw).enumerate() {
-                    *m = F::from_f64(offset[i % d] + scale[i % d] * r.to_f64().tanh());
-                }
-            }
-        }
-    }
-
-    /// Turn `∂L/∂μ` into `∂L/∂raw` in place, given the mapped `μ`.
-    pub fn backward<F: Float>(&self, mu: &[F], grad: &mut [F]) {
-        if let MeanMap::Tanh { offset, scale } = self {
-            let d = offset.len();
-            for (i, (g, &m)) in grad.iter_mut().zip(mu).enumerate() {
-                let tanh = (m.to_f64() - offset[i % d]) / scale[i % d];
-                *g = F::from_f64(g.to_f64() * scale[i % d] * (1.0 - tanh * tanh));
-            }
-        }
-    }
-}
-
-/// `log π(a|X) = −|a − μ|²/(2σ²) − (d/2)·log(2πσ²)` (docs/algorithm.md, Networks: fixed-variance
-/// Gaussian policy).
-pub fn gaussian_log_density(action: &[f32], mu: &[f64], variance: f64) -> f64 {
-    let squared: f64 = action.iter().zip(mu).map(|(&a, &m)| (a as f64 - m).powi(2)).sum();
-    -squared / (2.0 * variance) - 0.5 * action.len() as f64 * (std::f64::consts::TAU * variance).ln()
-}
 
 /// The sampled batch of one learning step: the samples, their split into [`PARTS`] parts, and
 /// the new priorities.
@@ -243,17 +168,6 @@ pub struct Reader<F> {
     pub batch: BatchWorkspace<F>,
     /// The minibatch of behaviour cloning.
     cloning: crate::cloning::CloningBatch<F>,
-}
-
-/// The networks' sizes from the scenario's `[learner]` (Table I: FC 64, LSTM 64).
-pub(crate) fn net_config(config: &LearnerConfig, observation_size: usize, action_size: usize) -> NetConfig {
-    NetConfig::new(observation_size, action_size).with_widths(Widths { fc: config.hidden_size, lstm: config.lstm_size, head: config.hidden_size })
-}
-
-/// Adam at `learning_rate`, with global-norm clipping when `max_grad_norm` > 0.
-pub(crate) fn adam_config(config: &LearnerConfig, learning_rate: f64) -> AdamConfig {
-    let adam = AdamConfig::new(learning_rate);
-    if config.max_grad_norm > 0.0 { adam.with_clip_norm(config.max_grad_norm) } else { adam }
 }
 
 /// Target parameters of [`crate::targets`] from the scenario's `[learner]`.
@@ -425,13 +339,6 @@ impl<F: Float> Reader<F> {
     pub fn batch_loss(&mut self) -> (f64, f64) {
         self.for_each_part(|part, shared, _| part.loss(shared));
         self.summed_losses()
-    }
-
-    /// Backpropagate the output gradients, one Adam step on each network, then the soft target
-    /// update (Algorithm 1). Returns the two gradient norms (before clipping).
-    pub fn apply_gradients(&mut self) -> Result<(f64, f64), LearnError> {
-        self.backward();
-        self.optimizer_steps()
     }
 
     /// ∂L/∂θ for both networks from the output gradients of [`batch_loss`]: each part's into
@@ -663,7 +570,7 @@ impl<F: Float> PartWorkspace<F> {
                 for (m, &x) in mu64.iter_mut().zip(&self.mu[(t * b + j) * act_dim..(t * b + j + 1) * act_dim]) {
                     *m = x.to_f64();
                 }
-                s.log_pi.push(gaussian_log_density(episode.action(t), &mu64, variance));
+                s.log_pi.push(log_density(episode.action(t), &mu64, variance));
             }
             let source = match (episode.is_demo(), episode.behaviour_log_probs()) {
                 (false, Some(log_mu)) => Source::Experience { log_mu },
@@ -759,7 +666,6 @@ pub fn batch_loss<F: Float>(batch: &mut PartWorkspace<F>, action_size: usize, va
     resize(&mut batch.d_v, rows * b);
     resize(&mut batch.d_q, rows * b);
     let (mut critic, mut policy) = (0.0, 0.0);
-    let log_norm = 0.5 * action_size as f64 * (std::f64::consts::TAU * variance).ln();
     for j in 0..b {
         let w = batch.weights[j];
         let steps = batch.steps[j];
@@ -788,7 +694,7 @@ pub fn batch_loss<F: Float>(batch: &mut PartWorkspace<F>, action_size: usize, va
                 squared += diff * diff;
                 batch.d_mu[at + i] = F::from_f64(-coefficient * diff / variance);
             }
-            let log_pi = -squared / (2.0 * variance) - log_norm;
+            let log_pi = log_density_of_squared(squared, action_size, variance);
             policy -= coefficient * log_pi;
         }
         for t in steps..rows {
@@ -803,55 +709,59 @@ pub fn batch_loss<F: Float>(batch: &mut PartWorkspace<F>, action_size: usize, va
     (critic, policy)
 }
 
-/// Standard normal draws, two per pair of uniforms.
-#[derive(Default)]
-struct NormalStream {
-    spare: Option<f64>,
-}
-
-impl NormalStream {
-    fn next<R: Rng + ?Sized>(&mut self, rng: &mut R) -> f64 {
-        if let Some(z) = self.spare.take() {
-            return z;
-        }
-        let (z0, z1) = standard_normal_pair(rng);
-        self.spare = Some(z1);
-        z0
-    }
-}
-
-/// Episodes as a padded time-major batch (docs/design.md: a batch is a gather plus padding):
-/// `observations` `[T+1, b, obs]` (normalised by `norm`) and `taken` `[T+1, b, act]` (zero past
-/// each episode's end), where `T + 1` (returned) is the longest episode's length plus its final
-/// observation.
-pub(crate) fn gather_padded<F: Float>(episodes: &[&Episode], (obs_dim, norm): (usize, &ObservationNorm), act_dim: usize, observations: &mut Vec<F>, taken: &mut Vec<F>) -> usize {
-    let b = episodes.len();
-    let rows = episodes.iter().map(|e| e.len() + 1).max().unwrap_or(0);
-    resize(observations, rows * b * obs_dim);
-    resize(taken, rows * b * act_dim);
-    for (j, episode) in episodes.iter().enumerate() {
-        for t in 0..=episode.len() {
-            let at = (t * b + j) * obs_dim;
-            for (i, (dst, &src)) in observations[at..at + obs_dim].iter_mut().zip(episode.observation(t)).enumerate() {
-                *dst = F::from_f64(norm.element(i, src));
-            }
-        }
-        for t in 0..episode.len() {
-            let at = (t * b + j) * act_dim;
-            for (dst, &src) in taken[at..at + act_dim].iter_mut().zip(episode.action(t)) {
-                *dst = F::from_f64(src as f64);
-            }
-        }
-    }
-    rows
-}
-
-pub(crate) fn resize<F: Float>(v: &mut Vec<F>, n: usize) {
-    v.clear();
-    v.resize(n, F::ZERO);
-}
-
 fn copy_f64<F: Float>(source: &[F], out: &mut Vec<f64>) {
     out.clear();
     out.extend(source.iter().map(|x| x.to_f64()));
+}
+
+/// READER in the training loop: its checkpoint is the policy, the SRDN, the target SRDN and the
+/// two Adam states.
+impl LearningAlgorithm for Reader<f32> {
+    fn config(&self) -> &LearnerConfig {
+        &self.config
+    }
+
+    fn behaviour(&self) -> Behaviour<'_> {
+        Behaviour { policy: &self.policy, mean_map: &self.mean_map, obs_norm: &self.obs_norm, variance: self.config.action_variance }
+    }
+
+    fn observation_norm_mut(&mut self) -> &mut ObservationNorm {
+        &mut self.obs_norm
+    }
+
+    fn learning_step(&mut self, replay: &mut JointReplay, rng: &mut dyn Rng) -> Result<StepStats, LearnError> {
+        Reader::learning_step(self, replay, rng)
+    }
+
+    fn behaviour_cloning_epoch(&mut self, demos: &[Episode], optimizer: &mut Adam<f32>, rng: &mut dyn Rng) -> f64 {
+        Reader::behaviour_cloning_epoch(self, demos, optimizer, rng)
+    }
+
+    fn network_files(&self) -> Result<Vec<(&'static str, Vec<u8>)>, readerlab_nn::NnError> {
+        Ok(vec![
+            ("policy.safetensors", self.policy.to_safetensors()?),
+            ("srdn.safetensors", self.srdn.to_safetensors()?),
+            ("target_srdn.safetensors", self.target.to_safetensors()?),
+            ("policy_adam.safetensors", self.policy_optimizer.to_safetensors(self.policy.params().layout())?),
+            ("value_adam.safetensors", self.value_optimizer.to_safetensors(self.srdn.params().layout())?),
+        ])
+    }
+
+    fn restore_networks<'a>(&mut self, file: &dyn Fn(&str) -> Result<&'a [u8], String>) -> Result<(), String> {
+        let load = |name: &str| file(name).map(|bytes| (name.to_string(), bytes));
+        let (name, bytes) = load("policy.safetensors")?;
+        self.policy.load_safetensors(bytes).map_err(|e| load_error(&name, e))?;
+        let (name, bytes) = load("srdn.safetensors")?;
+        self.srdn.load_safetensors(bytes).map_err(|e| load_error(&name, e))?;
+        let (name, bytes) = load("target_srdn.safetensors")?;
+        self.target.load_safetensors(bytes).map_err(|e| load_error(&name, e))?;
+        let (name, bytes) = load("policy_adam.safetensors")?;
+        self.policy_optimizer.load_safetensors(self.policy.params().layout(), bytes).map_err(|e| load_error(&name, e))?;
+        let (name, bytes) = load("value_adam.safetensors")?;
+        self.value_optimizer.load_safetensors(self.srdn.params().layout(), bytes).map_err(|e| load_error(&name, e))
+    }
+
+    fn set_threads(&mut self, threads: usize) {
+        self.threads = threads;
+    }
 }

@@ -27,10 +27,10 @@ use readerlab_tasks::seeding::{Purpose, stream};
 use readerlab_tasks::{Task, Trajectory};
 
 use crate::actor::Actor;
-use crate::episode::{Episode, EpisodeParts};
+use crate::episode::Episode;
 use crate::learner::Learner;
 use crate::normalize::ObservationNorm;
-use crate::reader::{LearnError, StepStats};
+use crate::shared::{LearnError, StepStats};
 use crate::replay::{JointReplay, ReplayConfig};
 
 /// Everything that can stop a run, with what the user can do about it.
@@ -170,22 +170,6 @@ impl Streams {
     }
 }
 
-/// A demonstration trajectory as a replay episode (behaviour policy unknown).
-pub fn demo_episode(trajectory: &Trajectory) -> Result<Episode, String> {
-    Episode::new(EpisodeParts {
-        obs_dim: trajectory.observation_size,
-        act_dim: trajectory.action_size,
-        observations: trajectory.observations.clone(),
-        actions: trajectory.actions.clone(),
-        rewards: trajectory.rewards.clone(),
-        behaviour_log_probs: None,
-        terminated: trajectory.terminated,
-        truncated: !trajectory.terminated,
-        is_demo: true,
-    })
-    .map_err(|e| e.to_string())
-}
-
 /// Check that demonstrations fit the task, naming both sizes when they do not.
 pub fn check_demonstrations(task: &dyn Task, demos: &[Trajectory]) -> Result<(), TrainError> {
     let spec = task.spec();
@@ -246,13 +230,13 @@ impl Trainer {
         }
         let mut replay = JointReplay::new(replay_config(&scenario)).map_err(|e| TrainError::Config(format!("learner: {e}")))?;
         for (index, d) in demos.iter().enumerate() {
-            let mut episode = demo_episode(d).map_err(|message| TrainError::BadDemo { index, message })?;
+            let mut episode = Episode::from_demonstration(d).map_err(|message| TrainError::BadDemo { index, message })?;
             episode.scale_rewards(scenario.learner.reward_scale);
             replay.push(episode).map_err(|e| TrainError::BadDemo { index, message: e.to_string() })?;
         }
         let header = format!("# readerlab {VERSION}; seed {seed}; {SCENARIO_HEADER_END}\n{}", scenario.to_toml());
-        crate::io::write_atomic(&dir.join("scenario.toml"), header.as_bytes()).map_err(|e| io_error(&dir.join("scenario.toml"), e))?;
-        crate::io::write_atomic(&dir.join("metrics.csv"), format!("{METRICS_HEADER}\n").as_bytes()).map_err(|e| io_error(&dir.join("metrics.csv"), e))?;
+        readerlab_io::write_atomic(&dir.join("scenario.toml"), header.as_bytes()).map_err(|e| io_error(&dir.join("scenario.toml"), e))?;
+        readerlab_io::write_atomic(&dir.join("metrics.csv"), format!("{METRICS_HEADER}\n").as_bytes()).map_err(|e| io_error(&dir.join("metrics.csv"), e))?;
         let actor = Actor::new(learner.behaviour());
         let eval_task = readerlab_tasks::build(&scenario.task).map_err(|e| TrainError::Config(e.to_string()))?;
         Ok(Trainer {
@@ -343,7 +327,7 @@ impl Trainer {
         }
         // The cloning curve, beside metrics.csv: whether pre-training fitted the demonstrations.
         let path = self.dir.join("pretraining.csv");
-        crate::io::write_atomic(&path, losses.as_bytes()).map_err(|e| io_error(&path, e))
+        readerlab_io::write_atomic(&path, losses.as_bytes()).map_err(|e| io_error(&path, e))
     }
 
     /// Train until the episode budget is spent or `stop` is raised (then a checkpoint is
@@ -597,23 +581,7 @@ fn truncate_metrics(path: &Path, rows: u64) -> Result<(), String> {
     if kept.len() != wanted {
         return Err(format!("{} has {} rows but the checkpoint recorded {rows}", path.display(), kept.len().saturating_sub(1)));
     }
-    crate::io::write_atomic(path, format!("{}\n", kept.join("\n")).as_bytes()).map_err(|e| format!("{}: {e}", path.display()))
-}
-
-/// A rollout as a replay episode with its behaviour log-densities (experience).
-pub(crate) fn experience_episode(trajectory: Trajectory, log_mu: Vec<f64>) -> Episode {
-    Episode::new(EpisodeParts {
-        obs_dim: trajectory.observation_size,
-        act_dim: trajectory.action_size,
-        observations: trajectory.observations,
-        actions: trajectory.actions,
-        rewards: trajectory.rewards,
-        behaviour_log_probs: Some(log_mu),
-        terminated: trajectory.terminated,
-        truncated: !trajectory.terminated,
-        is_demo: false,
-    })
-    .expect("a rollout of a validated task is a valid episode")
+    readerlab_io::write_atomic(path, format!("{}\n", kept.join("\n")).as_bytes()).map_err(|e| format!("{}: {e}", path.display()))
 }
 
 /// Evaluate the policy saved in a run folder (or its `checkpoint/` folder) with the mean

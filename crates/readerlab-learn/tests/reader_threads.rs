@@ -5,8 +5,10 @@
 
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use readerlab_learn::reader::{LearnError, Reader, StepStats};
+use readerlab_learn::reader::Reader;
+use readerlab_learn::shared::{LearnError, StepStats};
 use readerlab_learn::{Episode, EpisodeParts, JointReplay, ReplayConfig};
+use readerlab_nn::Network;
 use readerlab_scenario::{LearnerConfig, MeanBound};
 
 const OBS: usize = 3;

@@ -271,7 +271,7 @@ fn behaviour_cloning_fits_the_demonstrated_actions() {
     use readerlab_learn::reader::Reader;
     use readerlab_nn::{Adam, AdamConfig};
     let scenario = tiny_scenario();
-    let demos: Vec<_> = demos(&scenario).iter().map(|t| readerlab_learn::train::demo_episode(t).unwrap()).collect();
+    let demos: Vec<_> = demos(&scenario).iter().map(|t| readerlab_learn::Episode::from_demonstration(t).unwrap()).collect();
     let mut rng = readerlab_tasks::seeding::stream(0, readerlab_tasks::seeding::Purpose::NetworkInit);
     let mut reader: Reader<f32> = Reader::new(scenario.learner.clone(), 1, 1, &[-1.0], &[1.0], &mut rng);
     let mut optimizer = Adam::for_store(AdamConfig::new(3e-3), reader.policy.params());

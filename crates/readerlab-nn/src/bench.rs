@@ -14,7 +14,7 @@
 
 use crate::adam::{Adam, AdamConfig};
 use crate::gaussian::FixedGaussian;
-use crate::nets::{NetConfig, Policy, PolicyReplica, Srdn, SrdnReplica, Widths};
+use crate::nets::{NetConfig, Network, Policy, PolicyReplica, Srdn, SrdnReplica, Widths};
 use crate::split::{BatchSplit, SubBatch};
 use rand::{RngExt, SeedableRng};
 use std::fmt;

@@ -42,7 +42,7 @@ impl FixedGaussian {
         assert_eq!(a.len(), self.dim);
         assert_eq!(mu.len(), self.dim);
         let sq: F = a.iter().zip(mu).map(|(&x, &m)| (x - m) * (x - m)).sum();
-        F::from_f64(self.log_norm()) - sq / F::from_f64(2.0 * self.sigma2)
+        F::from_f64(log_density_of_squared(sq.to_f64(), self.dim, self.sigma2))
     }
 
     /// `out[r] = log π(a[r]|μ[r])` for every row.
@@ -50,14 +50,8 @@ impl FixedGaussian {
         let d = self.dim;
         assert_eq!(a.len(), mu.len());
         assert_eq!(a.len(), out.len() * d);
-        let (c, s) = (F::from_f64(self.log_norm()), F::from_f64(2.0 * self.sigma2));
-        for ((o, ar), mr) in out
-            .iter_mut()
-            .zip(a.chunks_exact(d))
-            .zip(mu.chunks_exact(d))
-        {
-            let sq: F = ar.iter().zip(mr).map(|(&x, &m)| (x - m) * (x - m)).sum();
-            *o = c - sq / s;
+        for ((o, ar), mr) in out.iter_mut().zip(a.chunks_exact(d)).zip(mu.chunks_exact(d)) {
+            *o = self.log_prob(ar, mr);
         }
     }
 
@@ -90,22 +84,13 @@ impl FixedGaussian {
         }
     }
 
-    /// Draws `out = μ + σ·ε`, ε standard normal ([`standard_normal_pair`], both outputs used),
-    /// for every element of `mu`.
+    /// Draws `out = μ + σ·ε`, ε standard normal ([`NormalStream`]), for every element of `mu`.
     pub fn sample<F: Float, R: rand::Rng + ?Sized>(&self, mu: &[F], rng: &mut R, out: &mut [F]) {
         assert_eq!(mu.len(), out.len());
         let sigma = self.sigma2.sqrt();
-        let mut it = out.iter_mut().zip(mu);
-        loop {
-            let (z0, z1) = standard_normal_pair(rng);
-            match it.next() {
-                Some((o, &m)) => *o = m + F::from_f64(sigma * z0),
-                None => break,
-            }
-            match it.next() {
-                Some((o, &m)) => *o = m + F::from_f64(sigma * z1),
-                None => break,
-            }
+        let mut normals = NormalStream::default();
+        for (o, &m) in out.iter_mut().zip(mu) {
+            *o = m + F::from_f64(sigma * normals.next(rng));
         }
     }
 }
@@ -122,5 +107,40 @@ pub fn standard_normal_pair<R: rand::Rng + ?Sized>(rng: &mut R) -> (f64, f64) {
             let f = (-2.0 * s.ln() / s).sqrt();
             return (u * f, v * f);
         }
+    }
+}
+
+/// `log π(a|μ) = −|a − μ|²/(2σ²) − (d/2)·log(2πσ²)` of an f32 action about an f64 mean
+/// (docs/algorithm.md, Networks: fixed-variance Gaussian policy), in f64: the one log-density the
+/// actor (behaviour `log μ`) and the learner (`log π`) both use, so that `ρ = π/μ` is exactly 1
+/// for an unchanged policy.
+pub fn log_density(action: &[f32], mu: &[f64], variance: f64) -> f64 {
+    let squared: f64 = action.iter().zip(mu).map(|(&a, &m)| (a as f64 - m).powi(2)).sum();
+    log_density_of_squared(squared, action.len(), variance)
+}
+
+/// The same log-density from `|a − μ|²` already summed over the `dim` elements (for a loss
+/// that needs the differences themselves too).
+pub fn log_density_of_squared(squared: f64, dim: usize, variance: f64) -> f64 {
+    -squared / (2.0 * variance) - 0.5 * dim as f64 * (std::f64::consts::TAU * variance).ln()
+}
+
+/// Standard normal draws, one at a time, from pairs of [`standard_normal_pair`]: the second of
+/// a pair is kept for the next draw. A stream made fresh for each action vector draws exactly
+/// what a loop over the vector's elements would.
+#[derive(Clone, Debug, Default)]
+pub struct NormalStream {
+    spare: Option<f64>,
+}
+
+impl NormalStream {
+    /// The next draw.
+    pub fn next<R: rand::Rng + ?Sized>(&mut self, rng: &mut R) -> f64 {
+        if let Some(z) = self.spare.take() {
+            return z;
+        }
+        let (z0, z1) = standard_normal_pair(rng);
+        self.spare = Some(z1);
+        z0
     }
 }

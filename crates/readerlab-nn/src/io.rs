@@ -166,17 +166,9 @@ pub(crate) fn decode<F: Float>(
     Ok(meta.metadata().clone().unwrap_or_default())
 }
 
-/// Writes `bytes` to `path` atomically (a sibling temporary file, then a rename).
+/// Writes `bytes` to `path` atomically ([`readerlab_io::write_atomic`]), the error naming the file.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), NnError> {
-    let io = |source| NnError::Io {
-        path: path.to_path_buf(),
-        source,
-    };
-    let mut tmp = path.as_os_str().to_owned();
-    tmp.push(format!(".tmp{}", std::process::id()));
-    let tmp = std::path::PathBuf::from(tmp);
-    std::fs::write(&tmp, bytes).map_err(io)?;
-    std::fs::rename(&tmp, path).map_err(io)
+    readerlab_io::write_atomic(path, bytes).map_err(|source| NnError::Io { path: path.to_path_buf(), source })
 }
 
 /// Reads a whole file.

@@ -69,7 +69,7 @@
 //!
 //! ```
 //! use rand::SeedableRng;
-//! use readerlab_nn::{Adam, AdamConfig, FixedGaussian, NetConfig, Policy, Srdn};
+//! use readerlab_nn::{Adam, AdamConfig, FixedGaussian, NetConfig, Network, Policy, Srdn};
 //! let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);
 //! let cfg = NetConfig::new(1, 1);
 //! let mut pi = Policy::<f32>::new(cfg, &mut rng);
@@ -127,7 +127,7 @@ pub use float::{Float, gemm};
 pub use gaussian::FixedGaussian;
 pub use lstm::{Lstm, LstmCarry, LstmState};
 pub use nets::{
-    NetConfig, Policy, PolicyReplica, PolicyState, Srdn, SrdnOutput, SrdnReplica, Widths,
+    NetConfig, Network, Policy, PolicyReplica, PolicyState, Srdn, SrdnOutput, SrdnReplica, Widths,
 };
 pub use pack::PackPlan;
 pub use qnet::QNet;

@@ -10,14 +10,11 @@
 //! Inputs and outputs are padded time-major `[T, B, ·]` arrays with `lengths[b]` valid steps,
 //! packed inside like the other networks (padding never reaches a gradient).
 
-use std::path::Path;
 
 use crate::dense::{Dense, relu_backward_inplace};
-use crate::error::NnError;
 use crate::float::Float;
-use crate::io::read_file;
 use crate::lstm::{Lstm, LstmState, ensure};
-use crate::nets::NetConfig;
+use crate::nets::{NetConfig, Network};
 use crate::pack::PackPlan;
 use crate::params::{ParamLayout, ParamStore};
 
@@ -219,26 +216,20 @@ impl<F: Float> QNet<F> {
         ws.plan.scatter(&ws.dacts_packed, c.act_dim, &mut ws.dacts);
         &ws.dacts[..t * b * c.act_dim]
     }
+}
 
-    /// Soft target update `self ← β·self + (1−β)·online`.
-    pub fn soft_update_from(&mut self, online: &Self, beta: F) -> Result<(), NnError> {
-        self.store.soft_update_from(&online.store, beta)
+impl<F: Float> Network<F> for QNet<F> {
+    const KIND: &'static str = "rdpg-critic";
+
+    fn net_config(&self) -> &NetConfig {
+        &self.config
     }
 
-    /// Parameters as safetensors bytes (metadata: the sizes).
-    pub fn to_safetensors(&self) -> Result<Vec<u8>, NnError> {
-        self.store.to_safetensors(self.config.metadata("rdpg-critic"))
+    fn store(&self) -> &ParamStore<F> {
+        &self.store
     }
-    /// Loads parameters from safetensors bytes (strict, see [`crate::io`]).
-    pub fn load_safetensors(&mut self, bytes: &[u8]) -> Result<(), NnError> {
-        self.store.load_safetensors(bytes).map(|_| ())
-    }
-    /// Saves the parameters to a file, atomically.
-    pub fn save_file(&self, path: impl AsRef<Path>) -> Result<(), NnError> {
-        crate::io::write_atomic(path.as_ref(), &self.to_safetensors()?)
-    }
-    /// Loads the parameters from a file.
-    pub fn load_file(&mut self, path: impl AsRef<Path>) -> Result<(), NnError> {
-        self.load_safetensors(&read_file(path.as_ref())?)
+
+    fn store_mut(&mut self) -> &mut ParamStore<F> {
+        &mut self.store
     }
 }

@@ -3,7 +3,7 @@
 
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use readerlab_nn::PackPlan;
+use readerlab_nn::{Network, PackPlan};
 use readerlab_nn::lstm::{Lstm, LstmState};
 use readerlab_nn::{
     Adam, AdamConfig, Dense, FixedGaussian, NetConfig, NnError, ParamLayout, ParamStore, Policy,

@@ -107,11 +107,6 @@ impl Scenario {
         document.insert("train".into(), toml::Value::try_from(&self.train).expect("train serializes"));
         toml::to_string(&document).expect("a scenario serializes to TOML")
     }
-
-    /// Where a scenario named on the command line is looked for: as given.
-    pub fn resolve_path(path: &str) -> PathBuf {
-        PathBuf::from(path)
-    }
 }
 
 /// Make a relative URDF path relative to the scenario's folder, and check the file is there

@@ -85,7 +85,7 @@ impl ArmModel {
     /// Parse URDF text; `origin` names it in errors.
     pub fn from_urdf_str(text: &str, origin: &str) -> Result<ArmModel, SimError> {
         let fail = |message: String| SimError::Urdf { origin: origin.to_string(), message };
-        let robot = urdf_rs::read_from_string(text).map_err(|e| fail(format!("not a valid URDF: {}", one_line(&e.to_string()))))?;
+        let robot = urdf_rs::read_from_string(text).map_err(|e| fail(format!("not a valid URDF: {}", readerlab_io::one_line(&e.to_string()))))?;
 
         let find_joint = |name: &str| robot.joints.iter().find(|j| j.name == name).ok_or_else(|| fail(format!("joint `{name}` not found (expected the joints {})", JOINT_NAMES.join(", "))));
         let mut joints = Vec::with_capacity(6);
@@ -206,6 +206,4 @@ fn pose(p: &urdf_rs::Pose) -> Isometry3<f64> {
     Isometry3::from_parts(Translation3::new(x, y, z), UnitQuaternion::from_euler_angles(roll, pitch, yaw))
 }
 
-fn one_line(s: &str) -> String {
-    s.split_whitespace().collect::<Vec<_>>().join(" ")
-}
+

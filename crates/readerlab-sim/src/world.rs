@@ -310,7 +310,7 @@ impl ArmWorld {
         self.goals = angles;
         self.setpoints = angles;
         self.time = 0.0;
-        self.touched = self.touching();
+        self.touched = self.measure_touches();
         Ok(())
     }
 
@@ -413,17 +413,18 @@ impl ArmWorld {
             &(),
         );
         self.time += dt;
-        self.touched = self.touching();
+        self.touched = self.measure_touches();
     }
 
     /// Whether each hand (left, right) touched each ball (red, green, blue) at the end of the
-    /// last substep (or at reset): [`ArmWorld::touching`] as it was computed then.
-    pub fn touched(&self) -> [[bool; 3]; 2] {
+    /// last substep (or at reset): [`ArmWorld::measure_touches`] as it was then (what the task reads).
+    pub fn touches(&self) -> [[bool; 3]; 2] {
         self.touched
     }
 
-    /// Whether each hand (left, right) touches each ball (red, green, blue) now.
-    pub fn touching(&self) -> [[bool; 3]; 2] {
+    /// Whether each hand (left, right) touches each ball (red, green, blue) now, measured from the
+    /// poses (the substep loop stores it for [`ArmWorld::touches`]).
+    pub fn measure_touches(&self) -> [[bool; 3]; 2] {
         let mut out = [[false; 3]; 2];
         let tolerance = self.config.touch_tolerance;
         let ball_radius = self.ball_shape.radius as f64;

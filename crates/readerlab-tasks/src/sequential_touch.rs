@@ -332,7 +332,7 @@ impl SequentialTouch {
         self.balls = *balls;
         self.stage = 0;
         self.elapsed = 0;
-        self.touching = self.world.touching();
+        self.touching = self.world.touches();
         self.running = true;
         Ok(())
     }
@@ -584,13 +584,13 @@ impl Task for SequentialTouch {
                 self.running = false;
                 return Err(e);
             }
-            let touching = self.world.touched();
+            let touching = self.world.touches();
             if self.stage < 3 && (touching[0][self.stage] || touching[1][self.stage]) {
                 reward += self.config.rewards[self.stage];
                 self.stage += 1;
             }
         }
-        self.touching = self.world.touched();
+        self.touching = self.world.touches();
         self.elapsed += 1;
         let terminated = self.stage == 3;
         let truncated = self.elapsed >= self.config.time_limit;

@@ -1,7 +1,7 @@
 //! The training observer: learning curves every episode (the metrics.csv row), every learning
 //! step's losses, and the scene of every K-th episode.
 
-use readerlab_learn::reader::StepStats;
+use readerlab_learn::shared::StepStats;
 use readerlab_learn::train::{EpisodeRow, Observer};
 use readerlab_tasks::{Task, TaskConfig, Trajectory};
 use rerun::Scalars;

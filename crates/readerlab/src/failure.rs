@@ -40,11 +40,11 @@ impl Failure {
     pub fn report(self) -> i32 {
         match self {
             Failure::Input(message) => {
-                eprintln!("error: {}", one_line(&message));
+                eprintln!("error: {}", readerlab_io::one_line(&message));
                 2
             }
             Failure::Internal(message) => {
-                eprintln!("error: {}", one_line(&message));
+                eprintln!("error: {}", readerlab_io::one_line(&message));
                 1
             }
             Failure::OutputClosed => 0,
@@ -75,7 +75,7 @@ pub fn install_panic_policy() {
         eprintln!(
             "error: this is a bug in readerlab {} ({}{place}); please report it with the command `{}` and the scenario file it names",
             env!("CARGO_PKG_VERSION"),
-            one_line(&message),
+            readerlab_io::one_line(&message),
             command.join(" ")
         );
         std::process::exit(BUG_EXIT_CODE);
@@ -91,8 +91,4 @@ macro_rules! out {
     }};
 }
 
-/// Errors from parsers can span lines (TOML shows the offending line); keep the first screen short
-/// by folding them into one.
-fn one_line(message: &str) -> String {
-    message.lines().map(str::trim).filter(|l| !l.is_empty() && !l.chars().all(|c| c == '|' || c == '^' || c.is_whitespace())).collect::<Vec<_>>().join(" ")
-}
+

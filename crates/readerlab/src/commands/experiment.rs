@@ -76,7 +76,7 @@ pub fn run(args: Args) -> CommandResult {
         run_all(&binary, &experiment, &runs, &root, args.jobs.max(1))?;
     }
     let out = args.report.clone().unwrap_or_else(|| root.join("report"));
-    let summaries = readerlab_experiment::report::summarise(&experiment, &runs).map_err(Failure::input)?;
+    let summaries = readerlab_experiment::summary::summarise(&experiment, &runs).map_err(Failure::input)?;
     let reference = demonstration_line(&experiment)?;
     let written = readerlab_experiment::report::write(&experiment, &summaries, &reference, &out).map_err(Failure::input)?;
     for path in written {
@@ -229,9 +229,7 @@ fn slurm(experiment: &Experiment, binary: &Path, args: &Args, root: &Path, count
     let dir = absolute(root).join("slurm");
     std::fs::create_dir_all(&dir).map_err(Failure::output)?;
     let path = dir.join("array.sh");
-    let partial = dir.join(format!(".array.sh.partial-{}", std::process::id()));
-    std::fs::write(&partial, script).map_err(Failure::output)?;
-    std::fs::rename(&partial, &path).map_err(Failure::output)?;
+    readerlab_io::write_atomic(&path, script.as_bytes()).map_err(Failure::output)?;
     crate::out!("{}", path.display());
     if args.submit {
         let output = Command::new("sbatch").arg("--parsable").arg(&path).output().map_err(|e| Failure::input(format!("cannot run sbatch (is Slurm installed here?): {e}")))?;

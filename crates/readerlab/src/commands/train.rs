@@ -186,7 +186,7 @@ impl Observer for Tee<'_> {
         self.0.on_episode_start(episode, reset_seed);
         self.1.on_episode_start(episode, reset_seed);
     }
-    fn on_learning_step(&mut self, step: u64, stats: &readerlab_learn::reader::StepStats) {
+    fn on_learning_step(&mut self, step: u64, stats: &readerlab_learn::shared::StepStats) {
         self.0.on_learning_step(step, stats);
         self.1.on_learning_step(step, stats);
     }
@@ -241,7 +241,7 @@ impl Observer for Progress {
         }
     }
 
-    fn on_learning_step(&mut self, step: u64, _stats: &readerlab_learn::reader::StepStats) {
+    fn on_learning_step(&mut self, step: u64, _stats: &readerlab_learn::shared::StepStats) {
         if self.steps == 0 {
             self.steps_at_start = step.saturating_sub(1);
             self.started = Instant::now();

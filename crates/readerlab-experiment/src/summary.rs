@@ -1,0 +1,215 @@
+//! The numbers of an experiment's runs: per run ([`RunStats`], what the findings test) and per
+//! setting ([`SettingSummary`]: curves as mean ± standard error over seeds, episodes to 50% and
+//! 90% success, final success and return, area under the curve, wall time, collapses).
+
+use readerlab_scenario::experiment::{Experiment, Measure};
+
+use crate::curves::{Collapse, Curve, RunMetrics, area_per_episode, first_reaching, mean_and_stderr, moving_mean, read_metrics};
+use crate::{Run, Status, status};
+
+/// One run's numbers, as the measures name them.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct RunStats {
+    pub auc: f64,
+    pub final_success: f64,
+    pub final_return: f64,
+    pub mean_return: f64,
+    pub best_success: f64,
+    /// Mean evaluation success % over the evaluations in the last `window` episodes (NaN when
+    /// there are none).
+    pub final_eval_success: f64,
+}
+
+impl RunStats {
+    /// From a run's per-episode success (0/1), evaluation success (0 to 1, NaN between
+    /// evaluations) and return, with the experiment's window.
+    pub fn of(success: &[f64], eval_success: &[f64], returns: &[f64], window: usize) -> RunStats {
+        let smoothed: Vec<f64> = moving_mean(success, window).into_iter().map(|v| 100.0 * v).collect();
+        let tail = |v: &[f64]| {
+            let n = v.len().min(window);
+            if n == 0 { f64::NAN } else { v[v.len() - n..].iter().sum::<f64>() / n as f64 }
+        };
+        RunStats {
+            auc: area_per_episode(&smoothed),
+            final_success: 100.0 * tail(success),
+            final_return: tail(returns),
+            mean_return: area_per_episode(returns),
+            // Over whole windows only (the first points average fewer episodes), unless the run
+            // is shorter than one window.
+            final_eval_success: {
+                let last: Vec<f64> = eval_success.iter().rev().take(window).copied().filter(|v| v.is_finite()).collect();
+                if last.is_empty() { f64::NAN } else { 100.0 * last.iter().sum::<f64>() / last.len() as f64 }
+            },
+            best_success: smoothed.iter().skip((window.max(1) - 1).min(smoothed.len().saturating_sub(1))).copied().filter(|v| v.is_finite()).fold(f64::NAN, f64::max),
+        }
+    }
+
+    pub fn get(&self, measure: Measure) -> f64 {
+        match measure {
+            Measure::Auc => self.auc,
+            Measure::FinalSuccess => self.final_success,
+            Measure::FinalReturn => self.final_return,
+            Measure::MeanReturn => self.mean_return,
+            Measure::BestSuccess => self.best_success,
+            Measure::FinalEvalSuccess => self.final_eval_success,
+        }
+    }
+}
+
+/// One setting's numbers.
+#[derive(Clone, Debug)]
+pub struct SettingSummary {
+    pub label: String,
+    /// Finished runs (of all the seeds).
+    pub finished: usize,
+    pub seeds: usize,
+    /// Each finished run's numbers, for the findings.
+    pub per_run: Vec<RunStats>,
+    /// Success percentage and return, moving window, mean ± stderr over runs.
+    pub success: Curve,
+    pub returns: Curve,
+    pub demo_priority: Curve,
+    pub experience_priority: Curve,
+    pub to_50: Option<usize>,
+    pub to_90: Option<usize>,
+    /// Mean success (%) over the last window of episodes, and its standard error over runs.
+    pub final_success: f64,
+    pub final_success_stderr: f64,
+    pub final_return: f64,
+    /// Evaluation success (%, the mean action) over the evaluations of the last window, mean and
+    /// standard error over the finished runs (NaN without evaluations).
+    pub final_eval_success: f64,
+    pub final_eval_success_stderr: f64,
+    /// Mean success (%) over all episodes (area under the success curve per episode).
+    pub auc: f64,
+    pub wall_time: f64,
+    /// Runs (finished or not) whose evaluation success fell from at least 90% to at most 10%:
+    /// the seed and where.
+    pub collapses: Vec<(u64, Collapse)>,
+}
+
+/// Read every finished or interrupted run and summarise each setting. The curves take every run
+/// for the episodes it reached; the table's numbers (episodes to 50% and 90%, final success and
+/// return, AUC, wall time) and the findings take the finished runs only, as an interrupted run
+/// covers fewer episodes: its last window is not the others' last window, nor its time theirs.
+pub fn summarise(experiment: &Experiment, runs: &[Run]) -> Result<Vec<SettingSummary>, String> {
+    let window = experiment.window as usize;
+    let mut out = Vec::new();
+    for (i, setting) in experiment.settings.iter().enumerate() {
+        let mine: Vec<&Run> = runs.iter().filter(|r| r.setting == i).collect();
+        let (mut all, mut is_finished): (Vec<RunMetrics>, Vec<bool>) = (Vec::new(), Vec::new());
+        let mut collapses = Vec::new();
+        let mut finished = 0;
+        for run in &mine {
+            let s = status(run, experiment.episodes);
+            let path = run.dir.join("metrics.csv");
+            if s != Status::New && path.exists() {
+                let m = read_metrics(&path)?;
+                if let Some(c) = Collapse::find(&m.eval_success) {
+                    collapses.push((run.seed, c));
+                }
+                if s == Status::Finished {
+                    finished += 1;
+                }
+                all.push(m);
+                is_finished.push(s == Status::Finished);
+            } else if s == Status::Finished {
+                finished += 1;
+            }
+        }
+        let every: Vec<&RunMetrics> = all.iter().collect();
+        let whole: Vec<&RunMetrics> = all.iter().zip(&is_finished).filter(|(_, f)| **f).map(|(m, _)| m).collect();
+        let success_curve = |runs: &[&RunMetrics]| mean_and_stderr(&runs.iter().map(|m| moving_mean(&m.success, window).into_iter().map(|v| 100.0 * v).collect()).collect::<Vec<_>>());
+        let raw = |f: &dyn Fn(&RunMetrics) -> &Vec<f64>| mean_and_stderr(&all.iter().map(|m| f(m).clone()).collect::<Vec<_>>());
+        let success = success_curve(&every);
+        let returns = mean_and_stderr(&all.iter().map(|m| moving_mean(&m.returns, window)).collect::<Vec<_>>());
+        let whole_success = success_curve(&whole);
+        let last_window = |v: &Vec<f64>| v.iter().rev().take(window).sum::<f64>() / v.len().min(window).max(1) as f64;
+        let finals = mean_and_stderr(&whole.iter().map(|m| vec![100.0 * last_window(&m.success)]).collect::<Vec<_>>());
+        let mean = |values: Vec<f64>| if values.is_empty() { f64::NAN } else { values.iter().sum::<f64>() / values.len() as f64 };
+        let per_run: Vec<RunStats> = whole.iter().map(|m| RunStats::of(&m.success, &m.eval_success, &m.returns, window)).collect();
+        let evals = mean_and_stderr(&per_run.iter().map(|r| vec![r.final_eval_success]).collect::<Vec<_>>());
+        out.push(SettingSummary {
+            label: setting.label.clone(),
+            finished,
+            seeds: mine.len(),
+            final_eval_success: evals.mean.first().copied().unwrap_or(f64::NAN),
+            final_eval_success_stderr: evals.stderr.first().copied().unwrap_or(f64::NAN),
+            per_run,
+            to_50: first_reaching(&whole_success.mean, 50.0, window),
+            to_90: first_reaching(&whole_success.mean, 90.0, window),
+            final_success: finals.mean.first().copied().unwrap_or(f64::NAN),
+            final_success_stderr: finals.stderr.first().copied().unwrap_or(f64::NAN),
+            final_return: mean(whole.iter().map(|m| last_window(&m.returns)).collect()),
+            auc: area_per_episode(&whole_success.mean),
+            wall_time: mean(whole.iter().map(|m| m.wall_time).collect()),
+            collapses,
+            success,
+            returns,
+            demo_priority: raw(&|m| &m.demo_priority),
+            experience_priority: raw(&|m| &m.experience_priority),
+        });
+    }
+    Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use readerlab_scenario::experiment::{Metric, Setting};
+    use std::path::Path;
+
+    fn write_run(dir: &Path, episode: u32, rows: &[(f64, f64, f64)]) {
+        std::fs::create_dir_all(dir.join("checkpoint")).unwrap();
+        std::fs::write(dir.join("checkpoint/state.json"), format!("{{\"episode\": {episode}}}")).unwrap();
+        let mut csv = String::from("episode,return,success,demo_priority,experience_priority,wall_time_s\n");
+        for (i, (ret, success, wall)) in rows.iter().enumerate() {
+            csv.push_str(&format!("{i},{ret},{success},,1.0,{wall}\n"));
+        }
+        std::fs::write(dir.join("metrics.csv"), csv).unwrap();
+    }
+
+    #[test]
+    fn the_table_takes_finished_runs_only_and_the_curves_every_run() {
+        let root = std::env::temp_dir().join(format!("readerlab-summarise-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&root);
+        let setting = |label: &str| Setting { label: label.into(), slug: label.into(), overrides: Vec::new() };
+        let experiment = Experiment {
+            file: root.join("e.toml"),
+            name: "e".into(),
+            description: String::new(),
+            scenario: root.join("s.toml"),
+            seeds: vec![0, 1],
+            episodes: 4,
+            metric: Metric::Success,
+            window: 2,
+            demonstration_line: false,
+            settings: vec![setting("a"), setting("b")],
+            quick: false,
+            findings: Vec::new(),
+        };
+        let run = |setting: usize, seed: u64| Run { setting, seed, dir: root.join(format!("{setting}/seed-{seed}")) };
+        // Setting a: one finished run that always succeeds, one interrupted after two failures.
+        write_run(&run(0, 0).dir, 4, &[(1.0, 1.0, 10.0), (2.0, 1.0, 20.0), (3.0, 1.0, 30.0), (4.0, 1.0, 40.0)]);
+        write_run(&run(0, 1).dir, 2, &[(-5.0, 0.0, 500.0), (-5.0, 0.0, 900.0)]);
+        // Setting b: only an interrupted run.
+        write_run(&run(1, 0).dir, 1, &[(0.0, 1.0, 7.0)]);
+        let runs = vec![run(0, 0), run(0, 1), run(1, 0), run(1, 1)];
+        let s = summarise(&experiment, &runs).unwrap();
+        let a = &s[0];
+        assert_eq!((a.finished, a.seeds, a.per_run.len()), (1, 2, 1));
+        assert_eq!(a.final_success, 100.0, "the interrupted run's failures are not in the final success");
+        assert_eq!(a.final_return, 3.5);
+        assert_eq!(a.auc, 100.0);
+        assert_eq!(a.to_50, Some(2));
+        assert_eq!(a.wall_time, 40.0, "the interrupted run's time is not a run's time");
+        // The curve holds both runs for the episodes they reached, then the finished one.
+        assert_eq!(a.success.mean, vec![50.0, 50.0, 100.0, 100.0]);
+        assert_eq!(a.success.runs, vec![2, 2, 1, 1]);
+        let b = &s[1];
+        assert_eq!((b.finished, b.per_run.len()), (0, 0));
+        assert!(b.final_success.is_nan() && b.wall_time.is_nan() && b.auc.is_nan() && b.to_50.is_none());
+        assert_eq!(b.success.mean, vec![100.0]);
+        let _ = std::fs::remove_dir_all(&root);
+    }
+}

@@ -1,0 +1,171 @@
+//! What READER, RDPGfD, behaviour cloning and the actor share: the learning step's error and
+//! summary, the map from the policy's output to the Gaussian's mean, the networks' and optimisers'
+//! settings from the scenario, the padded batch gather, and what acting needs of a learner. It
+//! sits below every algorithm file, so none of them imports another's.
+
+use rand::Rng;
+use readerlab_nn::{Adam, AdamConfig, Float, NetConfig, NnError, Policy, Widths};
+use readerlab_scenario::{LearnerConfig, MeanBound};
+
+use crate::episode::Episode;
+use crate::normalize::ObservationNorm;
+use crate::replay::JointReplay;
+
+/// What went wrong in a learning step. Nothing is applied to the networks when a step fails.
+#[derive(Debug, thiserror::Error)]
+pub enum LearnError {
+    #[error("the replay cannot be sampled: {0}")]
+    Replay(#[from] crate::replay::ReplayError),
+    #[error("the {which} is not finite ({value}); the update was not applied")]
+    NonFinite { which: &'static str, value: f64 },
+}
+
+/// Summary of one learning step, for metrics.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct StepStats {
+    pub critic_loss: f64,
+    pub policy_loss: f64,
+    /// Mean `|Q_target − Q̃|` over the batch's steps.
+    pub mean_abs_td: f64,
+    /// Mean truncated policy weight `ρ̄` over experience steps and over demonstration steps.
+    pub mean_rho_experience: f64,
+    pub mean_rho_demonstration: f64,
+    pub policy_grad_norm: f64,
+    pub value_grad_norm: f64,
+    /// Demonstration episodes in the batch.
+    pub demonstrations: usize,
+}
+
+/// The map from the policy network's output to the Gaussian's mean (docs/algorithm.md option
+/// `mean_bound`): the identity, or `offset + scale·tanh(raw)` onto the action bounds.
+#[derive(Clone, Debug, PartialEq)]
+pub enum MeanMap {
+    Identity,
+    Tanh { offset: Vec<f64>, scale: Vec<f64> },
+}
+
+impl MeanMap {
+    pub fn new(bound: MeanBound, low: &[f32], high: &[f32]) -> Self {
+        match bound {
+            MeanBound::None => MeanMap::Identity,
+            MeanBound::Tanh => MeanMap::Tanh {
+                offset: low.iter().zip(high).map(|(&l, &h)| (l as f64 + h as f64) / 2.0).collect(),
+                scale: low.iter().zip(high).map(|(&l, &h)| (h as f64 - l as f64) / 2.0).collect(),
+            },
+        }
+    }
+
+    /// `μ = map(raw)`, element-wise over rows of `act_dim`.
+    pub fn apply<F: Float>(&self, raw: &[F], mu: &mut [F]) {
+        match self {
+            MeanMap::Identity => mu.copy_from_slice(raw),
+            MeanMap::Tanh { offset, scale } => {
+                let d = offset.len();
+                for (i, (m, &r)) in mu.iter_mut().zip(raw).enumerate() {
+                    *m = F::from_f64(offset[i % d] + scale[i % d] * r.to_f64().tanh());
+                }
+            }
+        }
+    }
+
+    /// Turn `∂L/∂μ` into `∂L/∂raw` in place, given the mapped `μ`.
+    pub fn backward<F: Float>(&self, mu: &[F], grad: &mut [F]) {
+        if let MeanMap::Tanh { offset, scale } = self {
+            let d = offset.len();
+            for (i, (g, &m)) in grad.iter_mut().zip(mu).enumerate() {
+                let tanh = (m.to_f64() - offset[i % d]) / scale[i % d];
+                *g = F::from_f64(g.to_f64() * scale[i % d] * (1.0 - tanh * tanh));
+            }
+        }
+    }
+}
+
+/// The networks' sizes from the scenario's `[learner]` (Table I: FC 64, LSTM 64).
+pub fn net_config(config: &LearnerConfig, observation_size: usize, action_size: usize) -> NetConfig {
+    NetConfig::new(observation_size, action_size).with_widths(Widths { fc: config.hidden_size, lstm: config.lstm_size, head: config.hidden_size })
+}
+
+/// Adam at `learning_rate`, with global-norm clipping when `max_grad_norm` > 0.
+pub fn adam_config(config: &LearnerConfig, learning_rate: f64) -> AdamConfig {
+    let adam = AdamConfig::new(learning_rate);
+    if config.max_grad_norm > 0.0 { adam.with_clip_norm(config.max_grad_norm) } else { adam }
+}
+
+/// Episodes as a padded time-major batch (docs/design.md: a batch is a gather plus padding):
+/// `observations` `[T+1, b, obs]` (normalised by `norm`) and `taken` `[T+1, b, act]` (zero past
+/// each episode's end), where `T + 1` (returned) is the longest episode's length plus its final
+/// observation.
+pub fn gather_padded<F: Float>(episodes: &[&Episode], (obs_dim, norm): (usize, &ObservationNorm), act_dim: usize, observations: &mut Vec<F>, taken: &mut Vec<F>) -> usize {
+    let b = episodes.len();
+    let rows = episodes.iter().map(|e| e.len() + 1).max().unwrap_or(0);
+    resize(observations, rows * b * obs_dim);
+    resize(taken, rows * b * act_dim);
+    for (j, episode) in episodes.iter().enumerate() {
+        for t in 0..=episode.len() {
+            let at = (t * b + j) * obs_dim;
+            for (i, (dst, &src)) in observations[at..at + obs_dim].iter_mut().zip(episode.observation(t)).enumerate() {
+                *dst = F::from_f64(norm.element(i, src));
+            }
+        }
+        for t in 0..episode.len() {
+            let at = (t * b + j) * act_dim;
+            for (dst, &src) in taken[at..at + act_dim].iter_mut().zip(episode.action(t)) {
+                *dst = F::from_f64(src as f64);
+            }
+        }
+    }
+    rows
+}
+
+pub fn resize<F: Float>(v: &mut Vec<F>, n: usize) {
+    v.clear();
+    v.resize(n, F::ZERO);
+}
+
+/// What acting needs: the policy, its mean map, the observation normalisation and the
+/// exploration variance σ².
+#[derive(Clone, Copy)]
+pub struct Behaviour<'a> {
+    pub policy: &'a Policy<f32>,
+    pub mean_map: &'a MeanMap,
+    pub obs_norm: &'a ObservationNorm,
+    pub variance: f64,
+}
+
+/// A learning algorithm as the training loop, the actor and the checkpoints see it. READER
+/// ([`crate::reader::Reader`]) and RDPGfD ([`crate::rdpgfd::Rdpgfd`]) implement it;
+/// [`crate::learner::Learner`] is the one a scenario names.
+pub trait LearningAlgorithm {
+    fn config(&self) -> &LearnerConfig;
+
+    /// The policy, its mean map and observation normalisation, and the exploration variance.
+    fn behaviour(&self) -> Behaviour<'_>;
+
+    /// What the networks see of an observation ([`crate::normalize`]); the training loop sets it
+    /// once the first episodes are in.
+    fn observation_norm_mut(&mut self) -> &mut ObservationNorm;
+
+    /// One learning step over the replay; `rng` draws the batch (and whatever else the algorithm
+    /// samples). Nothing is applied to the networks when it fails.
+    fn learning_step(&mut self, replay: &mut JointReplay, rng: &mut dyn Rng) -> Result<StepStats, LearnError>;
+
+    /// One epoch of behaviour cloning of the policy ([`crate::cloning`]); returns its mean loss.
+    fn behaviour_cloning_epoch(&mut self, demos: &[Episode], optimizer: &mut Adam<f32>, rng: &mut dyn Rng) -> f64;
+
+    /// Every network and optimiser state as named safetensors files, `policy.safetensors`
+    /// first (what evaluation reads).
+    fn network_files(&self) -> Result<Vec<(&'static str, Vec<u8>)>, NnError>;
+
+    /// Load what [`LearningAlgorithm::network_files`] wrote; `file(name)` gives a file's bytes
+    /// (or says why it cannot).
+    fn restore_networks<'a>(&mut self, file: &dyn Fn(&str) -> Result<&'a [u8], String>) -> Result<(), String>;
+
+    /// Threads for the learning step, where the algorithm can use them (it never changes the
+    /// results).
+    fn set_threads(&mut self, _threads: usize) {}
+}
+
+/// `checkpoint/NAME: error` for a network file that does not load.
+pub fn load_error(name: &str, e: NnError) -> String {
+    format!("checkpoint/{name}: {e}")
+}
