@@ -15,6 +15,10 @@ if [ ! -f /usr/share/fonts/truetype/dejavu/DejaVuSans.ttf ] && [ -z "${READERLAB
 fi
 # The import structure (no circles inside a crate; docs/architecture.md's crate table is real).
 "$python" tools/check_imports.py
+# One formatting (rustfmt.toml) and no lint warnings, for the workspace and the Python extension.
+cargo fmt --all --check
+cargo fmt --manifest-path python/Cargo.toml --check
+cargo clippy --workspace --all-targets --locked -- -D warnings
 cargo test --workspace --locked "$@"
 # The binary the integration tests ran; the Python tests use the same one.
 export READERLAB_BIN="${CARGO_TARGET_DIR:-$PWD/target}/debug/readerlab"
