@@ -1,5 +1,5 @@
-//! `readerlab demos` as a user meets it: record, info, merge, bundle, train from a set, bad
-//! input, and a recording killed mid-episode.
+//! `readerlab demos` as a user meets it: record, info, merge, convert, bundle, train from a set,
+//! bad input, and a recording killed mid-episode.
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -61,6 +61,8 @@ fn record_info_merge_and_train_from_a_set() {
     let text = readerlab(&["demos", "info", a.to_str().unwrap()]);
     let text = String::from_utf8_lossy(&text.stdout).into_owned();
     assert!(text.contains("task po-mountain-car-continuous, source scripted, 3 episodes") && text.contains("overall: 3 episodes"), "{text}");
+    assert!(text.contains("layout LeRobot v3.0"), "{text}");
+    assert_eq!(lines[3]["layout"], "v3.0");
 
     let out = readerlab(&["demos", "record", "--scenario", "scenarios/po_mountain_car.toml", "--source", "suboptimal", "--episodes", "1", "--seed", "7", "--out", b.to_str().unwrap()]);
     assert!(out.status.success(), "{}", stderr(&out));
@@ -104,11 +106,15 @@ fn bad_input_is_one_line_naming_the_file() {
     assert!(out.status.success(), "{}", stderr(&out));
     let out = readerlab(&["demos", "record", "--scenario", "scenarios/sequential_reach.toml", "--source", "scripted", "--episodes", "2", "--out", dir.to_str().unwrap()]);
     assert_input_error(&out, &["info.json", "already there"]);
-    let file = dir.join("data/chunk-000/episode_000001.parquet");
+    let file = dir.join("data/chunk-000/file-000.parquet");
     let bytes = std::fs::read(&file).unwrap();
     std::fs::write(&file, &bytes[..bytes.len() - 10]).unwrap();
     let out = readerlab(&["demos", "info", dir.to_str().unwrap()]);
-    assert_input_error(&out, &["episode_000001.parquet", "corrupt or truncated"]);
+    assert_input_error(&out, &["data/chunk-000/file-000.parquet", "corrupt or truncated"]);
+    let file = dir.join("meta/episodes/chunk-000/file-000.parquet");
+    std::fs::write(&file, b"PAR1 not really").unwrap();
+    let out = readerlab(&["demos", "info", dir.to_str().unwrap()]);
+    assert_input_error(&out, &["meta/episodes/chunk-000/file-000.parquet", "corrupt or truncated"]);
     let out = readerlab(&["demos", "record", "--scenario", "scenarios/sequential_reach.toml", "--source", "gamepad", "--episodes", "1", "--out", temp("pad").to_str().unwrap()]);
     assert_eq!(out.status.code(), Some(2), "{}", stderr(&out));
     let _ = std::fs::remove_dir_all(dir);
@@ -178,7 +184,7 @@ fn bundled_sets_are_reproducible() {
         assert!(out.status.success(), "{}", stderr(&out));
     }
     for set in ["sequential-reach/scripted-64", "po-mountain-car-continuous/suboptimal-1", "mountain-car-continuous/scripted-8"] {
-        for file in ["meta/info.json", "meta/episodes.jsonl", "data/chunk-000/episode_000000.parquet"] {
+        for file in ["meta/info.json", "meta/stats.json", "meta/tasks.parquet", "meta/episodes/chunk-000/file-000.parquet", "data/chunk-000/file-000.parquet"] {
             assert_eq!(std::fs::read(a.join(set).join(file)).unwrap(), std::fs::read(b.join(set).join(file)).unwrap(), "{set}/{file}");
         }
     }
@@ -188,5 +194,60 @@ fn bundled_sets_are_reproducible() {
     assert!(again.status.success() && stderr(&again).contains("already there"));
     for dir in [a, b] {
         let _ = std::fs::remove_dir_all(dir);
+    }
+}
+
+/// `demos convert`: the v2.1 fixture (written by the last v2.1 writer) becomes a v3.0 set with
+/// the same episodes; it never overwrites, and says why it refuses.
+#[test]
+fn convert_rewrites_a_v2_1_set_as_v3_0() {
+    let fixture = root().join("tests/fixtures/lerobot-v2.1/sequential_reach");
+    let before = info_json(&fixture);
+    assert_eq!(before.last().unwrap()["layout"], "v2.1");
+    let out_dir = temp("convert");
+    let out = readerlab(&["demos", "convert", fixture.to_str().unwrap(), "--out", out_dir.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    assert!(stderr(&out).contains("3 episodes, LeRobot v3.0"), "{}", stderr(&out));
+    let after = info_json(&out_dir);
+    assert_eq!(after.last().unwrap()["layout"], "v3.0");
+    // Everything but the layout is the same, value for value.
+    for (a, b) in before.iter().zip(&after) {
+        let (mut a, mut b) = (a.clone(), b.clone());
+        a.as_object_mut().unwrap().remove("layout");
+        b.as_object_mut().unwrap().remove("layout");
+        assert_eq!(a, b);
+    }
+    // The recorded summary of the v2.1 writer's own `demos info --json`.
+    let recorded: Vec<serde_json::Value> =
+        std::fs::read_to_string(root().join("tests/fixtures/lerobot-v2.1/sequential_reach.info.jsonl")).unwrap().lines().map(|l| serde_json::from_str(l).unwrap()).collect();
+    assert_eq!(recorded[..3], after[..3]);
+    let text = String::from_utf8_lossy(&readerlab(&["demos", "info", out_dir.to_str().unwrap()]).stdout).into_owned();
+    assert!(text.contains("layout LeRobot v3.0"), "{text}");
+
+    let out = readerlab(&["demos", "convert", fixture.to_str().unwrap(), "--out", out_dir.to_str().unwrap()]);
+    assert_input_error(&out, &[out_dir.to_str().unwrap(), "not empty", "never overwrites"]);
+    let again = temp("convert-again");
+    let out = readerlab(&["demos", "convert", out_dir.to_str().unwrap(), "--out", again.to_str().unwrap()]);
+    assert_input_error(&out, &["already a LeRobot v3.0 set"]);
+    let out = readerlab(&["demos", "convert", temp("convert-nothing").to_str().unwrap(), "--out", again.to_str().unwrap()]);
+    assert_input_error(&out, &["no such demonstration set"]);
+    // A human's later session cannot append to a v2.1 set: it is told to convert first.
+    let copy = temp("convert-append");
+    copy_dir(&fixture, &copy);
+    let out = readerlab(&["demos", "record", "--scenario", "scenarios/sequential_reach.toml", "--source", "keyboard", "--append", "--episodes", "1", "--out", copy.to_str().unwrap()]);
+    assert_input_error(&out, &["v2.1", "demos convert"]);
+    for dir in [out_dir, again, copy] {
+        let _ = std::fs::remove_dir_all(dir);
+    }
+}
+
+fn copy_dir(from: &Path, to: &Path) {
+    std::fs::create_dir_all(to).unwrap();
+    for entry in std::fs::read_dir(from).unwrap().flatten() {
+        if entry.file_type().unwrap().is_dir() {
+            copy_dir(&entry.path(), &to.join(entry.file_name()));
+        } else {
+            std::fs::copy(entry.path(), to.join(entry.file_name())).unwrap();
+        }
     }
 }

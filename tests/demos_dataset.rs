@@ -1,9 +1,14 @@
-//! Demonstration sets on disk: exact round trips, the LeRobot metadata, atomic appends, damaged
-//! files named in errors, feature checks against the task, merges, and a pyarrow reader.
+//! Demonstration sets on disk: exact round trips, the LeRobot v3.0 metadata, files rolling over,
+//! atomic appends and interrupted commits, damaged files named in errors, feature checks against
+//! the task, merges, v2.1 sets read and converted, and a pyarrow reader.
 
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 
-use readerlab_demos::dataset::{self, Dataset, DatasetWriter, Header};
+use arrow_array::{ArrayRef, RecordBatch};
+use parquet::arrow::ArrowWriter;
+use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
+use readerlab_dataset::{self as dataset, Dataset, DatasetWriter, FileLimits, Header};
 use readerlab_demos::{DemoError, demonstrations, record_set};
 use readerlab_scenario::{DemoSource, DemosConfig, TaskConfig};
 use readerlab_tasks::Trajectory;
@@ -55,48 +60,180 @@ fn info_json_has_the_lerobot_keys_and_the_task() {
     let episodes = set(&config, DemoSource::Scripted, 3);
     let dir = temp_dir("info");
     write(&dir, &config, &episodes);
-    let info: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.join("meta/info.json")).unwrap()).unwrap();
-    assert_eq!(info["codebase_version"], "v2.1");
+    let text = std::fs::read_to_string(dir.join("meta/info.json")).unwrap();
+    let info: serde_json::Value = serde_json::from_str(&text).unwrap();
+    assert_eq!(info["codebase_version"], "v3.0");
     assert_eq!(info["total_episodes"], 3);
     assert_eq!(info["total_frames"], episodes.iter().map(|t| t.len()).sum::<usize>());
-    assert_eq!(info["fps"], 10.0);
+    assert_eq!(info["total_tasks"], 1);
+    assert_eq!(info["chunks_size"], 1000);
+    // Whole numbers as JSON integers, as LeRobot writes them.
+    assert_eq!(info["fps"], serde_json::json!(10));
+    assert_eq!(info["data_files_size_in_mb"], serde_json::json!(100));
+    assert_eq!(info["video_files_size_in_mb"], serde_json::json!(200));
+    assert!(info["video_path"].is_null() && info.get("video_path").is_some());
+    assert!(info.get("total_chunks").is_none() && info.get("total_videos").is_none(), "v3.0 has neither");
     assert_eq!(info["splits"]["train"], "0:3");
-    assert_eq!(info["data_path"], "data/chunk-{episode_chunk:03d}/episode_{episode_index:06d}.parquet");
+    assert_eq!(info["data_path"], "data/chunk-{chunk_index:03d}/file-{file_index:03d}.parquet");
+    // LeRobot's key order, then ours.
+    let keys = [
+        "codebase_version", "robot_type", "total_episodes", "total_frames", "total_tasks", "chunks_size", "data_files_size_in_mb", "video_files_size_in_mb", "fps", "splits", "data_path",
+        "video_path", "features", "readerlab",
+    ];
+    let positions: Vec<usize> = keys.iter().map(|k| text.find(&format!("\n  \"{k}\"")).unwrap()).collect();
+    assert!(positions.windows(2).all(|w| w[0] < w[1]), "{positions:?}");
+    // Features in the order of the data columns.
+    let names: Vec<&str> = info["features"].as_object().unwrap().keys().map(String::as_str).collect();
+    let features_at: Vec<usize> = ["observation.state", "action", "next.reward", "next.done", "next.truncated", "next.observation.state", "timestamp", "frame_index", "episode_index", "index", "task_index"]
+        .iter()
+        .map(|f| text.find(&format!("\"{f}\": {{")).unwrap())
+        .collect();
+    assert_eq!(names.len(), 11);
+    assert!(features_at.windows(2).all(|w| w[0] < w[1]));
     assert_eq!(info["features"]["observation.state"]["shape"], serde_json::json!([12]));
     assert_eq!(info["features"]["observation.state"]["names"][0], "red_proximity");
     assert_eq!(info["features"]["action"]["names"], serde_json::json!(["left_wheel", "right_wheel"]));
     assert_eq!(info["features"]["next.reward"]["dtype"], "float64");
+    assert!(info["features"]["timestamp"]["names"].is_null());
     assert_eq!(info["readerlab"]["task"], "sequential-reach");
+    assert_eq!(info["readerlab"]["format_version"], 2);
     assert_eq!(info["readerlab"]["seed"], 1_000_000);
     assert_eq!(info["readerlab"]["crate_version"], env!("CARGO_PKG_VERSION"));
     assert_eq!(info["readerlab"]["control_period"], 0.1);
     assert!(info["readerlab"]["scenario"].as_str().unwrap().contains("sequential-reach"));
-    let lines = |f: &str| std::fs::read_to_string(dir.join("meta").join(f)).unwrap().lines().map(|l| serde_json::from_str::<serde_json::Value>(l).unwrap()).collect::<Vec<_>>();
-    assert_eq!(lines("tasks.jsonl"), [serde_json::json!({"task_index": 0, "task": "test task"})]);
-    let episodes_meta = lines("episodes.jsonl");
-    assert_eq!(episodes_meta[2]["episode_index"], 2);
-    assert_eq!(episodes_meta[2]["length"], episodes[2].len());
-    assert_eq!(episodes_meta[2]["tasks"], serde_json::json!(["test task"]));
-    let stats = lines("episodes_stats.jsonl");
-    assert_eq!(stats[1]["stats"]["action"]["count"], serde_json::json!([episodes[1].len()]));
-    let max_reward = episodes[1].rewards.iter().cloned().fold(f64::MIN, f64::max);
-    assert_eq!(stats[1]["stats"]["next.reward"]["max"][0].as_f64().unwrap(), max_reward);
+
+    let read = Dataset::open(&dir).unwrap();
+    assert_eq!(read.layout(), "v3.0");
+    assert_eq!(read.tasks, ["test task"]);
+    assert_eq!(read.episodes[2].episode_index, 2);
+    assert_eq!(read.episodes[2].length, episodes[2].len());
+    assert_eq!(read.episodes[2].tasks, ["test task"]);
+    assert_eq!(read.episodes[1].seed, Some(1_000_001));
+
+    // The episode rows: LeRobot's columns, its statistics, ours.
+    let rows = read_parquet(&dir.join("meta/episodes/chunk-000/file-000.parquet"));
+    let schema = rows.schema();
+    for column in ["episode_index", "tasks", "length", "data/chunk_index", "data/file_index", "dataset_from_index", "dataset_to_index", "meta/episodes/chunk_index", "meta/episodes/file_index", "return", "success", "stage", "terminated", "truncated", "seed"] {
+        assert!(schema.field_with_name(column).is_ok(), "{column}");
+    }
+    for feature in names {
+        for stat in ["min", "max", "mean", "std", "count", "q01", "q10", "q50", "q90", "q99"] {
+            assert!(schema.field_with_name(&format!("stats/{feature}/{stat}")).is_ok(), "stats/{feature}/{stat}");
+        }
+    }
+    let ints = |name: &str| rows.column_by_name(name).unwrap().as_any().downcast_ref::<arrow_array::Int64Array>().unwrap().values().to_vec();
+    let lengths: Vec<i64> = episodes.iter().map(|t| t.len() as i64).collect();
+    assert_eq!(ints("length"), lengths);
+    assert_eq!(ints("dataset_from_index"), [0, lengths[0], lengths[0] + lengths[1]]);
+    assert_eq!(ints("dataset_to_index"), [lengths[0], lengths[0] + lengths[1], lengths.iter().sum()]);
+
+    // meta/stats.json over the whole set.
+    let stats: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.join("meta/stats.json")).unwrap()).unwrap();
+    let frames = lengths.iter().sum::<i64>();
+    assert_eq!(stats["action"]["count"], serde_json::json!([frames]));
+    assert_eq!(stats["observation.state"]["mean"].as_array().unwrap().len(), 12);
+    let max_reward = episodes.iter().flat_map(|t| t.rewards.iter().copied()).fold(f64::MIN, f64::max);
+    assert_eq!(stats["next.reward"]["max"][0].as_f64().unwrap(), max_reward);
+    assert_eq!(stats["next.done"]["min"], serde_json::json!([false]));
+    assert_eq!(stats["next.done"]["max"], serde_json::json!([true]));
+    assert_eq!(stats["index"]["max"], serde_json::json!([frames - 1]));
+    let mean_reward = episodes.iter().flat_map(|t| t.rewards.iter().copied()).sum::<f64>() / frames as f64;
+    assert!((stats["next.reward"]["mean"][0].as_f64().unwrap() - mean_reward).abs() < 1e-12);
+    assert_eq!(stats.as_object().unwrap().len(), 11);
 }
 
 #[test]
-fn sets_are_byte_for_byte_reproducible() {
+fn sets_are_byte_for_byte_reproducible_and_recording_equals_a_bulk_write() {
     let config = task("po-mountain-car-continuous");
     let episodes = set(&config, DemoSource::Scripted, 3);
-    let (a, b) = (temp_dir("bytes-a"), temp_dir("bytes-b"));
+    let (a, b, c) = (temp_dir("bytes-a"), temp_dir("bytes-b"), temp_dir("bytes-c"));
     write(&a, &config, &episodes);
     write(&b, &config, &episodes);
-    for file in ["meta/info.json", "meta/episodes.jsonl", "meta/episodes_stats.jsonl", "data/chunk-000/episode_000002.parquet"] {
-        assert_eq!(std::fs::read(a.join(file)).unwrap(), std::fs::read(b.join(file)).unwrap(), "{file}");
+    // The same episodes committed one at a time, as `demos record` does.
+    let mut writer = DatasetWriter::create(&c, &header(&config, "scripted")).unwrap();
+    for (i, t) in episodes.iter().enumerate() {
+        writer.append(t, Some(1_000_000 + i as u64)).unwrap();
     }
+    for file in FILES {
+        let bytes = std::fs::read(a.join(file)).unwrap();
+        assert_eq!(bytes, std::fs::read(b.join(file)).unwrap(), "{file}");
+        assert_eq!(bytes, std::fs::read(c.join(file)).unwrap(), "{file}: recorded one by one");
+    }
+    // One row group per episode.
+    let file = std::fs::File::open(a.join("data/chunk-000/file-000.parquet")).unwrap();
+    let builder = ParquetRecordBatchReaderBuilder::try_new(file).unwrap();
+    let groups: Vec<i64> = builder.metadata().row_groups().iter().map(|g| g.num_rows()).collect();
+    assert_eq!(groups, episodes.iter().map(|t| t.len() as i64).collect::<Vec<_>>());
+}
+
+const FILES: [&str; 5] = ["meta/info.json", "meta/stats.json", "meta/tasks.parquet", "meta/episodes/chunk-000/file-000.parquet", "data/chunk-000/file-000.parquet"];
+
+/// A (small) parquet file as one batch.
+fn read_parquet(path: &Path) -> RecordBatch {
+    let reader = ParquetRecordBatchReaderBuilder::try_new(std::fs::File::open(path).unwrap()).unwrap().with_batch_size(1 << 20).build().unwrap();
+    let batches: Vec<RecordBatch> = reader.map(Result::unwrap).collect();
+    assert_eq!(batches.len(), 1, "a test file is read in one batch");
+    batches[0].clone()
+}
+
+fn write_parquet(path: &Path, batch: &RecordBatch) {
+    let mut bytes = Vec::new();
+    let mut writer = ArrowWriter::try_new(&mut bytes, batch.schema(), None).unwrap();
+    writer.write(batch).unwrap();
+    writer.close().unwrap();
+    std::fs::write(path, bytes).unwrap();
+}
+
+/// Rewrite a parquet file with `column` replaced, as another tool editing the set would.
+fn edit_column(path: &Path, column: &str, values: ArrayRef) {
+    let batch = read_parquet(path);
+    let schema = batch.schema();
+    let index = schema.index_of(column).unwrap();
+    let mut columns = batch.columns().to_vec();
+    columns[index] = values;
+    let fields: Vec<arrow_schema::Field> = schema.fields().iter().enumerate().map(|(i, f)| f.as_ref().clone().with_data_type(columns[i].data_type().clone())).collect();
+    write_parquet(path, &RecordBatch::try_new(Arc::new(arrow_schema::Schema::new(fields)), columns).unwrap());
 }
 
 #[test]
-fn each_append_is_a_readable_set_and_an_unfinished_commit_is_ignored() {
+fn files_roll_over_at_the_size_limit_into_chunks() {
+    let config = task("po-mountain-car-continuous");
+    let episodes = set(&config, DemoSource::Scripted, 5);
+    let dir = temp_dir("roll");
+    // A limit below one episode: every episode a file of its own, two files per chunk folder.
+    let limits = FileLimits { chunks_size: 2, data_files_size_in_mb: 0.001 };
+    let mut writer = DatasetWriter::create_with(&dir, &header(&config, "scripted"), limits).unwrap();
+    writer.extend(episodes.iter().map(|t| (t, None))).unwrap();
+    let expected = ["chunk-000/file-000", "chunk-000/file-001", "chunk-001/file-000", "chunk-001/file-001", "chunk-002/file-000"];
+    for name in expected {
+        assert!(dir.join(format!("data/{name}.parquet")).is_file(), "data/{name}");
+        assert!(dir.join(format!("meta/episodes/{name}.parquet")).is_file(), "meta/episodes/{name}");
+    }
+    let read = Dataset::open(&dir).unwrap();
+    assert_eq!(read.trajectories(None).unwrap(), episodes);
+    let info: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.join("meta/info.json")).unwrap()).unwrap();
+    assert_eq!((info["chunks_size"].clone(), info["data_files_size_in_mb"].clone()), (serde_json::json!(2), serde_json::json!(0.001)));
+    // A later session goes on with the set's own limits.
+    let mut again = DatasetWriter::append_to(&dir).unwrap();
+    again.append(&episodes[0], Some(9)).unwrap();
+    assert!(dir.join("data/chunk-002/file-001.parquet").is_file());
+    assert_eq!(Dataset::open(&dir).unwrap().episode(5).unwrap(), episodes[0]);
+
+    // A limit of a few episodes: files of several, each ending before the limit.
+    let dir = temp_dir("roll-some");
+    let bytes: usize = episodes[..2].iter().map(|t| t.len() * (4 * 3 + 8 + 2 + 4 + 32)).sum();
+    let limits = FileLimits { chunks_size: 1000, data_files_size_in_mb: (bytes + 1) as f64 / 1024.0 / 1024.0 };
+    let mut writer = DatasetWriter::create_with(&dir, &header(&config, "scripted"), limits).unwrap();
+    writer.extend(episodes.iter().map(|t| (t, None))).unwrap();
+    let read = Dataset::open(&dir).unwrap();
+    assert_eq!(read.trajectories(None).unwrap(), episodes);
+    let first = read_parquet(&dir.join("data/chunk-000/file-000.parquet"));
+    assert_eq!(first.num_rows(), episodes[0].len() + episodes[1].len());
+    assert!(dir.join("data/chunk-000/file-001.parquet").is_file());
+}
+
+#[test]
+fn each_append_is_a_readable_set_and_an_unfinished_commit_is_ignored_then_cleaned_up() {
     let config = task("po-mountain-car-continuous");
     let episodes = set(&config, DemoSource::Scripted, 3);
     let dir = temp_dir("append");
@@ -107,46 +244,66 @@ fn each_append_is_a_readable_set_and_an_unfinished_commit_is_ignored() {
         let read = Dataset::open(&dir).unwrap();
         assert_eq!(read.trajectories(None).unwrap(), episodes[..=i]);
     }
-    // A recording killed after writing an episode's file and its episodes.jsonl line but before
+    // A recording killed after writing an episode's frames and its metadata row but before
     // info.json: the set is still the committed three episodes.
     let info = std::fs::read(dir.join("meta/info.json")).unwrap();
     writer.append(&episodes[0], None).unwrap();
     std::fs::write(dir.join("meta/info.json"), info).unwrap();
+    // And a stray file of an interrupted bulk write, beyond the committed ones.
+    std::fs::create_dir_all(dir.join("data/chunk-001")).unwrap();
+    std::fs::copy(dir.join("data/chunk-000/file-000.parquet"), dir.join("data/chunk-001/file-000.parquet")).unwrap();
     let read = Dataset::open(&dir).unwrap();
     assert_eq!(read.len(), 3);
-    // Appending again (a later session) continues after the committed episodes.
+    assert_eq!(read_parquet(&dir.join("meta/episodes/chunk-000/file-000.parquet")).num_rows(), 4, "the uncommitted row is there, unread");
+    // Appending again (a later session) continues after the committed episodes and leaves
+    // nothing of the interrupted commit.
     let mut again = DatasetWriter::append_to(&dir).unwrap();
     again.append(&episodes[1], Some(7)).unwrap();
     let read = Dataset::open(&dir).unwrap();
     assert_eq!(read.len(), 4);
     assert_eq!(read.episode(3).unwrap(), episodes[1]);
     assert_eq!(read.episodes[3].seed, Some(7));
+    assert_eq!(read.trajectories(Some(3)).unwrap(), episodes);
+    assert_eq!(read_parquet(&dir.join("meta/episodes/chunk-000/file-000.parquet")).num_rows(), 4);
+    assert_eq!(read_parquet(&dir.join("data/chunk-000/file-000.parquet")).num_rows(), episodes.iter().map(|t| t.len()).sum::<usize>() + episodes[1].len());
+    assert!(!dir.join("data/chunk-001/file-000.parquet").exists(), "the stray file is removed");
     assert!(DatasetWriter::create(&dir, &header(&config, "keyboard")).is_err(), "an existing set is never overwritten");
 }
 
 #[test]
-fn a_damaged_episode_file_is_named() {
+fn a_damaged_data_file_is_named() {
     let config = task("sequential-reach");
     let episodes = set(&config, DemoSource::Scripted, 3);
     let dir = temp_dir("damaged");
-    write(&dir, &config, &episodes);
-    let file = dir.join("data/chunk-000/episode_000001.parquet");
+    // One file per episode, to damage one of them.
+    let limits = FileLimits { chunks_size: 1000, data_files_size_in_mb: 0.001 };
+    DatasetWriter::create_with(&dir, &header(&config, "scripted"), limits).unwrap().extend(episodes.iter().map(|t| (t, None))).unwrap();
+    let file = dir.join("data/chunk-000/file-001.parquet");
     let bytes = std::fs::read(&file).unwrap();
     let set = Dataset::open(&dir).unwrap();
     assert!(set.episode(0).is_ok());
     for damaged in [bytes[..bytes.len() / 2].to_vec(), vec![b'x'; bytes.len()], Vec::new()] {
         std::fs::write(&file, &damaged).unwrap();
         let message = set.episode(1).unwrap_err().to_string();
-        assert!(message.contains("episode_000001.parquet") && message.contains("parquet"), "{message}");
+        assert!(message.contains("data/chunk-000/file-001.parquet") && message.contains("parquet"), "{message}");
         assert!(!message.contains('\n'), "{message}");
     }
     std::fs::remove_file(&file).unwrap();
     let message = set.trajectories(None).unwrap_err().to_string();
-    assert!(message.contains("episode_000001.parquet") && message.contains("cannot open"), "{message}");
-    // A file from another episode: its rows say which episode they are.
-    std::fs::copy(dir.join("data/chunk-000/episode_000002.parquet"), &file).unwrap();
+    assert!(message.contains("file-001.parquet") && message.contains("cannot open"), "{message}");
+    // A file of another episode: its rows say which episode they are.
+    std::fs::copy(dir.join("data/chunk-000/file-002.parquet"), &file).unwrap();
     let message = set.episode(1).unwrap_err().to_string();
-    assert!(message.contains("episode_000001.parquet"), "{message}");
+    assert!(message.contains("file-001.parquet"), "{message}");
+    // Frames cut short: the metadata places the episode beyond the file's rows.
+    let whole = temp_dir("damaged-whole");
+    write(&whole, &config, &episodes);
+    let data = whole.join("data/chunk-000/file-000.parquet");
+    write_parquet(&data, &read_parquet(&data).slice(0, episodes[0].len() + 3));
+    let set = Dataset::open(&whole).unwrap();
+    assert!(set.episode(0).is_ok());
+    let message = set.episode(1).unwrap_err().to_string();
+    assert!(message.contains("file-000.parquet") && message.contains("places episode 1"), "{message}");
 }
 
 #[test]
@@ -154,17 +311,38 @@ fn damaged_metadata_is_named() {
     let config = task("po-mountain-car-continuous");
     let dir = temp_dir("meta");
     write(&dir, &config, &set(&config, DemoSource::Scripted, 2));
-    std::fs::write(dir.join("meta/episodes.jsonl"), "{\"episode_index\": 0}\n").unwrap();
+    let episodes = dir.join("meta/episodes/chunk-000/file-000.parquet");
+    let bytes = std::fs::read(&episodes).unwrap();
+    std::fs::write(&episodes, &bytes[..bytes.len() - 7]).unwrap();
     let message = Dataset::open(&dir).unwrap_err().to_string();
-    assert!(message.contains("episodes.jsonl") && message.contains("line 1"), "{message}");
+    assert!(message.contains("meta/episodes/chunk-000/file-000.parquet") && message.contains("corrupt or truncated"), "{message}");
+    std::fs::remove_file(&episodes).unwrap();
+    let message = Dataset::open(&dir).unwrap_err().to_string();
+    assert!(message.contains("meta/episodes") && message.contains("has 0 episodes, but meta/info.json counts 2"), "{message}");
+    std::fs::write(dir.join("meta/tasks.parquet"), b"nothing").unwrap();
+    let message = Dataset::open(&dir).unwrap_err().to_string();
+    assert!(message.contains("tasks.parquet"), "{message}");
     std::fs::write(dir.join("meta/info.json"), "{").unwrap();
     let message = Dataset::open(&dir).unwrap_err().to_string();
     assert!(message.contains("info.json"), "{message}");
     let message = Dataset::open(&dir.join("nothing")).unwrap_err().to_string();
     assert!(message.contains("nothing") && message.contains("no such demonstration set"), "{message}");
+    // v2.1's JSON lines.
+    let old = temp_dir("meta-v21");
+    copy_dir(&fixture(), &old);
+    std::fs::write(old.join("meta/episodes.jsonl"), "{\"episode_index\": 0}\n").unwrap();
+    let message = Dataset::open(&old).unwrap_err().to_string();
+    assert!(message.contains("episodes.jsonl") && message.contains("line 1"), "{message}");
+    // Another layout version.
+    let other = temp_dir("meta-v4");
+    copy_dir(&fixture(), &other);
+    let info = std::fs::read_to_string(other.join("meta/info.json")).unwrap().replace("\"v2.1\"", "\"v4.0\"");
+    std::fs::write(other.join("meta/info.json"), info).unwrap();
+    let message = Dataset::open(&other).unwrap_err().to_string();
+    assert!(message.contains("codebase_version is `v4.0`") && message.contains("v3.0 and v2.1"), "{message}");
 }
 
-/// Counts in meta/*.json are claims checked against what is on disk, never allocation sizes
+/// Counts in the metadata are claims checked against what is on disk, never allocation sizes
 /// (`total_episodes = 10^15` allocated 72 PB and aborted; 2^64 - 1 overflowed the capacity).
 #[test]
 fn absurd_counts_in_the_metadata_are_errors() {
@@ -178,11 +356,29 @@ fn absurd_counts_in_the_metadata_are_errors() {
         edited["total_episodes"] = serde_json::json!(count);
         std::fs::write(&info_path, edited.to_string()).unwrap();
         let message = Dataset::open(&dir).unwrap_err().to_string();
-        assert!(message.contains("episodes.jsonl") && message.contains(&count.to_string()), "{message}");
+        assert!(message.contains("meta/episodes") && message.contains(&count.to_string()), "{message}");
+        let mut edited: serde_json::Value = serde_json::from_str(&info).unwrap();
+        edited["total_frames"] = serde_json::json!(count);
+        std::fs::write(&info_path, edited.to_string()).unwrap();
+        let message = Dataset::open(&dir).unwrap_err().to_string();
+        assert!(message.contains("total_frames"), "{message}");
     }
     std::fs::write(&info_path, &info).unwrap();
     // Episode lengths that overflow when summed.
-    let episodes_path = dir.join("meta/episodes.jsonl");
+    let meta = dir.join("meta/episodes/chunk-000/file-000.parquet");
+    let original = std::fs::read(&meta).unwrap();
+    edit_column(&meta, "length", Arc::new(arrow_array::Int64Array::from(vec![i64::MAX, i64::MAX])));
+    let message = Dataset::open(&dir).unwrap_err().to_string();
+    assert!(message.contains("dataset_to_index") || message.contains("total_frames"), "{message}");
+    edit_column(&meta, "length", Arc::new(arrow_array::Int64Array::from(vec![-1, 3])));
+    let message = Dataset::open(&dir).unwrap_err().to_string();
+    assert!(message.contains("column `length`") && message.contains("-1"), "{message}");
+    std::fs::write(&meta, &original).unwrap();
+    Dataset::open(&dir).unwrap();
+    // The same in v2.1's JSON lines.
+    let old = temp_dir("counts-v21");
+    copy_dir(&fixture(), &old);
+    let episodes_path = old.join("meta/episodes.jsonl");
     let episodes = std::fs::read_to_string(&episodes_path).unwrap();
     let huge: Vec<String> = episodes
         .lines()
@@ -193,13 +389,11 @@ fn absurd_counts_in_the_metadata_are_errors() {
         })
         .collect();
     std::fs::write(&episodes_path, huge.join("\n") + "\n").unwrap();
-    let message = Dataset::open(&dir).unwrap_err().to_string();
+    let message = Dataset::open(&old).unwrap_err().to_string();
     assert!(message.contains("total_frames"), "{message}");
-    std::fs::write(&episodes_path, &episodes).unwrap();
-    Dataset::open(&dir).unwrap();
 }
 
-/// meta/episodes.jsonl's summary of an episode must agree with its parquet data.
+/// The metadata's summary of an episode must agree with its frames.
 #[test]
 fn an_edited_episode_summary_is_noticed() {
     let config = task("po-mountain-car-continuous");
@@ -207,21 +401,97 @@ fn an_edited_episode_summary_is_noticed() {
     write(&dir, &config, &set(&config, DemoSource::Scripted, 2));
     let set = Dataset::open(&dir).unwrap();
     set.episode(0).unwrap();
-    let path = dir.join("meta/episodes.jsonl");
-    let text = std::fs::read_to_string(&path).unwrap();
-    let first: serde_json::Value = serde_json::from_str(text.lines().next().unwrap()).unwrap();
-    let written = first["return"].as_f64().unwrap();
-    let mut edited = first.clone();
-    edited["return"] = serde_json::json!(written + 50.0);
-    let rest: Vec<&str> = text.lines().skip(1).collect();
-    std::fs::write(&path, format!("{}\n{}\n", edited, rest.join("\n"))).unwrap();
+    let path = dir.join("meta/episodes/chunk-000/file-000.parquet");
+    let original = std::fs::read(&path).unwrap();
+    let returns: Vec<f64> = set.episodes.iter().map(|e| e.episode_return).collect();
+    edit_column(&path, "return", Arc::new(arrow_array::Float64Array::from(vec![returns[0] + 50.0, returns[1]])));
     let message = Dataset::open(&dir).unwrap().episode(0).unwrap_err().to_string();
-    assert!(message.contains("episodes.jsonl") && message.contains("returned"), "{message}");
-    let mut edited = first.clone();
-    edited["truncated"] = serde_json::json!(!first["truncated"].as_bool().unwrap());
-    std::fs::write(&path, format!("{}\n{}\n", edited, rest.join("\n"))).unwrap();
+    assert!(message.contains("meta/episodes/chunk-000/file-000.parquet") && message.contains("returned"), "{message}");
+    std::fs::write(&path, &original).unwrap();
+    let truncated: Vec<bool> = set.episodes.iter().map(|e| !e.truncated).collect();
+    edit_column(&path, "truncated", Arc::new(arrow_array::BooleanArray::from(truncated)));
     let message = Dataset::open(&dir).unwrap().episode(0).unwrap_err().to_string();
     assert!(message.contains("truncated"), "{message}");
+    std::fs::write(&path, &original).unwrap();
+    // Where the frames are: an index range that does not follow the episodes before it.
+    let from = set.episodes[0].length as i64 + 1;
+    edit_column(&path, "dataset_from_index", Arc::new(arrow_array::Int64Array::from(vec![0, from])));
+    let message = Dataset::open(&dir).unwrap_err().to_string();
+    assert!(message.contains("dataset_from_index") && message.contains("episode 1"), "{message}");
+    std::fs::write(&path, &original).unwrap();
+    edit_column(&path, "episode_index", Arc::new(arrow_array::Int64Array::from(vec![1, 0])));
+    let message = Dataset::open(&dir).unwrap_err().to_string();
+    assert!(message.contains("episode_index"), "{message}");
+    std::fs::write(&path, &original).unwrap();
+    edit_column(&path, "seed", Arc::new(arrow_array::Int64Array::from(vec![1, 2])));
+    let message = Dataset::open(&dir).unwrap_err().to_string();
+    assert!(message.contains("column `seed` is Int64, expected uint64"), "{message}");
+    // And the same in v2.1's JSON lines.
+    let old = temp_dir("summary-v21");
+    copy_dir(&fixture(), &old);
+    let path = old.join("meta/episodes.jsonl");
+    let text = std::fs::read_to_string(&path).unwrap();
+    let first: serde_json::Value = serde_json::from_str(text.lines().next().unwrap()).unwrap();
+    let mut edited = first.clone();
+    edited["return"] = serde_json::json!(first["return"].as_f64().unwrap() + 50.0);
+    let rest: Vec<&str> = text.lines().skip(1).collect();
+    std::fs::write(&path, format!("{}\n{}\n", edited, rest.join("\n"))).unwrap();
+    let message = Dataset::open(&old).unwrap().episode(0).unwrap_err().to_string();
+    assert!(message.contains("episodes.jsonl") && message.contains("returned"), "{message}");
+}
+
+fn fixture() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tests/fixtures/lerobot-v2.1/sequential_reach")
+}
+
+fn copy_dir(from: &Path, to: &Path) {
+    std::fs::create_dir_all(to).unwrap();
+    for entry in std::fs::read_dir(from).unwrap().flatten() {
+        if entry.file_type().unwrap().is_dir() {
+            copy_dir(&entry.path(), &to.join(entry.file_name()));
+        } else {
+            std::fs::copy(entry.path(), to.join(entry.file_name())).unwrap();
+        }
+    }
+}
+
+/// The v2.1 set the last v2.1 writer made reads as it did, and converts to a v3.0 set of the
+/// same episodes bit for bit; the two layouts of one set read identically.
+#[test]
+fn a_v2_1_set_reads_and_converts_to_the_same_episodes() {
+    let old = Dataset::open(&fixture()).unwrap();
+    assert_eq!(old.layout(), "v2.1");
+    assert_eq!(old.len(), 3);
+    assert_eq!(old.tasks.len(), 1);
+    let episodes = old.trajectories(None).unwrap();
+    // The episodes are the scripted expert's from seeds 40, 41, 42: what the v2.1 writer wrote is
+    // what this reader reads (also checked against that binary's `demos info` in tests/cli_demos.rs).
+    assert_eq!(old.episodes.iter().map(|e| e.seed).collect::<Vec<_>>(), [Some(40), Some(41), Some(42)]);
+    assert!(old.check_features(readerlab_tasks::build(&task("sequential-reach")).unwrap().spec()).is_ok());
+    let out = temp_dir("convert");
+    dataset::convert(&old, &out).unwrap();
+    let new = Dataset::open(&out).unwrap();
+    assert_eq!(new.layout(), "v3.0");
+    assert_eq!(new.trajectories(None).unwrap(), episodes);
+    assert_eq!(new.episodes, old.episodes);
+    assert_eq!(new.tasks, old.tasks);
+    let (a, b) = (&old.info.readerlab, &new.info.readerlab);
+    assert_eq!((&a.task, &a.source, a.seed, &a.scenario, a.control_period), (&b.task, &b.source, b.seed, &b.scenario, b.control_period));
+    assert_eq!(b.format_version, 2);
+    // Refusals: a set already there, a v3.0 set, appending to a v2.1 set.
+    let message = dataset::convert(&old, &out).unwrap_err().to_string();
+    assert!(message.contains("not empty"), "{message}");
+    let message = dataset::convert(&new, &temp_dir("convert-2")).unwrap_err().to_string();
+    assert!(message.contains("already a LeRobot v3.0 set"), "{message}");
+    let message = DatasetWriter::append_to(&fixture()).err().unwrap().to_string();
+    assert!(message.contains("v2.1") && message.contains("demos convert"), "{message}");
+    // Writing the trajectories read from v2.1 gives the same set as converting it.
+    let written = temp_dir("convert-written");
+    let seeds: Vec<Option<u64>> = old.episodes.iter().map(|e| e.seed).collect();
+    dataset::write_set(&written, &old.header().unwrap(), &episodes, &seeds).unwrap();
+    for file in FILES {
+        assert_eq!(std::fs::read(out.join(file)).unwrap(), std::fs::read(written.join(file)).unwrap(), "{file}");
+    }
 }
 
 #[test]
@@ -304,6 +574,9 @@ fn pyarrow_reads_a_written_set() {
                 "actions": t.actions.chunks(t.action_size).collect::<Vec<_>>(),
                 "rewards": t.rewards,
                 "truncated": t.truncated,
+                "terminated": t.terminated,
+                "success": t.success(),
+                "stage": t.final_info.stage,
             })).collect::<Vec<_>>(),
         }));
     }

@@ -1,5 +1,6 @@
 //! A mutation fuzzer in the default suite: real input files — scenario TOML, action JSON lines,
-//! a demonstration set's `meta/info.json` and `meta/episodes.jsonl`, a checkpoint's
+//! a demonstration set's `meta/info.json`, its episode metadata and data parquet files (and a
+//! v2.1 set's `meta/episodes.jsonl`), a checkpoint's
 //! `state.json` — mutated at random (bytes flipped, cut, repeated, numbers replaced by extreme
 //! ones) and fed to what reads them. An error is the right answer to a bad file; **a panic, an
 //! abort or a hang fails the suite**, with the input that caused it.
@@ -18,7 +19,7 @@ use std::time::{Duration, Instant};
 
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use readerlab_demos::dataset::{self, Dataset, Header};
+use readerlab_dataset::{self as dataset, Dataset, Header};
 use readerlab_learn::train::{Silent, Trainer};
 use readerlab_scenario::{DemoSource, DemosConfig, Override, Scenario, TaskConfig};
 
@@ -190,11 +191,17 @@ fn written_set(dir: &Path) {
     dataset::write_set(dir, &header, &episodes, &seeds).unwrap();
 }
 
-fn fuzz_dataset_file(target: &str, name: &str) {
+/// Mutations of one file of a set (`name`, relative to it): a v3.0 set written here, or with
+/// `legacy` a copy of the v2.1 fixture.
+fn fuzz_dataset_file(target: &str, name: &str, legacy: bool) {
     let dir = scratch(target);
     let set = dir.join("set");
-    written_set(&set);
-    let path = set.join("meta").join(name);
+    if legacy {
+        copy_dir(&root().join("tests/fixtures/lerobot-v2.1/sequential_reach"), &set);
+    } else {
+        written_set(&set);
+    }
+    let path = set.join(name);
     let original = std::fs::read(&path).unwrap();
     fuzz(target, &[original.clone()], |input| {
         std::fs::write(&path, input).unwrap();
@@ -207,14 +214,35 @@ fn fuzz_dataset_file(target: &str, name: &str) {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
-#[test]
-fn fuzz_dataset_info_json() {
-    fuzz_dataset_file("info", "info.json");
+fn copy_dir(from: &Path, to: &Path) {
+    std::fs::create_dir_all(to).unwrap();
+    for entry in std::fs::read_dir(from).unwrap().flatten() {
+        if entry.file_type().unwrap().is_dir() {
+            copy_dir(&entry.path(), &to.join(entry.file_name()));
+        } else {
+            std::fs::copy(entry.path(), to.join(entry.file_name())).unwrap();
+        }
+    }
 }
 
 #[test]
-fn fuzz_dataset_episodes_jsonl() {
-    fuzz_dataset_file("episodes", "episodes.jsonl");
+fn fuzz_dataset_info_json() {
+    fuzz_dataset_file("info", "meta/info.json", false);
+}
+
+#[test]
+fn fuzz_dataset_episodes_parquet() {
+    fuzz_dataset_file("episodes-parquet", "meta/episodes/chunk-000/file-000.parquet", false);
+}
+
+#[test]
+fn fuzz_dataset_data_parquet() {
+    fuzz_dataset_file("data-parquet", "data/chunk-000/file-000.parquet", false);
+}
+
+#[test]
+fn fuzz_dataset_v2_1_episodes_jsonl() {
+    fuzz_dataset_file("episodes", "meta/episodes.jsonl", true);
 }
 
 #[test]

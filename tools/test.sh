@@ -30,5 +30,23 @@ fi
 if compgen -G "tests/python/test_*.py" > /dev/null; then
   "$python" -m pytest -q tests/python
 fi
+# The optional PyTorch step: the real LeRobot opens readerlab's sets and compares every frame,
+# LeRobot's DataLoader and a Stable-Baselines3 SAC run (examples/python/) go through it, in a venv
+# of their own (tools/torch-env.sh: ./.venv-torch). Installing it took 17 minutes and 8.3 GB here
+# (torch with its CUDA libraries), too much for CI's budget, so it runs when asked:
+# READERLAB_TORCH=1 tools/test.sh. READERLAB_SKIP_TORCH=1 skips it even then.
+if [ "${READERLAB_TORCH:-}" = 1 ] && [ "${READERLAB_SKIP_TORCH:-}" != 1 ]; then
+  torch_status=0
+  torch_python=$(tools/torch-env.sh) || torch_status=$?
+  if [ "$torch_status" = 0 ]; then
+    "$torch_python" -m pytest -q tests/python_torch
+  elif [ "$torch_status" = 3 ]; then
+    echo "tools/test.sh: NOTE: the PyTorch step is SKIPPED: LeRobot and Stable-Baselines3 could not be installed (no network or no disk; tools/torch-env.sh said why above)" >&2
+  else
+    exit "$torch_status"
+  fi
+else
+  echo "tools/test.sh: skipping the optional PyTorch step (the real LeRobot and Stable-Baselines3, tests/python_torch/; READERLAB_TORCH=1 runs it, about 17 minutes and 8.3 GB to install)" >&2
+fi
 # What the build left on disk (CI once ran out of space here).
 du -sh target python/target 2>/dev/null || true

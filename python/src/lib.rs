@@ -611,7 +611,7 @@ impl VecEnv {
 // ---------------------------------------------------------------------------------------------
 // Demonstration sets
 
-/// The episodes of a demonstration set (the LeRobot v2.1 layout `readerlab demos` writes), as a
+/// The episodes of a demonstration set (the LeRobot v3.0 layout `readerlab demos` writes, or v2.1), as a
 /// list of dicts: `observations` (L + 1, obs) float32 including the final observation, `actions`
 /// (L, act) float32 exactly as they were passed to the task, `rewards` (L,) float64,
 /// `terminated`, `truncated`, `success`, `stage`, `seed` (the episode's reset seed, or None) and
@@ -620,11 +620,11 @@ impl VecEnv {
 #[pyfunction]
 #[pyo3(signature = (path, count=None))]
 fn load_demos<'py>(py: Python<'py>, path: PathBuf, count: Option<usize>) -> PyResult<Bound<'py, PyList>> {
-    use readerlab_demos::dataset::Dataset;
+    use readerlab_dataset::Dataset;
     let read = py.detach(|| {
         let set = Dataset::open(&path)?;
         let trajectories = set.trajectories(count)?;
-        Ok::<_, readerlab_demos::dataset::DatasetError>((set.episodes, trajectories))
+        Ok::<_, readerlab_dataset::DatasetError>((set.episodes, trajectories))
     });
     let (metas, trajectories) = read.map_err(|e| {
         let message = one_line(&e.to_string());

@@ -51,14 +51,40 @@ def test_episodes_replay_exactly_in_the_python_environment(reach_set):
 
 
 def test_arrays_are_the_parquet_columns(reach_set):
-    episode = readerlab.load_demos(reach_set, count=1)[0]
-    table = pq.read_table(reach_set / "data" / "chunk-000" / "episode_000000.parquet")
-    state = np.array(table.column("observation.state").to_pylist(), dtype=np.float32)
-    following = np.array(table.column("next.observation.state").to_pylist(), dtype=np.float32)
-    np.testing.assert_array_equal(episode["observations"][:-1], state)
-    np.testing.assert_array_equal(episode["observations"][1:], following)
-    np.testing.assert_array_equal(episode["actions"], np.array(table.column("action").to_pylist(), dtype=np.float32))
-    np.testing.assert_array_equal(episode["rewards"], np.array(table.column("next.reward").to_pylist()))
+    """Each episode is the rows its metadata row places in the shared data file (LeRobot v3.0)."""
+    episodes = readerlab.load_demos(reach_set)
+    table = pq.read_table(reach_set / "data" / "chunk-000" / "file-000.parquet")
+    rows = pq.read_table(reach_set / "meta" / "episodes" / "chunk-000" / "file-000.parquet").to_pylist()
+    assert len(rows) == len(episodes) == 3
+    for episode, row in zip(episodes, rows):
+        assert (row["data/chunk_index"], row["data/file_index"]) == (0, 0)
+        assert row["seed"] == episode["seed"] and row["length"] == len(episode["rewards"])
+        frames = table.slice(row["dataset_from_index"], row["dataset_to_index"] - row["dataset_from_index"])
+        assert frames.column("episode_index").to_pylist() == [row["episode_index"]] * row["length"]
+        state = np.array(frames.column("observation.state").to_pylist(), dtype=np.float32)
+        following = np.array(frames.column("next.observation.state").to_pylist(), dtype=np.float32)
+        np.testing.assert_array_equal(episode["observations"][:-1], state)
+        np.testing.assert_array_equal(episode["observations"][1:], following)
+        np.testing.assert_array_equal(episode["actions"], np.array(frames.column("action").to_pylist(), dtype=np.float32))
+        np.testing.assert_array_equal(episode["rewards"], np.array(frames.column("next.reward").to_pylist()))
+
+
+def test_a_v2_1_set_loads_the_same_as_its_v3_0_conversion(readerlab_bin, tmp_path):
+    """Sets in the older layout load unchanged, and equal their `demos convert` value for value."""
+    fixture = ROOT / "tests" / "fixtures" / "lerobot-v2.1" / "sequential_reach"
+    old = readerlab.load_demos(fixture)
+    out = tmp_path / "converted"
+    subprocess.run([str(readerlab_bin), "demos", "convert", str(fixture), "--out", str(out)], cwd=ROOT, check=True, capture_output=True)
+    new = readerlab.load_demos(out)
+    assert len(old) == len(new) == 3
+    for a, b in zip(old, new):
+        assert a.keys() == b.keys()
+        for key in a:
+            if isinstance(a[key], np.ndarray):
+                assert a[key].dtype == b[key].dtype
+                np.testing.assert_array_equal(a[key], b[key])
+            else:
+                assert a[key] == b[key], key
 
 
 def test_a_truncated_mountain_car_set(readerlab_bin, tmp_path):

@@ -1,15 +1,16 @@
-//! Demonstration sets on disk, in the LeRobot dataset v2.1 layout, so that pandas, pyarrow,
-//! LeRobot and the Rerun viewer read them unchanged:
+//! Demonstration sets on disk, in the LeRobot dataset v3.0 layout (what LeRobot 0.4.x reads), so
+//! that LeRobot, pandas, pyarrow and the Rerun viewer read them unchanged:
 //!
 //! ```text
-//! DIR/meta/info.json                 task, resolved scenario, control rate, features, counts
-//! DIR/meta/episodes.jsonl            one line per episode: index, length, return, success, seed
-//! DIR/meta/episodes_stats.jsonl      per-episode min / max / mean / std of every feature
-//! DIR/meta/tasks.jsonl               the one task, in words
-//! DIR/data/chunk-000/episode_000000.parquet
+//! DIR/meta/info.json                               task, resolved scenario, control rate, features, counts
+//! DIR/meta/stats.json                              every feature's statistics over the whole set
+//! DIR/meta/tasks.parquet                           the one task, in words (the pandas index)
+//! DIR/meta/episodes/chunk-000/file-000.parquet     one row per episode: where its frames are, its
+//!                                                  statistics, and readerlab's return, success, seed...
+//! DIR/data/chunk-000/file-000.parquet              the frames of many episodes, one row group each
 //! ```
 //!
-//! One parquet row per step `t` of an episode of length `L`: `observation.state` (o_t),
+//! One data row per step `t` of an episode of length `L`: `observation.state` (o_t),
 //! `action` (a_t, exactly as passed to the task), `next.reward` (r_t, float64 so that a set
 //! trains exactly like the episodes it was recorded from), `next.done` (the last row),
 //! `next.truncated` (the last row of an episode cut by the time limit), `next.observation.state`
@@ -17,34 +18,49 @@
 //! from), `timestamp` (t · control period), `frame_index` (t), `episode_index`, `index` (the
 //! frame's position in the whole set) and `task_index` (0).
 //!
+//! Sets in the older v2.1 layout (one parquet file per episode, `meta/*.jsonl`), which readerlab
+//! wrote before, are read too, with the same checks, and `convert` rewrites one as v3.0.
+//!
 //! Integrity: every file is written to a temporary name in its folder and renamed into place,
 //! and `meta/info.json` — written last — is the commit point: a set holds the episodes its
 //! `total_episodes` counts, so a recording killed at any moment leaves a readable set of its
-//! finished episodes.
+//! finished episodes (see [`DatasetWriter`] for what an interrupted commit leaves behind).
+
+mod data;
+mod reader;
+mod stats;
+mod v21;
+mod v30;
+mod writer;
 
 use std::collections::BTreeMap;
 use std::fs::File;
 use std::io::Write;
 use std::path::{Path, PathBuf};
-use std::sync::Arc;
 
-use arrow_array::{Array, ArrayRef, BooleanArray, FixedSizeListArray, Float32Array, Float64Array, Int64Array, RecordBatch};
-use arrow_schema::{DataType, Field, Schema};
-use parquet::arrow::ArrowWriter;
-use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
-use parquet::basic::Compression;
-use parquet::file::properties::WriterProperties;
-use readerlab_tasks::{StepInfo, TaskSpec, Trajectory};
+use readerlab_tasks::TaskSpec;
 use serde::{Deserialize, Serialize};
-use serde_json::{Value, json};
 
-/// The LeRobot layout version these sets follow.
-pub const CODEBASE_VERSION: &str = "v2.1";
-/// readerlab's own version of the format (the columns beyond LeRobot's and `info.readerlab`).
-pub const FORMAT_VERSION: u32 = 1;
-/// Episodes per `data/chunk-NNN` folder (LeRobot's default).
+pub use reader::Dataset;
+pub use writer::{DatasetWriter, FileLimits, convert, merge, write_set};
+
+/// The LeRobot layout version readerlab writes.
+pub const CODEBASE_VERSION: &str = "v3.0";
+/// The older layout it still reads (and converts).
+pub const LEGACY_CODEBASE_VERSION: &str = "v2.1";
+/// readerlab's own version of the format (the columns beyond LeRobot's and `info.readerlab`):
+/// 1 for the sets written in the v2.1 layout, 2 since v3.0. A readerlab that reads only 1 says
+/// a version-2 set is newer than it reads, rather than failing on a missing file.
+pub const FORMAT_VERSION: u32 = 2;
+/// Files per `chunk-NNN` folder (LeRobot's `DEFAULT_CHUNK_SIZE`).
 pub const CHUNK_SIZE: usize = 1000;
-const DATA_PATH: &str = "data/chunk-{episode_chunk:03d}/episode_{episode_index:06d}.parquet";
+/// A data (or episode-metadata) file is closed before it would reach this size (LeRobot's
+/// `DEFAULT_DATA_FILE_SIZE_IN_MB`).
+pub const DATA_FILES_SIZE_IN_MB: f64 = 100.0;
+/// LeRobot 0.4.4's `DEFAULT_VIDEO_FILE_SIZE_IN_MB`, written for its `info.json` key (no videos here).
+pub const VIDEO_FILES_SIZE_IN_MB: f64 = 200.0;
+/// `info.json`'s `data_path` in v3.0.
+pub const DATA_PATH: &str = "data/chunk-{chunk_index:03d}/file-{file_index:03d}.parquet";
 
 /// What went wrong with a set, naming the file.
 #[derive(Debug, thiserror::Error)]
@@ -54,12 +70,13 @@ pub struct DatasetError {
     pub message: String,
 }
 
-fn error(path: &Path, message: impl Into<String>) -> DatasetError {
+pub(crate) fn error(path: &Path, message: impl Into<String>) -> DatasetError {
     DatasetError { path: path.to_path_buf(), message: message.into() }
 }
 
 /// `meta/info.json`. Unknown keys are kept out of the way (a set edited by other tools still
-/// opens); the ones readerlab needs are checked.
+/// opens); the ones readerlab needs are checked. v2.1's keys that v3.0 dropped
+/// (`total_chunks`, `total_videos`) and v3.0's new ones are optional, so both layouts parse.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Info {
     pub codebase_version: String,
@@ -67,15 +84,36 @@ pub struct Info {
     pub total_episodes: usize,
     pub total_frames: usize,
     pub total_tasks: usize,
-    pub total_videos: usize,
-    pub total_chunks: usize,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub total_videos: Option<usize>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub total_chunks: Option<usize>,
     pub chunks_size: usize,
+    #[serde(default, skip_serializing_if = "Option::is_none", serialize_with = "whole_option")]
+    pub data_files_size_in_mb: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none", serialize_with = "whole_option")]
+    pub video_files_size_in_mb: Option<f64>,
+    #[serde(serialize_with = "whole")]
     pub fps: f64,
     pub splits: BTreeMap<String, String>,
     pub data_path: String,
+    /// Always written, as `null`: there are no videos.
     pub video_path: Option<String>,
-    pub features: BTreeMap<String, Feature>,
+    pub features: Features,
     pub readerlab: ReaderlabInfo,
+}
+
+/// A number LeRobot writes as an integer (`fps`, the file sizes) is written as one when it is
+/// whole, so tools that expect an int get one; a fractional value is kept exactly.
+fn whole<S: serde::Serializer>(value: &f64, s: S) -> Result<S::Ok, S::Error> {
+    if value.fract() == 0.0 && value.abs() < 9e15 { s.serialize_i64(*value as i64) } else { s.serialize_f64(*value) }
+}
+
+fn whole_option<S: serde::Serializer>(value: &Option<f64>, s: S) -> Result<S::Ok, S::Error> {
+    match value {
+        Some(v) => whole(v, s),
+        None => s.serialize_none(),
+    }
 }
 
 /// One column's dtype, shape and element names.
@@ -84,6 +122,68 @@ pub struct Feature {
     pub dtype: String,
     pub shape: Vec<usize>,
     pub names: Option<Vec<String>>,
+}
+
+/// `info.json`'s `features`, in the order of the file (LeRobot lists a set's own features first,
+/// then its default ones, in the order of the data columns).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Features(pub Vec<(String, Feature)>);
+
+impl Features {
+    pub fn get(&self, name: &str) -> Option<&Feature> {
+        self.0.iter().find(|(n, _)| n == name).map(|(_, f)| f)
+    }
+
+    pub fn iter(&self) -> impl Iterator<Item = (&str, &Feature)> {
+        self.0.iter().map(|(n, f)| (n.as_str(), f))
+    }
+
+    fn insert(&mut self, name: &str, feature: Feature) {
+        self.0.push((name.to_string(), feature));
+    }
+}
+
+impl std::ops::Index<&str> for Features {
+    type Output = Feature;
+
+    /// For the features [`Dataset::open`] checked are there.
+    fn index(&self, name: &str) -> &Feature {
+        self.get(name).unwrap_or_else(|| panic!("feature `{name}` was checked to be present"))
+    }
+}
+
+impl Serialize for Features {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        use serde::ser::SerializeMap;
+        let mut map = s.serialize_map(Some(self.0.len()))?;
+        for (name, feature) in &self.0 {
+            map.serialize_entry(name, feature)?;
+        }
+        map.end()
+    }
+}
+
+impl<'de> Deserialize<'de> for Features {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Features, D::Error> {
+        struct Visitor;
+        impl<'de> serde::de::Visitor<'de> for Visitor {
+            type Value = Features;
+            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+                f.write_str("a map of feature names to {dtype, shape, names}")
+            }
+            fn visit_map<A: serde::de::MapAccess<'de>>(self, mut map: A) -> Result<Features, A::Error> {
+                let mut features = Features::default();
+                while let Some((name, feature)) = map.next_entry::<String, Feature>()? {
+                    if features.get(&name).is_some() {
+                        return Err(serde::de::Error::custom(format!("feature `{name}` is listed twice")));
+                    }
+                    features.insert(&name, feature);
+                }
+                Ok(features)
+            }
+        }
+        d.deserialize_map(Visitor)
+    }
 }
 
 /// What LeRobot has no key for: where the set came from.
@@ -110,7 +210,8 @@ pub struct ReaderlabInfo {
     pub action_high: Vec<f32>,
 }
 
-/// One line of `meta/episodes.jsonl`.
+/// What the set says about one episode: a line of v2.1's `meta/episodes.jsonl`, the readerlab
+/// columns of a row of v3.0's `meta/episodes/chunk-*/file-*.parquet`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct EpisodeMeta {
     pub episode_index: usize,
@@ -134,25 +235,20 @@ pub struct Header {
     pub scenario: String,
     pub source: String,
     pub seed: u64,
-    /// The task in words, for `meta/tasks.jsonl`.
+    /// The task in words, for `meta/tasks.parquet`.
     pub description: String,
 }
 
 impl Header {
-    fn info(&self) -> Info {
+    fn info(&self, limits: FileLimits) -> Info {
         let spec = &self.spec;
-        let scalar = |dtype: &str| Feature { dtype: dtype.into(), shape: vec![1], names: None };
-        let vector = |names: &[String]| Feature { dtype: "float32".into(), shape: vec![names.len()], names: Some(names.to_vec()) };
-        let mut features = BTreeMap::new();
-        features.insert("observation.state".into(), vector(&spec.observation.names));
-        features.insert("next.observation.state".into(), vector(&spec.observation.names));
-        features.insert("action".into(), vector(&spec.action.names));
-        features.insert("next.reward".into(), scalar("float64"));
-        features.insert("next.done".into(), scalar("bool"));
-        features.insert("next.truncated".into(), scalar("bool"));
-        features.insert("timestamp".into(), scalar("float32"));
-        for name in ["frame_index", "episode_index", "index", "task_index"] {
-            features.insert(name.into(), scalar("int64"));
+        let mut features = Features::default();
+        for (name, dtype, names) in data::FEATURES.iter().map(|&(name, dtype)| (name, dtype, data::element_names(name, spec))) {
+            let feature = match names {
+                Some(names) => Feature { dtype: dtype.into(), shape: vec![names.len()], names: Some(names.to_vec()) },
+                None => Feature { dtype: dtype.into(), shape: vec![1], names: None },
+            };
+            features.insert(name, feature);
         }
         Info {
             codebase_version: CODEBASE_VERSION.into(),
@@ -160,9 +256,11 @@ impl Header {
             total_episodes: 0,
             total_frames: 0,
             total_tasks: 1,
-            total_videos: 0,
-            total_chunks: 0,
-            chunks_size: CHUNK_SIZE,
+            total_videos: None,
+            total_chunks: None,
+            chunks_size: limits.chunks_size,
+            data_files_size_in_mb: Some(limits.data_files_size_in_mb),
+            video_files_size_in_mb: Some(VIDEO_FILES_SIZE_IN_MB),
             fps: fps(spec.control_period),
             splits: BTreeMap::new(),
             data_path: DATA_PATH.into(),
@@ -210,482 +308,17 @@ pub fn write_atomic(path: &Path, bytes: &[u8], sync: bool) -> std::io::Result<()
     std::fs::rename(&temporary, path)
 }
 
-fn episode_path(index: usize) -> String {
-    format!("data/chunk-{:03}/episode_{index:06}.parquet", index / CHUNK_SIZE)
+/// Where a set's files are, relative to its folder.
+pub(crate) fn data_file(chunk: usize, file: usize) -> String {
+    format!("data/chunk-{chunk:03}/file-{file:03}.parquet")
 }
 
-/// Appends episodes to a set, one atomic step per episode.
-pub struct DatasetWriter {
-    dir: PathBuf,
-    info: Info,
-    description: String,
-    episodes: Vec<String>,
-    stats: Vec<String>,
-    /// Flush every file to disk before it is renamed (interactive recording does; bulk writes of
-    /// sets that can be regenerated do not).
-    pub sync: bool,
+pub(crate) fn episodes_file(chunk: usize, file: usize) -> String {
+    format!("meta/episodes/chunk-{chunk:03}/file-{file:03}.parquet")
 }
 
-impl DatasetWriter {
-    /// Start a new, empty set in `dir` (created; it must not hold a set already).
-    pub fn create(dir: &Path, header: &Header) -> Result<DatasetWriter, DatasetError> {
-        let info_path = dir.join("meta/info.json");
-        if info_path.exists() {
-            return Err(error(&info_path, "a demonstration set is already there (choose another --out, or --append to it)"));
-        }
-        let writer = DatasetWriter { dir: dir.to_path_buf(), info: header.info(), description: header.description.clone(), episodes: Vec::new(), stats: Vec::new(), sync: false };
-        std::fs::create_dir_all(dir.join("meta")).map_err(|e| error(&dir.join("meta"), format!("cannot create: {e}")))?;
-        writer.write_meta()?;
-        Ok(writer)
-    }
-
-    /// Continue a set on disk: new episodes are numbered after its last.
-    pub fn append_to(dir: &Path) -> Result<DatasetWriter, DatasetError> {
-        let set = Dataset::open(dir)?;
-        let stats_path = dir.join("meta/episodes_stats.jsonl");
-        let stats_text = std::fs::read_to_string(&stats_path).map_err(|e| error(&stats_path, format!("cannot read: {e}")))?;
-        let stats: Vec<String> = stats_text.lines().take(set.len()).map(str::to_string).collect();
-        if stats.len() != set.len() {
-            return Err(error(&stats_path, format!("has {} lines, but the set has {} episodes", stats.len(), set.len())));
-        }
-        let episodes = set.episodes.iter().map(|e| serde_json::to_string(e).expect("episode metadata serializes")).collect();
-        let description = read_task_description(dir)?;
-        Ok(DatasetWriter { dir: dir.to_path_buf(), info: set.info, description, episodes, stats, sync: false })
-    }
-
-    pub fn len(&self) -> usize {
-        self.episodes.len()
-    }
-
-    pub fn is_empty(&self) -> bool {
-        self.episodes.is_empty()
-    }
-
-    pub fn info(&self) -> &Info {
-        &self.info
-    }
-
-    /// Write one episode's parquet file and bring the metadata up to date.
-    pub fn append(&mut self, trajectory: &Trajectory, seed: Option<u64>) -> Result<(), DatasetError> {
-        self.write_episode(trajectory, seed)?;
-        self.write_meta()
-    }
-
-    /// Write many episodes, then the metadata once (a set written in bulk).
-    pub fn extend<'a>(&mut self, episodes: impl IntoIterator<Item = (&'a Trajectory, Option<u64>)>) -> Result<(), DatasetError> {
-        for (trajectory, seed) in episodes {
-            self.write_episode(trajectory, seed)?;
-        }
-        self.write_meta()
-    }
-
-    fn write_episode(&mut self, trajectory: &Trajectory, seed: Option<u64>) -> Result<(), DatasetError> {
-        let index = self.episodes.len();
-        let path = self.dir.join(episode_path(index));
-        let obs = self.info.features["observation.state"].shape[0];
-        let act = self.info.features["action"].shape[0];
-        if trajectory.observation_size != obs || trajectory.action_size != act {
-            return Err(error(&path, format!("episode has observations of size {} and actions of size {}, the set {obs} and {act}", trajectory.observation_size, trajectory.action_size)));
-        }
-        if trajectory.is_empty() {
-            return Err(error(&path, "an episode needs at least one step"));
-        }
-        let bytes = encode_episode(trajectory, index as i64, self.info.total_frames as i64, self.info.readerlab.control_period).map_err(|e| error(&path, e))?;
-        let folder = path.parent().expect("episode paths have a folder");
-        std::fs::create_dir_all(folder).map_err(|e| error(folder, format!("cannot create: {e}")))?;
-        write_atomic(&path, &bytes, self.sync).map_err(|e| error(&path, format!("cannot write: {e}")))?;
-        let meta = EpisodeMeta {
-            episode_index: index,
-            tasks: vec![self.description.clone()],
-            length: trajectory.len(),
-            episode_return: trajectory.episode_return(),
-            success: trajectory.success(),
-            stage: trajectory.final_info.stage,
-            terminated: trajectory.terminated,
-            truncated: trajectory.truncated,
-            seed,
-        };
-        self.episodes.push(serde_json::to_string(&meta).expect("episode metadata serializes"));
-        self.stats.push(episode_stats(trajectory, index, self.info.total_frames, self.info.readerlab.control_period).to_string());
-        self.info.total_episodes = self.episodes.len();
-        self.info.total_frames += trajectory.len();
-        self.info.total_chunks = self.episodes.len().div_ceil(CHUNK_SIZE);
-        self.info.splits = BTreeMap::from([("train".to_string(), format!("0:{}", self.episodes.len()))]);
-        Ok(())
-    }
-
-    /// The metadata files, `info.json` last: it is what makes the new episodes part of the set.
-    fn write_meta(&self) -> Result<(), DatasetError> {
-        let meta = self.dir.join("meta");
-        let lines = |v: &[String]| v.iter().map(|l| format!("{l}\n")).collect::<String>();
-        let tasks = format!("{}\n", json!({"task_index": 0, "task": self.description}));
-        for (name, text) in [("tasks.jsonl", tasks), ("episodes.jsonl", lines(&self.episodes)), ("episodes_stats.jsonl", lines(&self.stats))] {
-            let path = meta.join(name);
-            write_atomic(&path, text.as_bytes(), self.sync).map_err(|e| error(&path, format!("cannot write: {e}")))?;
-        }
-        let path = meta.join("info.json");
-        let text = serde_json::to_string_pretty(&self.info).expect("info serializes") + "\n";
-        write_atomic(&path, text.as_bytes(), self.sync).map_err(|e| error(&path, format!("cannot write: {e}")))
-    }
-}
-
-fn read_task_description(dir: &Path) -> Result<String, DatasetError> {
-    let path = dir.join("meta/tasks.jsonl");
-    let text = std::fs::read_to_string(&path).map_err(|e| error(&path, format!("cannot read: {e}")))?;
-    let first: Value = text.lines().next().and_then(|l| serde_json::from_str(l).ok()).ok_or_else(|| error(&path, "expected a JSON line {\"task_index\": 0, \"task\": ...}"))?;
-    Ok(first.get("task").and_then(Value::as_str).unwrap_or_default().to_string())
-}
-
-/// Write a whole set at once (scripted sets, merges).
-pub fn write_set(dir: &Path, header: &Header, episodes: &[Trajectory], seeds: &[Option<u64>]) -> Result<(), DatasetError> {
-    let mut writer = DatasetWriter::create(dir, header)?;
-    writer.extend(episodes.iter().zip(seeds.iter().copied()))
-}
-
-fn list_field() -> Arc<Field> {
-    // Nullable items, as pyarrow and Hugging Face datasets make them (`pa.list_(pa.float32(), n)`):
-    // the types then compare equal; the reader still refuses missing values.
-    Arc::new(Field::new("item", DataType::Float32, true))
-}
-
-fn schema(obs: usize, act: usize) -> Schema {
-    let list = |n: usize| DataType::FixedSizeList(list_field(), n as i32);
-    Schema::new(vec![
-        Field::new("observation.state", list(obs), false),
-        Field::new("action", list(act), false),
-        Field::new("next.reward", DataType::Float64, false),
-        Field::new("next.done", DataType::Boolean, false),
-        Field::new("next.truncated", DataType::Boolean, false),
-        Field::new("next.observation.state", list(obs), false),
-        Field::new("timestamp", DataType::Float32, false),
-        Field::new("frame_index", DataType::Int64, false),
-        Field::new("episode_index", DataType::Int64, false),
-        Field::new("index", DataType::Int64, false),
-        Field::new("task_index", DataType::Int64, false),
-    ])
-}
-
-/// One episode as parquet bytes (snappy, one row group).
-fn encode_episode(t: &Trajectory, episode: i64, first_index: i64, period: f64) -> Result<Vec<u8>, String> {
-    let (l, obs, act) = (t.len(), t.observation_size, t.action_size);
-    let list = |values: &[f32], n: usize| -> Result<ArrayRef, String> {
-        let array = FixedSizeListArray::try_new(list_field(), n as i32, Arc::new(Float32Array::from(values.to_vec())), None).map_err(|e| e.to_string())?;
-        Ok(Arc::new(array))
-    };
-    let last = |flag: bool| -> ArrayRef { Arc::new(BooleanArray::from((0..l).map(|i| flag && i + 1 == l).collect::<Vec<_>>())) };
-    let columns: Vec<ArrayRef> = vec![
-        list(&t.observations[..l * obs], obs)?,
-        list(&t.actions, act)?,
-        Arc::new(Float64Array::from(t.rewards.clone())),
-        last(true),
-        last(t.truncated),
-        list(&t.observations[obs..], obs)?,
-        Arc::new(Float32Array::from((0..l).map(|i| (i as f64 * period) as f32).collect::<Vec<_>>())),
-        Arc::new(Int64Array::from((0..l as i64).collect::<Vec<_>>())),
-        Arc::new(Int64Array::from(vec![episode; l])),
-        Arc::new(Int64Array::from((0..l as i64).map(|i| first_index + i).collect::<Vec<_>>())),
-        Arc::new(Int64Array::from(vec![0i64; l])),
-    ];
-    let batch = RecordBatch::try_new(Arc::new(schema(obs, act)), columns).map_err(|e| e.to_string())?;
-    let properties = WriterProperties::builder().set_compression(Compression::SNAPPY).set_created_by(format!("readerlab {}", env!("CARGO_PKG_VERSION"))).build();
-    let mut bytes = Vec::new();
-    let mut writer = ArrowWriter::try_new(&mut bytes, batch.schema(), Some(properties)).map_err(|e| e.to_string())?;
-    writer.write(&batch).map_err(|e| e.to_string())?;
-    writer.close().map_err(|e| e.to_string())?;
-    Ok(bytes)
-}
-
-/// LeRobot's per-episode statistics of every numeric feature (booleans as 0/1).
-fn episode_stats(t: &Trajectory, episode: usize, first_index: usize, period: f64) -> Value {
-    let l = t.len();
-    let (obs, act) = (t.observation_size, t.action_size);
-    // Each feature as rows of equal width.
-    let feature = |rows: &mut dyn Iterator<Item = Vec<f64>>| -> Value {
-        let rows: Vec<Vec<f64>> = rows.collect();
-        let width = rows.first().map_or(0, Vec::len);
-        let column = |j: usize| rows.iter().map(move |r| r[j]);
-        let n = rows.len() as f64;
-        let mean: Vec<f64> = (0..width).map(|j| column(j).sum::<f64>() / n).collect();
-        let std: Vec<f64> = (0..width).map(|j| (column(j).map(|x| (x - mean[j]).powi(2)).sum::<f64>() / n).sqrt()).collect();
-        let min: Vec<f64> = (0..width).map(|j| column(j).fold(f64::INFINITY, f64::min)).collect();
-        let max: Vec<f64> = (0..width).map(|j| column(j).fold(f64::NEG_INFINITY, f64::max)).collect();
-        json!({"min": min, "max": max, "mean": mean, "std": std, "count": [rows.len()]})
-    };
-    let vectors = |values: &[f32], n: usize| values.chunks_exact(n).map(|c| c.iter().map(|&x| x as f64).collect::<Vec<_>>()).collect::<Vec<_>>();
-    let scalars = |f: &dyn Fn(usize) -> f64| (0..l).map(|i| vec![f(i)]).collect::<Vec<_>>();
-    let mut stats = serde_json::Map::new();
-    let entries: Vec<(&str, Vec<Vec<f64>>)> = vec![
-        ("observation.state", vectors(&t.observations[..l * obs], obs)),
-        ("next.observation.state", vectors(&t.observations[obs..], obs)),
-        ("action", vectors(&t.actions, act)),
-        ("next.reward", scalars(&|i| t.rewards[i])),
-        ("next.done", scalars(&|i| f64::from(u8::from(i + 1 == l)))),
-        ("next.truncated", scalars(&|i| f64::from(u8::from(t.truncated && i + 1 == l)))),
-        ("timestamp", scalars(&|i| (i as f64 * period) as f32 as f64)),
-        ("frame_index", scalars(&|i| i as f64)),
-        ("episode_index", scalars(&|_| episode as f64)),
-        ("index", scalars(&|i| (first_index + i) as f64)),
-        ("task_index", scalars(&|_| 0.0)),
-    ];
-    for (name, rows) in entries {
-        stats.insert(name.into(), feature(&mut rows.into_iter()));
-    }
-    json!({"episode_index": episode, "stats": stats})
-}
-
-/// A set on disk, its metadata read and checked; episodes are read on demand.
-#[derive(Clone, Debug)]
-pub struct Dataset {
-    pub dir: PathBuf,
-    pub info: Info,
-    pub episodes: Vec<EpisodeMeta>,
-}
-
-impl Dataset {
-    /// Open the set in `dir`: its `info.json` and `episodes.jsonl`.
-    pub fn open(dir: &Path) -> Result<Dataset, DatasetError> {
-        if !dir.is_dir() {
-            return Err(error(dir, "no such demonstration set (a folder with meta/info.json); bundled sets are made by `readerlab demos bundle`"));
-        }
-        let info_path = dir.join("meta/info.json");
-        let text = std::fs::read_to_string(&info_path).map_err(|e| error(&info_path, format!("cannot read: {e}")))?;
-        let info: Info = serde_json::from_str(&text).map_err(|e| error(&info_path, format!("not a readerlab demonstration set's info: {e}")))?;
-        if info.readerlab.format_version > FORMAT_VERSION {
-            return Err(error(&info_path, format!("format version {} is newer than this readerlab reads ({FORMAT_VERSION})", info.readerlab.format_version)));
-        }
-        for (name, dtype, vector) in [
-            ("observation.state", "float32", true),
-            ("next.observation.state", "float32", true),
-            ("action", "float32", true),
-            ("next.reward", "float64", false),
-            ("next.done", "bool", false),
-            ("next.truncated", "bool", false),
-        ] {
-            let feature = info.features.get(name).ok_or_else(|| error(&info_path, format!("features: missing `{name}`")))?;
-            if feature.dtype != dtype || feature.shape.len() != 1 || (!vector && feature.shape[0] != 1) {
-                return Err(error(&info_path, format!("features.{name}: expected dtype {dtype} and a shape [n], found {} {:?}", feature.dtype, feature.shape)));
-            }
-        }
-        let episodes_path = dir.join("meta/episodes.jsonl");
-        let text = std::fs::read_to_string(&episodes_path).map_err(|e| error(&episodes_path, format!("cannot read: {e}")))?;
-        // `total_episodes` is a claim about the file, checked below: never an allocation size.
-        let mut episodes = Vec::new();
-        // Lines beyond `total_episodes` belong to an episode whose commit was interrupted.
-        for (number, line) in text.lines().enumerate().take(info.total_episodes) {
-            let meta: EpisodeMeta = serde_json::from_str(line).map_err(|e| error(&episodes_path, format!("line {}: {e}", number + 1)))?;
-            if meta.episode_index != number {
-                return Err(error(&episodes_path, format!("line {}: episode_index is {}, expected {number}", number + 1, meta.episode_index)));
-            }
-            episodes.push(meta);
-        }
-        if episodes.len() != info.total_episodes {
-            return Err(error(&episodes_path, format!("has {} episodes, but meta/info.json counts {}", episodes.len(), info.total_episodes)));
-        }
-        let frames = episodes.iter().try_fold(0usize, |sum, e| sum.checked_add(e.length));
-        if frames != Some(info.total_frames) {
-            let frames = frames.map_or("more than can be counted".to_string(), |f| f.to_string());
-            return Err(error(&info_path, format!("total_frames is {}, but the episodes have {frames} steps", info.total_frames)));
-        }
-        Ok(Dataset { dir: dir.to_path_buf(), info, episodes })
-    }
-
-    pub fn len(&self) -> usize {
-        self.episodes.len()
-    }
-
-    pub fn is_empty(&self) -> bool {
-        self.episodes.is_empty()
-    }
-
-    pub fn observation_size(&self) -> usize {
-        self.info.features["observation.state"].shape[0]
-    }
-
-    pub fn action_size(&self) -> usize {
-        self.info.features["action"].shape[0]
-    }
-
-    /// Whether the set's features are those of `spec`'s task; every difference, in words.
-    pub fn differences(&self, spec: &TaskSpec) -> Vec<String> {
-        let mut differences = Vec::new();
-        let r = &self.info.readerlab;
-        if r.task != spec.name {
-            differences.push(format!("task: the set has `{}`, the scenario `{}`", r.task, spec.name));
-        }
-        for (name, names) in [("observation.state", &spec.observation.names), ("action", &spec.action.names)] {
-            let feature = &self.info.features[name];
-            let ours = feature.names.clone().unwrap_or_default();
-            if feature.shape[0] != names.len() {
-                differences.push(format!("{name}: the set has {} elements [{}], the task {} [{}]", feature.shape[0], ours.join(", "), names.len(), names.join(", ")));
-            } else if &ours != names {
-                let which: Vec<String> = ours.iter().zip(names).enumerate().filter(|(_, (a, b))| a != b).map(|(i, (a, b))| format!("element {i} is `{a}` in the set, `{b}` in the task")).collect();
-                differences.push(format!("{name}: {}", which.join(", ")));
-            }
-        }
-        differences
-    }
-
-    /// Fail, listing every difference, unless the set was recorded on `spec`'s task.
-    pub fn check_features(&self, spec: &TaskSpec) -> Result<(), DatasetError> {
-        let differences = self.differences(spec);
-        if differences.is_empty() {
-            Ok(())
-        } else {
-            Err(error(&self.dir, format!("does not fit the scenario's task: {}", differences.join("; "))))
-        }
-    }
-
-    /// Read episode `index` from its parquet file, checking every column.
-    pub fn episode(&self, index: usize) -> Result<Trajectory, DatasetError> {
-        let meta = self.episodes.get(index).ok_or_else(|| error(&self.dir, format!("has {} episodes, no episode {index}", self.len())))?;
-        let path = self.dir.join(episode_path(index));
-        decode_episode(&path, meta, self.observation_size(), self.action_size()).map_err(|message| error(&path, message))
-    }
-
-    /// The first `count` episodes (all of them with `None`).
-    pub fn trajectories(&self, count: Option<usize>) -> Result<Vec<Trajectory>, DatasetError> {
-        let n = count.unwrap_or(self.len());
-        if n > self.len() {
-            return Err(error(&self.dir, format!("has {} episodes, but {n} were asked for", self.len())));
-        }
-        (0..n).map(|i| self.episode(i)).collect()
-    }
-
-    /// The header to write a copy or an extension of this set with.
-    pub fn header(&self) -> Result<Header, DatasetError> {
-        let r = &self.info.readerlab;
-        let names = |f: &str| self.info.features[f].names.clone().unwrap_or_default();
-        let bounds = |names: Vec<String>, low: &[f32], high: &[f32]| readerlab_tasks::BoxSpec { low: pad(low, names.len(), f32::NEG_INFINITY), high: pad(high, names.len(), f32::INFINITY), names };
-        let spec = TaskSpec {
-            name: readerlab_tasks::TASK_KINDS.iter().map(|k| k.0).find(|&k| k == r.task).unwrap_or("unknown"),
-            observation: bounds(names("observation.state"), &r.observation_low, &r.observation_high),
-            action: bounds(names("action"), &r.action_low, &r.action_high),
-            time_limit: r.time_limit,
-            control_period: r.control_period,
-        };
-        Ok(Header { spec, scenario: r.scenario.clone(), source: r.source.clone(), seed: r.seed, description: read_task_description(&self.dir)? })
-    }
-}
-
-fn pad(values: &[f32], n: usize, fill: f32) -> Vec<f32> {
-    (0..n).map(|i| values.get(i).copied().unwrap_or(fill)).collect()
-}
-
-/// The columns of one episode's file, as read.
-struct Columns {
-    obs: Vec<f32>,
-    next_obs: Vec<f32>,
-    actions: Vec<f32>,
-    rewards: Vec<f64>,
-    done: Vec<bool>,
-    truncated: Vec<bool>,
-    frame_index: Vec<i64>,
-    episode_index: Vec<i64>,
-}
-
-fn decode_episode(path: &Path, meta: &EpisodeMeta, obs: usize, act: usize) -> Result<Trajectory, String> {
-    let file = File::open(path).map_err(|e| format!("cannot open: {e}"))?;
-    let reader = ParquetRecordBatchReaderBuilder::try_new(file)
-        .and_then(|b| b.with_batch_size(8192).build())
-        .map_err(|e| format!("not a readable parquet file (corrupt or truncated?): {e}"))?;
-    let mut c = Columns { obs: vec![], next_obs: vec![], actions: vec![], rewards: vec![], done: vec![], truncated: vec![], frame_index: vec![], episode_index: vec![] };
-    for batch in reader {
-        let batch = batch.map_err(|e| format!("not a readable parquet file (corrupt or truncated?): {e}"))?;
-        read_list(&batch, "observation.state", obs, &mut c.obs)?;
-        read_list(&batch, "next.observation.state", obs, &mut c.next_obs)?;
-        read_list(&batch, "action", act, &mut c.actions)?;
-        c.rewards.extend(column::<Float64Array>(&batch, "next.reward", "float64")?.values().iter());
-        c.done.extend(column::<BooleanArray>(&batch, "next.done", "bool")?.values().iter());
-        c.truncated.extend(column::<BooleanArray>(&batch, "next.truncated", "bool")?.values().iter());
-        c.frame_index.extend(column::<Int64Array>(&batch, "frame_index", "int64")?.values().iter());
-        c.episode_index.extend(column::<Int64Array>(&batch, "episode_index", "int64")?.values().iter());
-    }
-    let l = c.rewards.len();
-    if l != meta.length {
-        return Err(format!("has {l} rows, but meta/episodes.jsonl says the episode has {} steps", meta.length));
-    }
-    if l == 0 {
-        return Err("has no rows".into());
-    }
-    if let Some(t) = (0..l).find(|&t| c.frame_index[t] != t as i64) {
-        return Err(format!("frame_index of row {t} is {}, expected {t}", c.frame_index[t]));
-    }
-    if let Some(t) = (0..l).find(|&t| c.episode_index[t] != meta.episode_index as i64) {
-        return Err(format!("episode_index of row {t} is {}, expected {}", c.episode_index[t], meta.episode_index));
-    }
-    if let Some(t) = (0..l).find(|&t| c.done[t] != (t + 1 == l) || (c.truncated[t] && t + 1 != l)) {
-        return Err(format!("row {t}: next.done / next.truncated may be true on the last row only, and next.done must be"));
-    }
-    // The next observation of each row is the observation of the row after it.
-    if let Some(t) = (0..l - 1).find(|&t| c.next_obs[t * obs..(t + 1) * obs] != c.obs[(t + 1) * obs..(t + 2) * obs]) {
-        return Err(format!("row {t}: next.observation.state differs from row {}'s observation.state", t + 1));
-    }
-    // meta/episodes.jsonl's summary must be the data's (an edited line would misreport a set).
-    let total: f64 = c.rewards.iter().sum();
-    if (total - meta.episode_return).abs() > 1e-9 * total.abs().max(1.0) || !meta.episode_return.is_finite() {
-        return Err(format!("the rewards sum to {total}, but meta/episodes.jsonl says the episode returned {}", meta.episode_return));
-    }
-    let truncated = c.truncated[l - 1];
-    if meta.truncated != truncated || !(truncated || meta.terminated) {
-        return Err(format!(
-            "the last row says {}, but meta/episodes.jsonl says terminated = {} and truncated = {}",
-            if truncated { "truncated" } else { "terminated" },
-            meta.terminated,
-            meta.truncated
-        ));
-    }
-    let mut observations = c.obs;
-    observations.extend_from_slice(&c.next_obs[(l - 1) * obs..]);
-    Ok(Trajectory {
-        observation_size: obs,
-        action_size: act,
-        observations,
-        actions: c.actions,
-        rewards: c.rewards,
-        terminated: !truncated,
-        truncated,
-        final_info: StepInfo { success: meta.success, stage: meta.stage },
-    })
-}
-
-fn column<'a, T: Array + 'static>(batch: &'a RecordBatch, name: &str, expected: &str) -> Result<&'a T, String> {
-    let array = batch.column_by_name(name).ok_or_else(|| format!("missing column `{name}`"))?;
-    if array.null_count() > 0 {
-        return Err(format!("column `{name}` has missing values"));
-    }
-    array.as_any().downcast_ref::<T>().ok_or_else(|| format!("column `{name}` is {}, expected {expected}", array.data_type()))
-}
-
-fn read_list(batch: &RecordBatch, name: &str, width: usize, out: &mut Vec<f32>) -> Result<(), String> {
-    let expected = format!("fixed_size_list<float32>[{width}]");
-    let list = column::<FixedSizeListArray>(batch, name, &expected)?;
-    if list.value_length() as usize != width {
-        return Err(format!("column `{name}` has {} elements per row, expected {width} (meta/info.json)", list.value_length()));
-    }
-    let values = list.values().as_any().downcast_ref::<Float32Array>().ok_or_else(|| format!("column `{name}` is {}, expected {expected}", list.data_type()))?;
-    if values.null_count() > 0 {
-        return Err(format!("column `{name}` has missing values"));
-    }
-    let start = list.offset() * width;
-    out.extend_from_slice(&values.values()[start..start + list.len() * width]);
-    Ok(())
-}
-
-/// Write the episodes of `a` then those of `b` into a new set `out` (renumbered). Both must have
-/// the same task and features.
-pub fn merge(a: &Dataset, b: &Dataset, out: &Path) -> Result<(), DatasetError> {
-    let header = a.header()?;
-    let differences = b.differences(&header.spec);
-    if !differences.is_empty() {
-        return Err(error(&b.dir, format!("cannot be merged with {}: {}", a.dir.display(), differences.join("; "))));
-    }
-    let mut header = header;
-    header.source = if a.info.readerlab.source == b.info.readerlab.source { a.info.readerlab.source.clone() } else { "merged".into() };
-    let mut writer = DatasetWriter::create(out, &header)?;
-    for set in [a, b] {
-        for (i, meta) in set.episodes.iter().enumerate() {
-            writer.write_episode(&set.episode(i)?, meta.seed)?;
-        }
-    }
-    writer.write_meta()
+/// The (chunk, file) after `at`: LeRobot's `update_chunk_file_indices` (`chunks_size` is the
+/// number of files a chunk folder holds).
+pub(crate) fn next_file((chunk, file): (usize, usize), chunks_size: usize) -> (usize, usize) {
+    if file + 1 >= chunks_size { (chunk + 1, 0) } else { (chunk, file + 1) }
 }

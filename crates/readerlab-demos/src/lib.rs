@@ -14,10 +14,9 @@
 //! Each can add Gaussian action noise and a reaction delay (it acts on what it saw some steps
 //! earlier), to make weaker demonstrators on purpose.
 //!
-//! Recorded sets live on disk in the LeRobot layout ([`dataset`]); humans record them through an
-//! [`teleop::InputDevice`] (keyboard, gamepad) in the real-time loop of [`teleop`].
+//! Recorded sets live on disk in the LeRobot layout (crate `readerlab-dataset`); humans record
+//! them through an [`teleop::InputDevice`] (keyboard, gamepad) in the real-time loop of [`teleop`].
 
-pub mod dataset;
 pub mod mountain_car;
 pub mod sequential_reach;
 pub mod sequential_touch;
@@ -51,7 +50,7 @@ pub enum DemoError {
     #[error("{0}")]
     Task(#[from] readerlab_tasks::BuildError),
     #[error(transparent)]
-    Dataset(#[from] dataset::DatasetError),
+    Dataset(#[from] readerlab_dataset::DatasetError),
 }
 
 /// The demonstrations a scenario's `[demos]` table asks for: the first `count` episodes of the
@@ -64,7 +63,7 @@ pub fn demonstrations(task_config: &TaskConfig, demos: &DemosConfig, base: &Path
             if demos.count == 0 {
                 return Ok(Vec::new());
             }
-            let set = dataset::Dataset::open(&base.join(path))?;
+            let set = readerlab_dataset::Dataset::open(&base.join(path))?;
             set.check_features(readerlab_tasks::build(task_config)?.spec())?;
             Ok(set.trajectories(Some(demos.count as usize))?)
         }

@@ -154,7 +154,7 @@ struct SetTiming {
 /// every episode decoded and checked), repeatedly for about `seconds`; `None` without a
 /// scripted demonstrator for the task.
 fn demos_write_read(config: &TaskConfig, episodes: u32, seconds: f64) -> Result<Option<SetTiming>, Failure> {
-    use readerlab_demos::dataset::{self, Dataset, Header};
+    use readerlab_dataset::{self as dataset, Dataset, Header};
     let demos = readerlab_scenario::DemosConfig { count: episodes, ..readerlab_scenario::DemosConfig::default() };
     let set = match readerlab_demos::record_set(config, &demos) {
         Ok(set) => set,

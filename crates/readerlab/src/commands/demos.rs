@@ -1,18 +1,19 @@
 //! `readerlab demos`: record demonstration sets (scripted, sub-optimal, or a human on the
-//! keyboard or a gamepad), inspect and merge them, and make the bundled sets.
+//! keyboard or a gamepad), inspect, merge and convert them, and make the bundled sets.
 
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
-use readerlab_demos::dataset::{self, Dataset, DatasetWriter, Header};
+use readerlab_dataset::{self as dataset, Dataset, DatasetWriter, Header};
 use readerlab_demos::teleop::{self, Display, InputDevice, LineDevice, Mapping, Options, ReachMode};
 use readerlab_scenario::{DemoSource, DemosConfig, LearnerConfig, Meta, Override, Scenario, TaskConfig, TrainConfig};
 use serde_json::json;
 
 use crate::{CommandResult, commands::load_scenario, failure::Failure};
 
-/// Record, inspect and merge demonstration sets (LeRobot v2.1 layout: meta/*.json*, data/chunk-000/*.parquet).
+/// Record, inspect, merge and convert demonstration sets (LeRobot v3.0 layout: meta/info.json,
+/// meta/episodes/chunk-000/file-000.parquet, data/chunk-000/file-000.parquet, ...).
 #[derive(clap::Args)]
 pub struct Args {
     #[command(subcommand)]
@@ -24,6 +25,7 @@ enum Sub {
     Record(Record),
     Info(Info),
     Merge(Merge),
+    Convert(Convert),
     Bundle(Bundle),
     Replay(Replay),
 }
@@ -122,6 +124,18 @@ struct Merge {
     out: PathBuf,
 }
 
+/// Rewrite a set in LeRobot's older v2.1 layout (one parquet file per episode, meta/*.jsonl, as
+/// readerlab wrote sets before) as a new set in the v3.0 layout that LeRobot 0.4 reads: the same
+/// episodes bit for bit, with their seeds.
+#[derive(clap::Args)]
+struct Convert {
+    /// The v2.1 set's folder.
+    input: PathBuf,
+    /// The new set's folder (must not exist, or be empty).
+    #[arg(long, value_name = "DIR")]
+    out: PathBuf,
+}
+
 /// Make the bundled sets: for every task, its scripted expert's first 1, 8, 16 and 64 episodes
 /// (from the default scenario, demos.seed 1000000), and the sub-optimal mountain-car episode.
 /// Byte for byte the same on every run and machine.
@@ -145,6 +159,12 @@ pub fn run(args: Args) -> CommandResult {
             let (first, second) = (Dataset::open(&a.a).map_err(Failure::input)?, Dataset::open(&a.b).map_err(Failure::input)?);
             dataset::merge(&first, &second, &a.out).map_err(Failure::input)?;
             eprintln!("{}: {} + {} episodes", a.out.display(), first.len(), second.len());
+            Ok(())
+        }
+        Sub::Convert(a) => {
+            let set = Dataset::open(&a.input).map_err(Failure::input)?;
+            dataset::convert(&set, &a.out).map_err(Failure::input)?;
+            eprintln!("{}: {} episodes, LeRobot {} (from {}, {})", a.out.display(), set.len(), dataset::CODEBASE_VERSION, a.input.display(), set.layout());
             Ok(())
         }
         Sub::Bundle(a) => bundle(a),
@@ -328,7 +348,7 @@ fn info(args: Info) -> CommandResult {
     let mut out = String::new();
     if !args.json {
         out += &format!(
-            "{}: task {}, source {}, {} episodes, {} steps, {} fps (control period {} s), LeRobot {} / readerlab format {} (written by readerlab {})\n",
+            "{}: task {}, source {}, {} episodes, {} steps, {} fps (control period {} s), layout LeRobot {} / readerlab format {} (written by readerlab {})\n",
             args.dir.display(),
             r.task,
             r.source,
@@ -359,7 +379,7 @@ fn info(args: Info) -> CommandResult {
     }
     let n = set.len().max(1) as f64;
     if args.json {
-        out += &format!("{}\n", json!({"task": r.task, "source": r.source, "episodes": set.len(), "steps": steps, "mean_return": total_return / n, "success_rate": successes as f64 / n}));
+        out += &format!("{}\n", json!({"task": r.task, "source": r.source, "layout": set.layout(), "episodes": set.len(), "steps": steps, "mean_return": total_return / n, "success_rate": successes as f64 / n}));
     } else {
         out += &format!("overall: {} episodes, {steps} steps, mean return {:.3}, success {}/{} ({:.0}%)\n", set.len(), total_return / n, successes, set.len(), 100.0 * successes as f64 / n);
     }
