@@ -203,7 +203,7 @@ fn fuzz_dataset_file(target: &str, name: &str, legacy: bool) {
     }
     let path = set.join(name);
     let original = std::fs::read(&path).unwrap();
-    fuzz(target, &[original.clone()], |input| {
+    fuzz(target, std::slice::from_ref(&original), |input| {
         std::fs::write(&path, input).unwrap();
         if let Ok(opened) = Dataset::open(&set) {
             let _ = opened.trajectories(None);

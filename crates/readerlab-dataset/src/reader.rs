@@ -247,9 +247,12 @@ fn open_v30(dir: &Path, info: &Info) -> Result<Opened, DatasetError> {
     Ok((episodes, stored, tasks))
 }
 
+/// A set's file: its (chunk, file) and its path relative to the set.
+pub(crate) type NumberedFile = ((usize, usize), String);
+
 /// `meta/episodes/chunk-CCC/file-FFF.parquet`, in path order, with their (chunk, file).
 /// Names of other forms (temporary files of an interrupted write, say) are not metadata.
-pub(crate) fn metadata_files(folder: &Path) -> Result<Vec<((usize, usize), String)>, DatasetError> {
+pub(crate) fn metadata_files(folder: &Path) -> Result<Vec<NumberedFile>, DatasetError> {
     let mut found = Vec::new();
     let chunks = std::fs::read_dir(folder).map_err(|e| error(folder, format!("cannot read: {e}")))?;
     for chunk in chunks.flatten() {

@@ -176,8 +176,7 @@ impl DatasetWriter {
             let (obs, act) = set_sizes(&writer.info);
             let first = writer.data_at.iter().position(|&at| at == data_at).unwrap_or(n);
             let mut bytes = 0.0;
-            for i in first..n {
-                let t = &trajectories[i];
+            for (i, t) in trajectories.iter().enumerate().skip(first) {
                 writer.batches.push(data::episode_batch(t, i as i64, writer.from[i] as i64, period).map_err(|e| error(dir, e))?);
                 bytes += (data::frame_bytes(obs, act) * t.len()) as f64;
             }
