@@ -11,7 +11,10 @@ use arrow_schema::{DataType, Field, Schema};
 use parquet::arrow::ArrowWriter;
 use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
 use parquet::basic::Compression;
+use parquet::column::writer::ColumnCloseResult;
+use parquet::file::metadata::{PageIndexPolicy, ParquetMetaData, ParquetMetaDataReader};
 use parquet::file::properties::WriterProperties;
+use parquet::file::writer::SerializedFileWriter;
 use readerlab_tasks::{StepInfo, TaskSpec, Trajectory};
 
 use crate::EpisodeMeta;
@@ -99,18 +102,59 @@ pub(crate) fn frame_bytes(obs: usize, act: usize) -> usize {
     4 * (2 * obs + act) + 8 + 2 + 4 + 4 * 8
 }
 
-/// A data file: each episode one row group (LeRobot writes one per `save_episode`), snappy.
-pub(crate) fn encode_file(batches: &[RecordBatch]) -> Result<Vec<u8>, String> {
-    let schema = batches.first().ok_or("a data file needs at least one episode")?.schema();
+/// One episode's frames encoded once, as a parquet file of one row group (snappy, as LeRobot
+/// writes), to be copied into data files.
+pub(crate) struct Encoded {
+    bytes: bytes::Bytes,
+    metadata: ParquetMetaData,
+}
+
+pub(crate) fn encode_episode(batch: &RecordBatch) -> Result<Encoded, String> {
     let properties = WriterProperties::builder().set_compression(Compression::SNAPPY).set_created_by(format!("readerlab {}", env!("CARGO_PKG_VERSION"))).build();
     let mut bytes = Vec::new();
-    let mut writer = ArrowWriter::try_new(&mut bytes, schema, Some(properties)).map_err(|e| e.to_string())?;
-    for batch in batches {
-        writer.write(batch).map_err(|e| e.to_string())?;
-        writer.flush().map_err(|e| e.to_string())?;
+    let mut writer = ArrowWriter::try_new(&mut bytes, batch.schema(), Some(properties)).map_err(|e| e.to_string())?;
+    writer.write(batch).map_err(|e| e.to_string())?;
+    writer.close().map_err(|e| e.to_string())?;
+    let bytes = bytes::Bytes::from(bytes);
+    let metadata = ParquetMetaDataReader::new().with_page_index_policy(PageIndexPolicy::Optional).parse_and_finish(&bytes).map_err(|e| e.to_string())?;
+    Ok(Encoded { bytes, metadata })
+}
+
+/// A data file of whole episodes, each one row group (LeRobot writes one per `save_episode`).
+/// The row groups are copied as encoded, so a recording that rewrites its file after every
+/// episode copies bytes rather than encoding the earlier episodes again, and the file is the
+/// same whether its episodes came one at a time or all at once.
+pub(crate) fn assemble(episodes: &[Encoded]) -> Result<Vec<u8>, String> {
+    let first = episodes.first().ok_or("a data file needs at least one episode")?;
+    let file = first.metadata.file_metadata();
+    // The arrow schema rides in the key-value metadata: with it pyarrow reads fixed-size lists.
+    let properties = WriterProperties::builder()
+        .set_compression(Compression::SNAPPY)
+        .set_created_by(format!("readerlab {}", env!("CARGO_PKG_VERSION")))
+        .set_key_value_metadata(file.key_value_metadata().cloned())
+        .build();
+    let mut out = Vec::new();
+    let mut writer = SerializedFileWriter::new(&mut out, file.schema_descr().root_schema_ptr(), Arc::new(properties)).map_err(|e| e.to_string())?;
+    for episode in episodes {
+        let m = &episode.metadata;
+        for (g, group) in m.row_groups().iter().enumerate() {
+            let mut group_out = writer.next_row_group().map_err(|e| e.to_string())?;
+            for (c, column) in group.columns().iter().enumerate() {
+                let close = ColumnCloseResult {
+                    bytes_written: column.compressed_size() as u64,
+                    rows_written: group.num_rows() as u64,
+                    metadata: column.clone(),
+                    bloom_filter: None,
+                    column_index: m.column_index().and_then(|i| i.get(g)).and_then(|row| row.get(c)).cloned(),
+                    offset_index: m.offset_index().and_then(|i| i.get(g)).and_then(|row| row.get(c)).cloned(),
+                };
+                group_out.append_column(&episode.bytes, close).map_err(|e| e.to_string())?;
+            }
+            group_out.close().map_err(|e| e.to_string())?;
+        }
     }
     writer.close().map_err(|e| e.to_string())?;
-    Ok(bytes)
+    Ok(out)
 }
 
 /// Where the metadata puts an episode's frames.

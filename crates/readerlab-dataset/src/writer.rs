@@ -3,7 +3,6 @@
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
 
-use arrow_array::RecordBatch;
 use readerlab_tasks::Trajectory;
 
 use crate::reader::{metadata_files, numbered};
@@ -71,8 +70,8 @@ pub struct DatasetWriter {
     data_at: Vec<(usize, usize)>,
     meta_at: Vec<(usize, usize)>,
     from: Vec<usize>,
-    /// The episodes of the current data file.
-    batches: Vec<RecordBatch>,
+    /// The episodes of the current data file, encoded.
+    batches: Vec<data::Encoded>,
     data: Option<OpenFile>,
     meta: Option<OpenFile>,
     /// Where the last files were, so the next ones follow them.
@@ -177,7 +176,8 @@ impl DatasetWriter {
             let first = writer.data_at.iter().position(|&at| at == data_at).unwrap_or(n);
             let mut bytes = 0.0;
             for (i, t) in trajectories.iter().enumerate().skip(first) {
-                writer.batches.push(data::episode_batch(t, i as i64, writer.from[i] as i64, period).map_err(|e| error(dir, e))?);
+                let batch = data::episode_batch(t, i as i64, writer.from[i] as i64, period).map_err(|e| error(dir, e))?;
+                writer.batches.push(data::encode_episode(&batch).map_err(|e| error(dir, e))?);
                 bytes += (data::frame_bytes(obs, act) * t.len()) as f64;
             }
             writer.data = Some(OpenFile { at: data_at, first, bytes, dirty: true });
@@ -250,7 +250,7 @@ impl DatasetWriter {
         }
         let first_index = self.info.total_frames;
         let period = self.info.readerlab.control_period;
-        let batch = data::episode_batch(trajectory, index as i64, first_index as i64, period).map_err(|e| error(&self.dir, e))?;
+        let batch = data::episode_batch(trajectory, index as i64, first_index as i64, period).and_then(|b| data::encode_episode(&b)).map_err(|e| error(&self.dir, e))?;
 
         let data_bytes = (data::frame_bytes(obs, act) * trajectory.len()) as f64;
         let (new, at) = self.place(self.data, self.last_data, data_bytes);
@@ -302,7 +302,7 @@ impl DatasetWriter {
         if let Some(file) = self.data.as_mut().filter(|f| f.dirty) {
             file.dirty = false;
             let path = self.dir.join(data_file(file.at.0, file.at.1));
-            let bytes = data::encode_file(&self.batches).map_err(|e| error(&path, e))?;
+            let bytes = data::assemble(&self.batches).map_err(|e| error(&path, e))?;
             self.write(&path, &bytes)?;
         }
         if close {
