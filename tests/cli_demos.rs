@@ -221,6 +221,16 @@ fn convert_rewrites_a_v2_1_set_as_v3_0() {
     let recorded: Vec<serde_json::Value> =
         std::fs::read_to_string(root().join("tests/fixtures/lerobot-v2.1/sequential_reach.info.jsonl")).unwrap().lines().map(|l| serde_json::from_str(l).unwrap()).collect();
     assert_eq!(recorded[..3], after[..3]);
+    // The mountain car's (one-element vectors, truncated episodes) too.
+    let car = root().join("tests/fixtures/lerobot-v2.1/po_mountain_car");
+    let car_out = temp("convert-car");
+    let out = readerlab(&["demos", "convert", car.to_str().unwrap(), "--out", car_out.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let recorded: Vec<serde_json::Value> =
+        std::fs::read_to_string(root().join("tests/fixtures/lerobot-v2.1/po_mountain_car.info.jsonl")).unwrap().lines().map(|l| serde_json::from_str(l).unwrap()).collect();
+    assert_eq!(recorded[..2], info_json(&car)[..2]);
+    assert_eq!(recorded[..2], info_json(&car_out)[..2]);
+    let _ = std::fs::remove_dir_all(car_out);
     let text = String::from_utf8_lossy(&readerlab(&["demos", "info", out_dir.to_str().unwrap()]).stdout).into_owned();
     assert!(text.contains("layout LeRobot v3.0"), "{text}");
 

@@ -441,7 +441,11 @@ fn an_edited_episode_summary_is_noticed() {
 }
 
 fn fixture() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tests/fixtures/lerobot-v2.1/sequential_reach")
+    fixture_named("sequential_reach")
+}
+
+fn fixture_named(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tests/fixtures/lerobot-v2.1").join(name)
 }
 
 fn copy_dir(from: &Path, to: &Path) {
@@ -455,43 +459,56 @@ fn copy_dir(from: &Path, to: &Path) {
     }
 }
 
-/// The v2.1 set the last v2.1 writer made reads as it did, and converts to a v3.0 set of the
-/// same episodes bit for bit; the two layouts of one set read identically.
+/// The v2.1 sets the last v2.1 writer made read as they did, and convert to v3.0 sets of the
+/// same episodes bit for bit; the two layouts of one set read identically. The mountain car's
+/// one-element vectors are lists of one in v2.1 and scalar columns in v3.0.
 #[test]
 fn a_v2_1_set_reads_and_converts_to_the_same_episodes() {
-    let old = Dataset::open(&fixture()).unwrap();
-    assert_eq!(old.layout(), "v2.1");
-    assert_eq!(old.len(), 3);
-    assert_eq!(old.tasks.len(), 1);
-    let episodes = old.trajectories(None).unwrap();
-    // The episodes are the scripted expert's from seeds 40, 41, 42: what the v2.1 writer wrote is
-    // what this reader reads (also checked against that binary's `demos info` in tests/cli_demos.rs).
-    assert_eq!(old.episodes.iter().map(|e| e.seed).collect::<Vec<_>>(), [Some(40), Some(41), Some(42)]);
-    assert!(old.check_features(readerlab_tasks::build(&task("sequential-reach")).unwrap().spec()).is_ok());
-    let out = temp_dir("convert");
-    dataset::convert(&old, &out).unwrap();
-    let new = Dataset::open(&out).unwrap();
-    assert_eq!(new.layout(), "v3.0");
-    assert_eq!(new.trajectories(None).unwrap(), episodes);
-    assert_eq!(new.episodes, old.episodes);
-    assert_eq!(new.tasks, old.tasks);
-    let (a, b) = (&old.info.readerlab, &new.info.readerlab);
-    assert_eq!((&a.task, &a.source, a.seed, &a.scenario, a.control_period), (&b.task, &b.source, b.seed, &b.scenario, b.control_period));
-    assert_eq!(b.format_version, 2);
+    for (name, kind, seeds) in [("sequential_reach", "sequential-reach", vec![40, 41, 42]), ("po_mountain_car", "po-mountain-car-continuous", vec![7, 8])] {
+        let old = Dataset::open(&fixture_named(name)).unwrap();
+        assert_eq!(old.layout(), "v2.1");
+        assert_eq!(old.len(), seeds.len());
+        assert_eq!(old.tasks.len(), 1);
+        let episodes = old.trajectories(None).unwrap();
+        // What the v2.1 writer wrote is what this reader reads (also checked against that
+        // binary's `demos info` in tests/cli_demos.rs).
+        assert_eq!(old.episodes.iter().map(|e| e.seed).collect::<Vec<_>>(), seeds.iter().map(|&s| Some(s)).collect::<Vec<_>>());
+        assert!(old.check_features(readerlab_tasks::build(&task(kind)).unwrap().spec()).is_ok());
+        let out = temp_dir(&format!("convert-{name}"));
+        dataset::convert(&old, &out).unwrap();
+        let new = Dataset::open(&out).unwrap();
+        assert_eq!(new.layout(), "v3.0");
+        assert_eq!(new.trajectories(None).unwrap(), episodes, "{name}");
+        assert_eq!(new.episodes, old.episodes);
+        assert_eq!(new.tasks, old.tasks);
+        let (a, b) = (&old.info.readerlab, &new.info.readerlab);
+        assert_eq!((&a.task, &a.source, a.seed, &a.scenario, a.control_period), (&b.task, &b.source, b.seed, &b.scenario, b.control_period));
+        assert_eq!(b.format_version, 2);
+        // Writing the trajectories read from v2.1 gives the same set as converting it.
+        let written = temp_dir(&format!("convert-written-{name}"));
+        let seeds: Vec<Option<u64>> = old.episodes.iter().map(|e| e.seed).collect();
+        dataset::write_set(&written, &old.header().unwrap(), &episodes, &seeds).unwrap();
+        for file in FILES {
+            assert_eq!(std::fs::read(out.join(file)).unwrap(), std::fs::read(written.join(file)).unwrap(), "{file}");
+        }
+        if name == "po_mountain_car" {
+            let data = read_parquet(&out.join("data/chunk-000/file-000.parquet"));
+            assert!(episodes.iter().all(|t| t.truncated));
+            for column in ["observation.state", "action", "next.observation.state"] {
+                assert_eq!(data.schema().field_with_name(column).unwrap().data_type(), &arrow_schema::DataType::Float32, "{column}: a scalar, as LeRobot stores shape [1]");
+            }
+        }
+    }
     // Refusals: a set already there, a v3.0 set, appending to a v2.1 set.
+    let old = Dataset::open(&fixture()).unwrap();
+    let out = temp_dir("convert-refused");
+    dataset::convert(&old, &out).unwrap();
     let message = dataset::convert(&old, &out).unwrap_err().to_string();
     assert!(message.contains("not empty"), "{message}");
-    let message = dataset::convert(&new, &temp_dir("convert-2")).unwrap_err().to_string();
+    let message = dataset::convert(&Dataset::open(&out).unwrap(), &temp_dir("convert-2")).unwrap_err().to_string();
     assert!(message.contains("already a LeRobot v3.0 set"), "{message}");
     let message = DatasetWriter::append_to(&fixture()).err().unwrap().to_string();
     assert!(message.contains("v2.1") && message.contains("demos convert"), "{message}");
-    // Writing the trajectories read from v2.1 gives the same set as converting it.
-    let written = temp_dir("convert-written");
-    let seeds: Vec<Option<u64>> = old.episodes.iter().map(|e| e.seed).collect();
-    dataset::write_set(&written, &old.header().unwrap(), &episodes, &seeds).unwrap();
-    for file in FILES {
-        assert_eq!(std::fs::read(out.join(file)).unwrap(), std::fs::read(written.join(file)).unwrap(), "{file}");
-    }
 }
 
 #[test]

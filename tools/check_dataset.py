@@ -87,9 +87,11 @@ def check_set(expected):
         if table.column_names != COLUMNS:
             fail(path, table.column_names)
         schema = table.schema
+        # A feature of shape [1] is a scalar column, as LeRobot stores it (datasets.Value).
+        vector = lambda n: pa.float32() if n == 1 else pa.list_(pa.float32(), n)  # noqa: E731
         types = {
-            "observation.state": pa.list_(pa.float32(), obs_n), "next.observation.state": pa.list_(pa.float32(), obs_n),
-            "action": pa.list_(pa.float32(), act_n), "next.reward": pa.float64(), "next.done": pa.bool_(),
+            "observation.state": vector(obs_n), "next.observation.state": vector(obs_n),
+            "action": vector(act_n), "next.reward": pa.float64(), "next.done": pa.bool_(),
             "next.truncated": pa.bool_(), "timestamp": pa.float32(),
             "frame_index": pa.int64(), "episode_index": pa.int64(), "index": pa.int64(), "task_index": pa.int64(),
         }
@@ -145,12 +147,12 @@ def check_set(expected):
 
         # The frames, value for value.
         t = data.slice(first, length)
-        obs = np.array(t.column("observation.state").to_pylist(), dtype=np.float32)
-        next_obs = np.array(t.column("next.observation.state").to_pylist(), dtype=np.float32)
+        obs = np.array(t.column("observation.state").to_pylist(), dtype=np.float32).reshape(length, obs_n)
+        next_obs = np.array(t.column("next.observation.state").to_pylist(), dtype=np.float32).reshape(length, obs_n)
         want_obs = np.array(want["observations"], dtype=np.float32)
         assert obs.shape == (length, obs_n), obs.shape
         assert np.array_equal(obs, want_obs[:-1]) and np.array_equal(next_obs, want_obs[1:]), f"{where}: observations"
-        acts = np.array(t.column("action").to_pylist(), dtype=np.float32)
+        acts = np.array(t.column("action").to_pylist(), dtype=np.float32).reshape(length, act_n)
         assert np.array_equal(acts, np.array(want["actions"], dtype=np.float32).reshape(length, act_n)), f"{where}: actions"
         assert t.column("next.reward").to_pylist() == want["rewards"], f"{where}: rewards"
         assert t.column("next.done").to_pylist() == [False] * (length - 1) + [True]
@@ -218,7 +220,7 @@ def check_set(expected):
 
     # pandas, as LeRobot's users load a data file.
     frame = pd.read_parquet(paths[0])
-    assert frame["observation.state"].iloc[0].shape == (obs_n,)
+    assert np.shape(frame["observation.state"].iloc[0]) == ((obs_n,) if obs_n > 1 else ())
 
 
 def main():

@@ -245,7 +245,8 @@ def make_vec(id: str, num_envs: int = 1, scenario=None, render_mode=None, num_th
 
 
 def load_demos(path, count: int | None = None) -> list[dict[str, Any]]:
-    """The episodes of a demonstration set written by ``readerlab demos`` (LeRobot v2.1 layout).
+    """The episodes of a demonstration set written by ``readerlab demos`` (the LeRobot v3.0 layout;
+    sets in the older v2.1 layout load the same way).
 
     One dict per episode: ``observations`` (L + 1, obs) float32, the last being the final
     observation; ``actions`` (L, act) float32, exactly as passed to the task; ``rewards`` (L,)

@@ -69,14 +69,15 @@ def test_arrays_are_the_parquet_columns(reach_set):
         np.testing.assert_array_equal(episode["rewards"], np.array(frames.column("next.reward").to_pylist()))
 
 
-def test_a_v2_1_set_loads_the_same_as_its_v3_0_conversion(readerlab_bin, tmp_path):
+@pytest.mark.parametrize("name", ["sequential_reach", "po_mountain_car"])
+def test_a_v2_1_set_loads_the_same_as_its_v3_0_conversion(readerlab_bin, tmp_path, name):
     """Sets in the older layout load unchanged, and equal their `demos convert` value for value."""
-    fixture = ROOT / "tests" / "fixtures" / "lerobot-v2.1" / "sequential_reach"
+    fixture = ROOT / "tests" / "fixtures" / "lerobot-v2.1" / name
     old = readerlab.load_demos(fixture)
     out = tmp_path / "converted"
     subprocess.run([str(readerlab_bin), "demos", "convert", str(fixture), "--out", str(out)], cwd=ROOT, check=True, capture_output=True)
     new = readerlab.load_demos(out)
-    assert len(old) == len(new) == 3
+    assert len(old) == len(new) == {"sequential_reach": 3, "po_mountain_car": 2}[name]
     for a, b in zip(old, new):
         assert a.keys() == b.keys()
         for key in a:

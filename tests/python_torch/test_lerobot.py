@@ -18,17 +18,20 @@ from conftest import ROOT, record
 @pytest.fixture(scope="module")
 def sets(readerlab_bin, tmp_path_factory):
     root = tmp_path_factory.mktemp("sets")
-    converted = root / "converted"
-    subprocess.run([str(readerlab_bin), "demos", "convert", str(ROOT / "tests/fixtures/lerobot-v2.1/sequential_reach"), "--out", str(converted)], check=True, capture_output=True)
+    converted = {}
+    for name in ["sequential_reach", "po_mountain_car"]:
+        converted[name] = root / f"converted-{name}"
+        subprocess.run([str(readerlab_bin), "demos", "convert", str(ROOT / "tests/fixtures/lerobot-v2.1" / name), "--out", str(converted[name])], check=True, capture_output=True)
     return {
         "reach": record(readerlab_bin, "scenarios/sequential_reach.toml", root / "reach", 3, 40),
         # Truncated episodes: the final observation is only in next.observation.state.
         "car": record(readerlab_bin, "scenarios/po_mountain_car.toml", root / "car", 2, 7, source="suboptimal", sets=["task.time_limit=30"]),
-        "converted": converted,
+        "converted-reach": converted["sequential_reach"],
+        "converted-car": converted["po_mountain_car"],
     }
 
 
-@pytest.mark.parametrize("name", ["reach", "car", "converted"])
+@pytest.mark.parametrize("name", ["reach", "car", "converted-reach", "converted-car"])
 def test_lerobot_reads_every_frame_as_readerlab_does(sets, name):
     path = sets[name]
     dataset = LeRobotDataset(f"readerlab/{name}", root=path)
@@ -47,10 +50,13 @@ def test_lerobot_reads_every_frame_as_readerlab_does(sets, name):
         for t in range(length):
             item = dataset[i]
             assert item["observation.state"].dtype == torch.float32
-            np.testing.assert_array_equal(item["observation.state"].numpy(), e["observations"][t])
-            np.testing.assert_array_equal(item["next.observation.state"].numpy(), e["observations"][t + 1])
-            np.testing.assert_array_equal(item["action"].numpy(), e["actions"][t])
-            assert item["next.reward"].item() == e["rewards"][t]
+            # A one-element feature comes out as a scalar (LeRobot's shape [1]).
+            shape = lambda v: v.reshape(-1) if v.size == 1 else v  # noqa: E731
+            np.testing.assert_array_equal(shape(item["observation.state"].numpy()), shape(e["observations"][t]))
+            np.testing.assert_array_equal(shape(item["next.observation.state"].numpy()), shape(e["observations"][t + 1]))
+            np.testing.assert_array_equal(shape(item["action"].numpy()), shape(e["actions"][t]))
+            # The file holds float64 rewards; LeRobot's tensor conversion hands them out as float32.
+            assert item["next.reward"].item() == float(np.float32(e["rewards"][t]))
             assert bool(item["next.done"]) == (t == length - 1)
             assert bool(item["next.truncated"]) == (e["truncated"] and t == length - 1)
             assert (int(item["episode_index"]), int(item["frame_index"]), int(item["index"]), int(item["task_index"])) == (e["episode_index"], t, i, 0)

@@ -50,8 +50,15 @@ fn list_field() -> Arc<Field> {
     Arc::new(Field::new("item", DataType::Float32, true))
 }
 
+/// A vector column: a fixed-size list of float32, or a float32 scalar where the task has one
+/// element (LeRobot stores a feature of shape `[1]` as a scalar column, `datasets.Value`, and
+/// refuses a list there).
+fn vector_type(n: usize) -> DataType {
+    if n == 1 { DataType::Float32 } else { DataType::FixedSizeList(list_field(), n as i32) }
+}
+
 fn schema(obs: usize, act: usize) -> Schema {
-    let list = |n: usize| DataType::FixedSizeList(list_field(), n as i32);
+    let list = vector_type;
     Schema::new(vec![
         Field::new("observation.state", list(obs), false),
         Field::new("action", list(act), false),
@@ -72,8 +79,11 @@ fn schema(obs: usize, act: usize) -> Schema {
 pub(crate) fn episode_batch(t: &Trajectory, episode: i64, first_index: i64, period: f64) -> Result<RecordBatch, String> {
     let (l, obs, act) = (t.len(), t.observation_size, t.action_size);
     let list = |values: &[f32], n: usize| -> Result<ArrayRef, String> {
-        let array = FixedSizeListArray::try_new(list_field(), n as i32, Arc::new(Float32Array::from(values.to_vec())), None).map_err(|e| e.to_string())?;
-        Ok(Arc::new(array))
+        let values = Float32Array::from(values.to_vec());
+        if n == 1 {
+            return Ok(Arc::new(values));
+        }
+        Ok(Arc::new(FixedSizeListArray::try_new(list_field(), n as i32, Arc::new(values), None).map_err(|e| e.to_string())?))
     };
     let last = |flag: bool| -> ArrayRef { Arc::new(BooleanArray::from((0..l).map(|i| flag && i + 1 == l).collect::<Vec<_>>())) };
     let columns: Vec<ArrayRef> = vec![
@@ -292,7 +302,12 @@ pub(crate) fn column<'a, T: Array + 'static>(batch: &'a RecordBatch, name: &str,
 }
 
 fn read_list(batch: &RecordBatch, name: &str, width: usize, out: &mut Vec<f32>) -> Result<(), String> {
-    let expected = format!("fixed_size_list<float32>[{width}]");
+    let expected = if width == 1 { "float32 (or fixed_size_list<float32>[1], as v2.1 sets have it)".to_string() } else { format!("fixed_size_list<float32>[{width}]") };
+    let array = batch.column_by_name(name).ok_or_else(|| format!("missing column `{name}`"))?;
+    if width == 1 && array.data_type() == &DataType::Float32 {
+        out.extend(column::<Float32Array>(batch, name, &expected)?.values().iter());
+        return Ok(());
+    }
     let list = column::<FixedSizeListArray>(batch, name, &expected)?;
     if list.value_length() as usize != width {
         return Err(format!("column `{name}` has {} elements per row, expected {width} (meta/info.json)", list.value_length()));

@@ -41,17 +41,19 @@ struct OpenFile {
 }
 
 /// Adds episodes to a set. Each [`append`](DatasetWriter::append) is one commit: the data file
-/// the episode went into is rewritten whole (atomically, with the episodes it already held),
-/// then its episode-metadata file, `meta/stats.json`, and `meta/info.json` last, whose
-/// `total_episodes` makes the episode part of the set.
+/// the episode went into is rewritten whole (atomically, with the episodes it already held,
+/// whose encoded row groups are copied), then its episode-metadata file, `meta/stats.json`, and
+/// `meta/info.json` last, whose `total_episodes` makes the episode part of the set. So a session
+/// of N episodes writes on the order of N² / 2 episodes' bytes: nothing for the tens a person
+/// records, and bulk writes ([`extend`](DatasetWriter::extend)) commit once.
 ///
 /// Files follow LeRobot's rule: an episode goes whole into the current data file unless that
 /// file's size plus the episode's would reach `data_files_size_in_mb`, in which case the next
 /// file is begun (`file-001`, ..., then `chunk-001/file-000` after `chunks_size` files). Sizes
 /// are counted uncompressed, as LeRobot's v2.1 → v3.0 converter does (its recorder projects
 /// the compressed size instead): so a set splits into the same files whether it was recorded
-/// episode by episode or written in bulk, and no file passes the limit. Episode metadata rolls
-/// over by the same rule.
+/// episode by episode or written in bulk, and no file passes the limit unless a single episode
+/// does (a file always takes its first). Episode metadata rolls over by the same rule.
 ///
 /// Continuing a set on disk ([`append_to`](DatasetWriter::append_to), a later recording
 /// session) keeps adding to its last data and metadata files, rewriting each atomically with
