@@ -34,7 +34,10 @@ def main(argv=None):
     optimiser = torch.optim.Adam(policy.parameters(), lr=1e-2)
     frames, losses = 0, []
     for batch in loader:
-        loss = torch.nn.functional.mse_loss(policy(batch["observation.state"]), batch["action"])
+        # A one-element feature (the mountain cars' action) comes as a scalar per frame.
+        n = len(batch["index"])
+        x, y = batch["observation.state"].reshape(n, obs), batch["action"].reshape(n, act)
+        loss = torch.nn.functional.mse_loss(policy(x), y)
         optimiser.zero_grad()
         loss.backward()
         optimiser.step()
@@ -42,7 +45,7 @@ def main(argv=None):
         losses.append(loss.item())
     print(
         f"{args.set}: {dataset.num_episodes} episodes, {frames} frames in {len(losses)} batches of "
-        f"observation.state {tuple(batch['observation.state'].shape[1:])} and action {tuple(batch['action'].shape[1:])} "
+        f"observation.state ({obs},) and action ({act},) "
         f"(task {batch['task'][0]!r}); behaviour-cloning loss {losses[0]:.4f} -> {losses[-1]:.4f}"
     )
     return frames, losses

@@ -11,6 +11,7 @@ A few thousand steps show the loop working; solving the car takes SAC tens of th
 import argparse
 
 import numpy as np
+import torch
 from stable_baselines3 import SAC
 from stable_baselines3.common.env_util import make_vec_env
 
@@ -23,7 +24,11 @@ def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=3000, help="environment steps to learn from")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--threads", type=int, default=1, help="torch threads (SAC's small networks gain nothing from more)")
     args = parser.parse_args(argv)
+    # On a machine whose cores are busy, torch's default of one thread per core made each
+    # learning step ten times slower here (the threads wait on each other), not faster.
+    torch.set_num_threads(args.threads)
 
     env = make_vec_env(ENV_ID)
     env.seed(args.seed)
