@@ -92,10 +92,7 @@ fn rollout_prints_reset_then_one_line_per_step() {
 #[test]
 fn rollout_stops_at_the_end_of_the_episode() {
     let actions = "[0.0]\n".repeat(10);
-    let output = readerlab(
-        &["rollout", "--scenario", "scenarios/po_mountain_car.toml", "--actions", "-", "--set", "task.time_limit=4"],
-        &actions,
-    );
+    let output = readerlab(&["rollout", "--scenario", "scenarios/po_mountain_car.toml", "--actions", "-", "--set", "task.time_limit=4"], &actions);
     assert!(output.status.success(), "{}", stderr(&output));
     let lines = stdout_lines(&output);
     assert_eq!(lines.len(), 5);
@@ -214,17 +211,28 @@ fn usage_errors_exit_2_and_help_explains() {
 }
 
 const TINY: &[&str] = &[
-    "--set", "task.time_limit=30",
-    "--set", "learner.hidden_size=8",
-    "--set", "learner.lstm_size=8",
-    "--set", "learner.batch_size=4",
-    "--set", "learner.advantage_samples=2",
-    "--set", "learner.learning_steps=2",
-    "--set", "learner.start_episodes=1",
-    "--set", "learner.pretrain_epochs=2",
-    "--set", "train.eval_every=2",
-    "--set", "train.eval_episodes=1",
-    "--set", "train.checkpoint_every=3",
+    "--set",
+    "task.time_limit=30",
+    "--set",
+    "learner.hidden_size=8",
+    "--set",
+    "learner.lstm_size=8",
+    "--set",
+    "learner.batch_size=4",
+    "--set",
+    "learner.advantage_samples=2",
+    "--set",
+    "learner.learning_steps=2",
+    "--set",
+    "learner.start_episodes=1",
+    "--set",
+    "learner.pretrain_epochs=2",
+    "--set",
+    "train.eval_every=2",
+    "--set",
+    "train.eval_episodes=1",
+    "--set",
+    "train.checkpoint_every=3",
 ];
 
 #[test]
@@ -323,7 +331,10 @@ fn small_input_faults_say_what_is_wrong() {
     let output = readerlab(&["train", "scenarios/po_mountain_car.toml", "--set", "task.time_limit.x=1"], "");
     assert_input_error(&output, &["which is an integer"]);
     let set = std::env::temp_dir().join(format!("readerlab-cli-empty-{}", std::process::id()));
-    let output = readerlab(&["demos", "record", "--scenario", "scenarios/po_mountain_car.toml", "--source", "scripted", "--episodes", "0", "--out", set.to_str().unwrap()], "");
+    let output = readerlab(
+        &["demos", "record", "--scenario", "scenarios/po_mountain_car.toml", "--source", "scripted", "--episodes", "0", "--out", set.to_str().unwrap()],
+        "",
+    );
     assert_input_error(&output, &["--episodes"]);
     assert!(!set.exists(), "nothing is written for an empty set");
 }
@@ -339,7 +350,8 @@ fn a_closed_standard_output_ends_commands_quietly() {
     assert!(readerlab(&args, "").status.success());
     let experiment = root().join("scenarios/experiments/po_mountain_car_demos.toml");
     for command in [vec!["eval", out, "--episodes", "5"], vec!["tasks", "--json"], vec!["experiment", experiment.to_str().unwrap(), "--list"]] {
-        let mut child = Command::new(env!("CARGO_BIN_EXE_readerlab")).args(&command).current_dir(root()).stdout(Stdio::piped()).stderr(Stdio::piped()).spawn().unwrap();
+        let mut child =
+            Command::new(env!("CARGO_BIN_EXE_readerlab")).args(&command).current_dir(root()).stdout(Stdio::piped()).stderr(Stdio::piped()).spawn().unwrap();
         drop(child.stdout.take());
         let output = child.wait_with_output().unwrap();
         let err = stderr(&output);
@@ -442,10 +454,17 @@ fn an_experiment_runs_its_grid_skips_finished_runs_and_writes_its_report() {
     assert!(computed.join("metrics.csv").is_file() && !computed.join("reused-from.txt").exists());
     // The file changed after its runs finished: they are not passed off as the new setting's.
     let changed = runs.join("tiny-changed.toml");
-    let text = tiny.replace("../../../scenarios/po_mountain_car.toml", &scenario.display().to_string()).replacen("\"learner.learning_steps\" = 2", "\"learner.learning_steps\" = 5", 1);
+    let text = tiny.replace("../../../scenarios/po_mountain_car.toml", &scenario.display().to_string()).replacen(
+        "\"learner.learning_steps\" = 2",
+        "\"learner.learning_steps\" = 5",
+        1,
+    );
     std::fs::write(&changed, text).unwrap();
     let refused = readerlab(&["experiment", changed.to_str().unwrap(), "--runs", &runs_arg], "");
-    assert_input_error(&refused, &["2 of 4 runs do not match", "reader_demos.count_2/seed-0", "learning_steps = 2", "learning_steps = 5", "Move the folder away"]);
+    assert_input_error(
+        &refused,
+        &["2 of 4 runs do not match", "reader_demos.count_2/seed-0", "learning_steps = 2", "learning_steps = 5", "Move the folder away"],
+    );
     // The Slurm array: one task per run, each a `--run INDEX` of this experiment.
     let slurm = readerlab(&["experiment", file.to_str().unwrap(), "--runs", &runs_arg, "--slurm"], "");
     assert!(slurm.status.success(), "{}", stderr(&slurm));
@@ -462,7 +481,11 @@ fn a_malformed_experiment_names_the_file_and_the_key() {
     std::fs::create_dir_all(&dir).unwrap();
     let file = dir.join("bad.toml");
     let scenario = root().join("scenarios/po_mountain_car.toml");
-    std::fs::write(&file, format!("[experiment]\nname = \"bad\"\nscenario = {:?}\nseeds = [0]\n[grid]\n\"learner.batch_sise\" = [4]\n", scenario.display().to_string())).unwrap();
+    std::fs::write(
+        &file,
+        format!("[experiment]\nname = \"bad\"\nscenario = {:?}\nseeds = [0]\n[grid]\n\"learner.batch_sise\" = [4]\n", scenario.display().to_string()),
+    )
+    .unwrap();
     assert_input_error(&readerlab(&["experiment", file.to_str().unwrap(), "--list"], ""), &["bad.toml", "batch_sise"]);
     let _ = std::fs::remove_dir_all(&dir);
 }
@@ -489,7 +512,9 @@ fn an_experiment_waits_for_a_run_another_process_holds_and_reports_the_whole_gri
         .spawn()
         .unwrap();
     let others = [("reader_demos.count_2", 1), ("rdpgfd_demos.count_2", 0), ("rdpgfd_demos.count_2", 1)];
-    let finished = |setting: &str, seed: u32| std::fs::read_to_string(exp.join(setting).join(format!("seed-{seed}/metrics.csv"))).map(|m| m.lines().count() == 5).unwrap_or(false);
+    let finished = |setting: &str, seed: u32| {
+        std::fs::read_to_string(exp.join(setting).join(format!("seed-{seed}/metrics.csv"))).map(|m| m.lines().count() == 5).unwrap_or(false)
+    };
     let deadline = std::time::Instant::now() + std::time::Duration::from_secs(300);
     while !others.iter().all(|&(setting, seed)| finished(setting, seed)) {
         assert!(std::time::Instant::now() < deadline, "the runs nobody held did not finish");

@@ -50,7 +50,18 @@ fn info_json(dir: &Path) -> Vec<serde_json::Value> {
 #[test]
 fn record_info_merge_and_train_from_a_set() {
     let (a, b, c) = (temp("a"), temp("b"), temp("c"));
-    let out = readerlab(&["demos", "record", "--scenario", "scenarios/po_mountain_car.toml", "--source", "scripted", "--episodes", "3", "--out", a.to_str().unwrap()]);
+    let out = readerlab(&[
+        "demos",
+        "record",
+        "--scenario",
+        "scenarios/po_mountain_car.toml",
+        "--source",
+        "scripted",
+        "--episodes",
+        "3",
+        "--out",
+        a.to_str().unwrap(),
+    ]);
     assert!(out.status.success(), "{}", stderr(&out));
     let lines = info_json(&a);
     assert_eq!(lines.len(), 4);
@@ -64,7 +75,20 @@ fn record_info_merge_and_train_from_a_set() {
     assert!(text.contains("layout LeRobot v3.0"), "{text}");
     assert_eq!(lines[3]["layout"], "v3.0");
 
-    let out = readerlab(&["demos", "record", "--scenario", "scenarios/po_mountain_car.toml", "--source", "suboptimal", "--episodes", "1", "--seed", "7", "--out", b.to_str().unwrap()]);
+    let out = readerlab(&[
+        "demos",
+        "record",
+        "--scenario",
+        "scenarios/po_mountain_car.toml",
+        "--source",
+        "suboptimal",
+        "--episodes",
+        "1",
+        "--seed",
+        "7",
+        "--out",
+        b.to_str().unwrap(),
+    ]);
     assert!(out.status.success(), "{}", stderr(&out));
     let out = readerlab(&["demos", "merge", a.to_str().unwrap(), b.to_str().unwrap(), "--out", c.to_str().unwrap()]);
     assert!(out.status.success(), "{}", stderr(&out));
@@ -74,12 +98,24 @@ fn record_info_merge_and_train_from_a_set() {
     assert_eq!(merged[4]["source"], "merged");
 
     // A scenario that names the set, relative to its own folder.
-    let scenario = std::fs::read_to_string(root().join("scenarios/po_mountain_car.toml")).unwrap().replace("count = 1  ", "count = 4  ").replace("[demos]\n", "[demos]\npath = \"c\"\n");
+    let scenario = std::fs::read_to_string(root().join("scenarios/po_mountain_car.toml"))
+        .unwrap()
+        .replace("count = 1  ", "count = 4  ")
+        .replace("[demos]\n", "[demos]\npath = \"c\"\n");
     let scenario_path = c.parent().unwrap().join(format!("readerlab-cli-demos-{}-scenario.toml", std::process::id()));
     std::fs::write(&scenario_path, scenario.replace("path = \"c\"", &format!("path = \"{}\"", c.file_name().unwrap().to_str().unwrap()))).unwrap();
     let run = temp("run");
     let mut args = vec!["train", scenario_path.to_str().unwrap(), "--out", run.to_str().unwrap(), "--quiet"];
-    for s in ["train.episodes=2", "learner.hidden_size=8", "learner.lstm_size=8", "learner.batch_size=2", "learner.advantage_samples=2", "learner.learning_steps=1", "learner.start_episodes=1", "train.eval_every=0"] {
+    for s in [
+        "train.episodes=2",
+        "learner.hidden_size=8",
+        "learner.lstm_size=8",
+        "learner.batch_size=2",
+        "learner.advantage_samples=2",
+        "learner.learning_steps=1",
+        "learner.start_episodes=1",
+        "train.eval_every=0",
+    ] {
         args.extend(["--set", s]);
     }
     let out = readerlab(&args);
@@ -89,7 +125,16 @@ fn record_info_merge_and_train_from_a_set() {
     assert!(resolved.contains(c.to_str().unwrap()), "the run records the set it read: {resolved}");
 
     // The set does not fit another task: every difference is named.
-    let args = ["train", "scenarios/sequential_reach.toml", "--out", "/tmp/readerlab-never", "--set", &format!("demos.path=\"{}\"", c.display()), "--set", "demos.count=1"];
+    let args = [
+        "train",
+        "scenarios/sequential_reach.toml",
+        "--out",
+        "/tmp/readerlab-never",
+        "--set",
+        &format!("demos.path=\"{}\"", c.display()),
+        "--set",
+        "demos.count=1",
+    ];
     let out = readerlab(&args);
     assert_input_error(&out, &["does not fit", "observation.state: the set has 1 elements [position], the task 12", "action: the set has 1 elements [force]"]);
     for dir in [a, b, c, run] {
@@ -102,9 +147,31 @@ fn bad_input_is_one_line_naming_the_file() {
     let dir = temp("bad");
     let out = readerlab(&["demos", "info", dir.to_str().unwrap()]);
     assert_input_error(&out, &[dir.to_str().unwrap(), "no such demonstration set"]);
-    let out = readerlab(&["demos", "record", "--scenario", "scenarios/sequential_reach.toml", "--source", "scripted", "--episodes", "2", "--out", dir.to_str().unwrap()]);
+    let out = readerlab(&[
+        "demos",
+        "record",
+        "--scenario",
+        "scenarios/sequential_reach.toml",
+        "--source",
+        "scripted",
+        "--episodes",
+        "2",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
     assert!(out.status.success(), "{}", stderr(&out));
-    let out = readerlab(&["demos", "record", "--scenario", "scenarios/sequential_reach.toml", "--source", "scripted", "--episodes", "2", "--out", dir.to_str().unwrap()]);
+    let out = readerlab(&[
+        "demos",
+        "record",
+        "--scenario",
+        "scenarios/sequential_reach.toml",
+        "--source",
+        "scripted",
+        "--episodes",
+        "2",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
     assert_input_error(&out, &["info.json", "already there"]);
     let file = dir.join("data/chunk-000/file-000.parquet");
     let bytes = std::fs::read(&file).unwrap();
@@ -115,7 +182,18 @@ fn bad_input_is_one_line_naming_the_file() {
     std::fs::write(&file, b"PAR1 not really").unwrap();
     let out = readerlab(&["demos", "info", dir.to_str().unwrap()]);
     assert_input_error(&out, &["meta/episodes/chunk-000/file-000.parquet", "corrupt or truncated"]);
-    let out = readerlab(&["demos", "record", "--scenario", "scenarios/sequential_reach.toml", "--source", "gamepad", "--episodes", "1", "--out", temp("pad").to_str().unwrap()]);
+    let out = readerlab(&[
+        "demos",
+        "record",
+        "--scenario",
+        "scenarios/sequential_reach.toml",
+        "--source",
+        "gamepad",
+        "--episodes",
+        "1",
+        "--out",
+        temp("pad").to_str().unwrap(),
+    ]);
     assert_eq!(out.status.code(), Some(2), "{}", stderr(&out));
     let _ = std::fs::remove_dir_all(dir);
 }
@@ -124,8 +202,20 @@ fn bad_input_is_one_line_naming_the_file() {
 fn keyboard_lines_from_a_pipe_record_in_real_time() {
     let dir = temp("keyboard");
     let mut child = command(&[
-        "demos", "record", "--scenario", "scenarios/po_mountain_car.toml", "--source", "keyboard", "--episodes", "2", "--out", dir.to_str().unwrap(),
-        "--set", "task.control_period=0.002", "--set", "task.time_limit=40",
+        "demos",
+        "record",
+        "--scenario",
+        "scenarios/po_mountain_car.toml",
+        "--source",
+        "keyboard",
+        "--episodes",
+        "2",
+        "--out",
+        dir.to_str().unwrap(),
+        "--set",
+        "task.control_period=0.002",
+        "--set",
+        "task.time_limit=40",
     ])
     .spawn()
     .unwrap();
@@ -148,15 +238,30 @@ fn a_killed_recording_leaves_a_readable_set() {
     let dir = temp("killed");
     // 30 episodes of ~100 steps at 1 ms per step: long enough to be killed mid-way.
     let mut child = command(&[
-        "demos", "record", "--scenario", "scenarios/po_mountain_car.toml", "--source", "scripted", "--realtime", "--episodes", "30", "--out", dir.to_str().unwrap(),
-        "--set", "task.control_period=0.001",
+        "demos",
+        "record",
+        "--scenario",
+        "scenarios/po_mountain_car.toml",
+        "--source",
+        "scripted",
+        "--realtime",
+        "--episodes",
+        "30",
+        "--out",
+        dir.to_str().unwrap(),
+        "--set",
+        "task.control_period=0.001",
     ])
     .spawn()
     .unwrap();
     let info = dir.join("meta/info.json");
     let deadline = Instant::now() + Duration::from_secs(60);
     loop {
-        let committed = std::fs::read_to_string(&info).ok().and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok()).and_then(|v| v["total_episodes"].as_u64()).unwrap_or(0);
+        let committed = std::fs::read_to_string(&info)
+            .ok()
+            .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
+            .and_then(|v| v["total_episodes"].as_u64())
+            .unwrap_or(0);
         if committed >= 2 {
             break;
         }
@@ -180,7 +285,18 @@ fn bundled_sets_are_reproducible() {
     let (a, b) = (temp("bundle-a"), temp("bundle-b"));
     for dir in [&a, &b] {
         // The simulated arms are slow in a debug build; their sets are made the same way.
-        let out = readerlab(&["demos", "bundle", "--out", dir.to_str().unwrap(), "--task", "sequential-reach", "--task", "po-mountain-car-continuous", "--task", "mountain-car-continuous"]);
+        let out = readerlab(&[
+            "demos",
+            "bundle",
+            "--out",
+            dir.to_str().unwrap(),
+            "--task",
+            "sequential-reach",
+            "--task",
+            "po-mountain-car-continuous",
+            "--task",
+            "mountain-car-continuous",
+        ]);
         assert!(out.status.success(), "{}", stderr(&out));
     }
     for set in ["sequential-reach/scripted-64", "po-mountain-car-continuous/suboptimal-1", "mountain-car-continuous/scripted-8"] {
@@ -218,16 +334,22 @@ fn convert_rewrites_a_v2_1_set_as_v3_0() {
         assert_eq!(a, b);
     }
     // The recorded summary of the v2.1 writer's own `demos info --json`.
-    let recorded: Vec<serde_json::Value> =
-        std::fs::read_to_string(root().join("tests/fixtures/lerobot-v2.1/sequential_reach.info.jsonl")).unwrap().lines().map(|l| serde_json::from_str(l).unwrap()).collect();
+    let recorded: Vec<serde_json::Value> = std::fs::read_to_string(root().join("tests/fixtures/lerobot-v2.1/sequential_reach.info.jsonl"))
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
     assert_eq!(recorded[..3], after[..3]);
     // The mountain car's (one-element vectors, truncated episodes) too.
     let car = root().join("tests/fixtures/lerobot-v2.1/po_mountain_car");
     let car_out = temp("convert-car");
     let out = readerlab(&["demos", "convert", car.to_str().unwrap(), "--out", car_out.to_str().unwrap()]);
     assert!(out.status.success(), "{}", stderr(&out));
-    let recorded: Vec<serde_json::Value> =
-        std::fs::read_to_string(root().join("tests/fixtures/lerobot-v2.1/po_mountain_car.info.jsonl")).unwrap().lines().map(|l| serde_json::from_str(l).unwrap()).collect();
+    let recorded: Vec<serde_json::Value> = std::fs::read_to_string(root().join("tests/fixtures/lerobot-v2.1/po_mountain_car.info.jsonl"))
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
     assert_eq!(recorded[..2], info_json(&car)[..2]);
     assert_eq!(recorded[..2], info_json(&car_out)[..2]);
     let _ = std::fs::remove_dir_all(car_out);
@@ -244,7 +366,19 @@ fn convert_rewrites_a_v2_1_set_as_v3_0() {
     // A human's later session cannot append to a v2.1 set: it is told to convert first.
     let copy = temp("convert-append");
     copy_dir(&fixture, &copy);
-    let out = readerlab(&["demos", "record", "--scenario", "scenarios/sequential_reach.toml", "--source", "keyboard", "--append", "--episodes", "1", "--out", copy.to_str().unwrap()]);
+    let out = readerlab(&[
+        "demos",
+        "record",
+        "--scenario",
+        "scenarios/sequential_reach.toml",
+        "--source",
+        "keyboard",
+        "--append",
+        "--episodes",
+        "1",
+        "--out",
+        copy.to_str().unwrap(),
+    ]);
     assert_input_error(&out, &["v2.1", "demos convert"]);
     for dir in [out_dir, again, copy] {
         let _ = std::fs::remove_dir_all(dir);

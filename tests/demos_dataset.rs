@@ -39,7 +39,9 @@ fn write(dir: &Path, config: &TaskConfig, episodes: &[Trajectory]) {
 
 #[test]
 fn a_written_set_reads_back_bit_for_bit() {
-    for (kind, source) in [("sequential-reach", DemoSource::Scripted), ("po-mountain-car-continuous", DemoSource::Suboptimal), ("mountain-car-continuous", DemoSource::Scripted)] {
+    for (kind, source) in
+        [("sequential-reach", DemoSource::Scripted), ("po-mountain-car-continuous", DemoSource::Suboptimal), ("mountain-car-continuous", DemoSource::Scripted)]
+    {
         let config = task(kind);
         let episodes = set(&config, source, 5);
         let dir = temp_dir(&format!("roundtrip-{kind}"));
@@ -77,17 +79,41 @@ fn info_json_has_the_lerobot_keys_and_the_task() {
     assert_eq!(info["data_path"], "data/chunk-{chunk_index:03d}/file-{file_index:03d}.parquet");
     // LeRobot's key order, then ours.
     let keys = [
-        "codebase_version", "robot_type", "total_episodes", "total_frames", "total_tasks", "chunks_size", "data_files_size_in_mb", "video_files_size_in_mb", "fps", "splits", "data_path",
-        "video_path", "features", "readerlab",
+        "codebase_version",
+        "robot_type",
+        "total_episodes",
+        "total_frames",
+        "total_tasks",
+        "chunks_size",
+        "data_files_size_in_mb",
+        "video_files_size_in_mb",
+        "fps",
+        "splits",
+        "data_path",
+        "video_path",
+        "features",
+        "readerlab",
     ];
     let positions: Vec<usize> = keys.iter().map(|k| text.find(&format!("\n  \"{k}\"")).unwrap()).collect();
     assert!(positions.windows(2).all(|w| w[0] < w[1]), "{positions:?}");
     // Features in the order of the data columns.
     let names: Vec<&str> = info["features"].as_object().unwrap().keys().map(String::as_str).collect();
-    let features_at: Vec<usize> = ["observation.state", "action", "next.reward", "next.done", "next.truncated", "next.observation.state", "timestamp", "frame_index", "episode_index", "index", "task_index"]
-        .iter()
-        .map(|f| text.find(&format!("\"{f}\": {{")).unwrap())
-        .collect();
+    let features_at: Vec<usize> = [
+        "observation.state",
+        "action",
+        "next.reward",
+        "next.done",
+        "next.truncated",
+        "next.observation.state",
+        "timestamp",
+        "frame_index",
+        "episode_index",
+        "index",
+        "task_index",
+    ]
+    .iter()
+    .map(|f| text.find(&format!("\"{f}\": {{")).unwrap())
+    .collect();
     assert_eq!(names.len(), 11);
     assert!(features_at.windows(2).all(|w| w[0] < w[1]));
     assert_eq!(info["features"]["observation.state"]["shape"], serde_json::json!([12]));
@@ -113,7 +139,23 @@ fn info_json_has_the_lerobot_keys_and_the_task() {
     // The episode rows: LeRobot's columns, its statistics, ours.
     let rows = read_parquet(&dir.join("meta/episodes/chunk-000/file-000.parquet"));
     let schema = rows.schema();
-    for column in ["episode_index", "tasks", "length", "data/chunk_index", "data/file_index", "dataset_from_index", "dataset_to_index", "meta/episodes/chunk_index", "meta/episodes/file_index", "return", "success", "stage", "terminated", "truncated", "seed"] {
+    for column in [
+        "episode_index",
+        "tasks",
+        "length",
+        "data/chunk_index",
+        "data/file_index",
+        "dataset_from_index",
+        "dataset_to_index",
+        "meta/episodes/chunk_index",
+        "meta/episodes/file_index",
+        "return",
+        "success",
+        "stage",
+        "terminated",
+        "truncated",
+        "seed",
+    ] {
         assert!(schema.field_with_name(column).is_ok(), "{column}");
     }
     for feature in names {
@@ -166,7 +208,8 @@ fn sets_are_byte_for_byte_reproducible_and_recording_equals_a_bulk_write() {
     assert_eq!(groups, episodes.iter().map(|t| t.len() as i64).collect::<Vec<_>>());
 }
 
-const FILES: [&str; 5] = ["meta/info.json", "meta/stats.json", "meta/tasks.parquet", "meta/episodes/chunk-000/file-000.parquet", "data/chunk-000/file-000.parquet"];
+const FILES: [&str; 5] =
+    ["meta/info.json", "meta/stats.json", "meta/tasks.parquet", "meta/episodes/chunk-000/file-000.parquet", "data/chunk-000/file-000.parquet"];
 
 /// A (small) parquet file as one batch.
 fn read_parquet(path: &Path) -> RecordBatch {
@@ -191,7 +234,8 @@ fn edit_column(path: &Path, column: &str, values: ArrayRef) {
     let index = schema.index_of(column).unwrap();
     let mut columns = batch.columns().to_vec();
     columns[index] = values;
-    let fields: Vec<arrow_schema::Field> = schema.fields().iter().enumerate().map(|(i, f)| f.as_ref().clone().with_data_type(columns[i].data_type().clone())).collect();
+    let fields: Vec<arrow_schema::Field> =
+        schema.fields().iter().enumerate().map(|(i, f)| f.as_ref().clone().with_data_type(columns[i].data_type().clone())).collect();
     write_parquet(path, &RecordBatch::try_new(Arc::new(arrow_schema::Schema::new(fields)), columns).unwrap());
 }
 
@@ -495,7 +539,11 @@ fn a_v2_1_set_reads_and_converts_to_the_same_episodes() {
             let data = read_parquet(&out.join("data/chunk-000/file-000.parquet"));
             assert!(episodes.iter().all(|t| t.truncated));
             for column in ["observation.state", "action", "next.observation.state"] {
-                assert_eq!(data.schema().field_with_name(column).unwrap().data_type(), &arrow_schema::DataType::Float32, "{column}: a scalar, as LeRobot stores shape [1]");
+                assert_eq!(
+                    data.schema().field_with_name(column).unwrap().data_type(),
+                    &arrow_schema::DataType::Float32,
+                    "{column}: a scalar, as LeRobot stores shape [1]"
+                );
             }
         }
     }

@@ -46,8 +46,29 @@ fn scratch(name: &str) -> PathBuf {
 
 /// Values that have broken parsers and simulations before.
 const EXTREMES: &[&str] = &[
-    "0", "-1", "1e39", "1e38", "-1e308", "1e308", "nan", "inf", "-inf", "18446744073709551615", "18446744073709551616", "4294967296",
-    "1000000000000000", "9223372036854775807", "-9223372036854775808", "0.25", "1e-300", "2147483648", "\"\"", "[]", "{}", "true", "null",
+    "0",
+    "-1",
+    "1e39",
+    "1e38",
+    "-1e308",
+    "1e308",
+    "nan",
+    "inf",
+    "-inf",
+    "18446744073709551615",
+    "18446744073709551616",
+    "4294967296",
+    "1000000000000000",
+    "9223372036854775807",
+    "-9223372036854775808",
+    "0.25",
+    "1e-300",
+    "2147483648",
+    "\"\"",
+    "[]",
+    "{}",
+    "true",
+    "null",
 ];
 
 /// 1 to 4 random edits of `input`.
@@ -186,7 +207,13 @@ fn written_set(dir: &Path) {
     let config = TaskConfig::default_for("po-mountain-car-continuous").unwrap();
     let episodes = readerlab_demos::record_set(&config, &DemosConfig { source: DemoSource::Scripted, count: 3, ..DemosConfig::default() }).unwrap();
     let spec = readerlab_tasks::build(&config).unwrap().spec().clone();
-    let header = Header { spec, scenario: "[task]\nkind = \"po-mountain-car-continuous\"\n".into(), source: "scripted".into(), seed: 1_000_000, description: "fuzz".into() };
+    let header = Header {
+        spec,
+        scenario: "[task]\nkind = \"po-mountain-car-continuous\"\n".into(),
+        source: "scripted".into(),
+        seed: 1_000_000,
+        description: "fuzz".into(),
+    };
     let seeds: Vec<Option<u64>> = (0..3).map(|i| Some(1_000_000 + i)).collect();
     dataset::write_set(dir, &header, &episodes, &seeds).unwrap();
 }

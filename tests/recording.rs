@@ -94,8 +94,22 @@ fn rollout_recordings_of_every_task_pass_the_rerun_checks() {
     let Some(python) = python("rollout recordings") else { return };
     // The expert's episodes: the car reaches the flag, the robot all three targets, so the
     // scenes go through every state (targets turning opaque one by one).
-    rollout_and_check("po-car", "scenarios/po_mountain_car.toml", 7, &expert_actions("scenarios/po_mountain_car.toml", 7), "po-mountain-car-continuous", &python);
-    rollout_and_check("car", "scenarios/mountain_car_continuous.toml", 3, &expert_actions("scenarios/mountain_car_continuous.toml", 3), "mountain-car-continuous", &python);
+    rollout_and_check(
+        "po-car",
+        "scenarios/po_mountain_car.toml",
+        7,
+        &expert_actions("scenarios/po_mountain_car.toml", 7),
+        "po-mountain-car-continuous",
+        &python,
+    );
+    rollout_and_check(
+        "car",
+        "scenarios/mountain_car_continuous.toml",
+        3,
+        &expert_actions("scenarios/mountain_car_continuous.toml", 3),
+        "mountain-car-continuous",
+        &python,
+    );
     let reach = expert_actions("scenarios/sequential_reach.toml", 11);
     assert!(reach.lines().count() < 128, "the expert should finish before the time limit");
     rollout_and_check("reach", "scenarios/sequential_reach.toml", 11, &reach, "sequential-reach", &python);
@@ -108,16 +122,26 @@ fn rollout_recordings_of_every_task_pass_the_rerun_checks() {
 }
 
 const TINY: &[&str] = &[
-    "--set", "learner.hidden_size=8",
-    "--set", "learner.lstm_size=8",
-    "--set", "learner.batch_size=4",
-    "--set", "learner.advantage_samples=2",
-    "--set", "learner.learning_steps=3",
-    "--set", "learner.start_episodes=1",
-    "--set", "learner.pretrain_epochs=2",
-    "--set", "train.eval_every=2",
-    "--set", "train.eval_episodes=2",
-    "--set", "train.checkpoint_every=3",
+    "--set",
+    "learner.hidden_size=8",
+    "--set",
+    "learner.lstm_size=8",
+    "--set",
+    "learner.batch_size=4",
+    "--set",
+    "learner.advantage_samples=2",
+    "--set",
+    "learner.learning_steps=3",
+    "--set",
+    "learner.start_episodes=1",
+    "--set",
+    "learner.pretrain_epochs=2",
+    "--set",
+    "train.eval_every=2",
+    "--set",
+    "train.eval_episodes=2",
+    "--set",
+    "train.checkpoint_every=3",
 ];
 
 fn train_and_check(name: &str, scenario: &str, task: &str, extra: &[&str], every: u32, python: Option<&Path>) -> PathBuf {
@@ -125,14 +149,31 @@ fn train_and_check(name: &str, scenario: &str, task: &str, extra: &[&str], every
     let run = dir.join("run");
     let rrd = dir.join("train.rrd");
     let every_text = every.to_string();
-    let mut args = vec!["train", scenario, "--seed", "4", "--demos", "2", "--out", run.to_str().unwrap(), "--quiet", "--record", rrd.to_str().unwrap(), "--record-every", &every_text];
+    let mut args = vec![
+        "train",
+        scenario,
+        "--seed",
+        "4",
+        "--demos",
+        "2",
+        "--out",
+        run.to_str().unwrap(),
+        "--quiet",
+        "--record",
+        rrd.to_str().unwrap(),
+        "--record-every",
+        &every_text,
+    ];
     args.extend_from_slice(extra);
     args.extend_from_slice(TINY);
     ok(&readerlab(&args, ""));
     assert!(rrd.is_file(), "no recording written");
     assert!(leftovers(&dir).is_empty(), "temporary files left: {:?}", leftovers(&dir));
     if let Some(python) = python {
-        check_rrd(python, &[rrd.to_str().unwrap(), "--task", task, "--metrics", run.join("metrics.csv").to_str().unwrap(), "--record-every", &every_text, "--seed", "4"]);
+        check_rrd(
+            python,
+            &[rrd.to_str().unwrap(), "--task", task, "--metrics", run.join("metrics.csv").to_str().unwrap(), "--record-every", &every_text, "--seed", "4"],
+        );
     }
     run
 }
@@ -140,7 +181,14 @@ fn train_and_check(name: &str, scenario: &str, task: &str, extra: &[&str], every
 #[test]
 fn training_recordings_match_metrics_csv_and_eval_recordings_match_eval() {
     let python = python("training recordings");
-    let run = train_and_check("train-car", "scenarios/po_mountain_car.toml", "po-mountain-car-continuous", &["--set", "train.episodes=5", "--set", "task.time_limit=40"], 2, python.as_deref());
+    let run = train_and_check(
+        "train-car",
+        "scenarios/po_mountain_car.toml",
+        "po-mountain-car-continuous",
+        &["--set", "train.episodes=5", "--set", "task.time_limit=40"],
+        2,
+        python.as_deref(),
+    );
     train_and_check("train-reach", "scenarios/sequential_reach.toml", "sequential-reach", &["--set", "train.episodes=3"], 1, python.as_deref());
     train_and_check("train-touch", "scenarios/sequential_touch.toml", "sequential-touch", &["--set", "train.episodes=2"], 1, python.as_deref());
 
@@ -159,7 +207,10 @@ fn demonstration_set_replays_are_recorded() {
     let python = python("demonstration replay recordings");
     let dir = temp_dir("demos");
     let set = dir.join("set");
-    ok(&readerlab(&["demos", "record", "--scenario", "scenarios/sequential_reach.toml", "--source", "scripted", "--episodes", "2", "--out", set.to_str().unwrap()], ""));
+    ok(&readerlab(
+        &["demos", "record", "--scenario", "scenarios/sequential_reach.toml", "--source", "scripted", "--episodes", "2", "--out", set.to_str().unwrap()],
+        "",
+    ));
     // Without a recording flag: only the bit-for-bit check, one line per episode.
     let checked = ok(&readerlab(&["demos", "replay", set.to_str().unwrap()], ""));
     assert_eq!(checked.lines().count(), 2, "{checked}");
@@ -221,7 +272,19 @@ fn spawn_without_a_viewer_on_path_says_how_to_get_one() {
 fn without_a_recording_flag_nothing_is_recorded() {
     let dir = temp_dir("none");
     let run = dir.join("run");
-    let mut args = vec!["train", "scenarios/po_mountain_car.toml", "--demos", "1", "--out", run.to_str().unwrap(), "--quiet", "--set", "train.episodes=2", "--set", "task.time_limit=20"];
+    let mut args = vec![
+        "train",
+        "scenarios/po_mountain_car.toml",
+        "--demos",
+        "1",
+        "--out",
+        run.to_str().unwrap(),
+        "--quiet",
+        "--set",
+        "train.episodes=2",
+        "--set",
+        "task.time_limit=20",
+    ];
     args.extend_from_slice(TINY);
     ok(&readerlab(&args, ""));
     let files: Vec<String> = std::fs::read_dir(&run).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect();

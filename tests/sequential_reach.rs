@@ -144,27 +144,26 @@ fn reward_bounds_follow_the_configuration() {
 #[test]
 fn kinematics_match_the_closed_form() {
     let cases: &[([f64; 2], f64, [f32; 2])] = &[
-        ([7.0, 7.0], 0.0, [1.0, 1.0]),      // straight along x
-        ([7.0, 7.0], 0.3, [1.0, 1.0]),      // straight, oblique
-        ([7.0, 7.0], 2.0, [-1.0, -1.0]),    // straight backwards
-        ([7.0, 7.0], 1.0, [0.5, 0.5]),      // half speed
-        ([7.0, 7.0], 1.0, [1.0, -1.0]),     // turn in place, left wheel forward: θ += 2
-        ([7.0, 7.0], 4.0, [-1.0, 1.0]),     // turn in place the other way: θ -= 2
-        ([7.0, 7.0], 0.7, [1.0, 0.5]),      // arc
-        ([7.0, 7.0], 5.5, [0.2, -0.6]),     // arc
-        ([7.0, 7.0], 3.0, [-0.9, 0.1]),     // arc backwards
-        ([7.0, 7.0], 0.5, [3.0, 3.0]),      // wheel speeds clipped to 1
-        ([7.0, 7.0], 0.5, [5.0, -5.0]),     // clipped to [1, -1]
-        ([7.0, 7.0], 6.0, [1.0, -1.0]),     // heading wraps above 2π
-        ([7.0, 7.0], 0.5, [-1.0, 1.0]),     // heading wraps below 0
-        ([7.0, 7.0], 0.0, [0.0, 0.0]),      // standing still
+        ([7.0, 7.0], 0.0, [1.0, 1.0]),   // straight along x
+        ([7.0, 7.0], 0.3, [1.0, 1.0]),   // straight, oblique
+        ([7.0, 7.0], 2.0, [-1.0, -1.0]), // straight backwards
+        ([7.0, 7.0], 1.0, [0.5, 0.5]),   // half speed
+        ([7.0, 7.0], 1.0, [1.0, -1.0]),  // turn in place, left wheel forward: θ += 2
+        ([7.0, 7.0], 4.0, [-1.0, 1.0]),  // turn in place the other way: θ -= 2
+        ([7.0, 7.0], 0.7, [1.0, 0.5]),   // arc
+        ([7.0, 7.0], 5.5, [0.2, -0.6]),  // arc
+        ([7.0, 7.0], 3.0, [-0.9, 0.1]),  // arc backwards
+        ([7.0, 7.0], 0.5, [3.0, 3.0]),   // wheel speeds clipped to 1
+        ([7.0, 7.0], 0.5, [5.0, -5.0]),  // clipped to [1, -1]
+        ([7.0, 7.0], 6.0, [1.0, -1.0]),  // heading wraps above 2π
+        ([7.0, 7.0], 0.5, [-1.0, 1.0]),  // heading wraps below 0
+        ([7.0, 7.0], 0.0, [0.0, 0.0]),   // standing still
     ];
     for &(pos, theta, action) in cases {
         let mut task = default_task();
         task.set_layout(pos, theta, FAR);
         let s = step(&mut task, action);
-        let (expected_pos, expected_theta) =
-            closed_form(task.config(), pos, theta, [action[0] as f64, action[1] as f64]);
+        let (expected_pos, expected_theta) = closed_form(task.config(), pos, theta, [action[0] as f64, action[1] as f64]);
         let p = task.position();
         assert!(close(p[0], expected_pos[0], 1e-12) && close(p[1], expected_pos[1], 1e-12), "{pos:?} {theta} {action:?}: {p:?} vs {expected_pos:?}");
         assert!(close(task.heading(), expected_theta, 1e-12), "{theta} {action:?}: {} vs {expected_theta}", task.heading());

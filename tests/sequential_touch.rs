@@ -481,7 +481,13 @@ fn step_loop_allocations_are_rapiers_and_bounded() {
     let action = [0.3f32, -0.2, 0.4, -0.3, 0.2, -0.4];
     t.step_into(&action, &mut observation).unwrap();
     assert_eq!(allocations_in(|| t.observe_into(&mut observation)), 0, "the observation");
-    assert_eq!(allocations_in(|| { std::hint::black_box(t.world().measure_touches()); }), 0, "the touch tests");
+    assert_eq!(
+        allocations_in(|| {
+            std::hint::black_box(t.world().measure_touches());
+        }),
+        0,
+        "the touch tests"
+    );
     let substeps = t.world().substeps_per_step() as u64;
     let mut per_step = Vec::new();
     for k in 0..20 {
@@ -571,7 +577,10 @@ fn bad_input_is_reported_with_what_and_where() {
     let start = build_error("[task]\nkind = \"sequential-touch\"\ninitial_angles = [0.0, 1.5, 0.0, 0.0, 0.0, 0.0]\n", &dir);
     assert!(start.contains("task.initial_angles") && start.contains("l_sho_roll"), "{start}");
 
-    let region = build_error("[task]\nkind = \"sequential-touch\"\nball_region_min = [0.5, 0.5, 0.5]\nball_region_max = [0.6, 0.6, 0.6]\nmin_ball_separation = 0.04\n", &dir);
+    let region = build_error(
+        "[task]\nkind = \"sequential-touch\"\nball_region_min = [0.5, 0.5, 0.5]\nball_region_max = [0.6, 0.6, 0.6]\nmin_ball_separation = 0.04\n",
+        &dir,
+    );
     assert!(region.contains("task.ball_region"), "{region}");
 
     // A separation that passes the scenario's check (under half the region's diagonal) but that
@@ -580,7 +589,10 @@ fn bad_input_is_reported_with_what_and_where() {
     let started = std::time::Instant::now();
     let apart = build_error("[task]\nkind = \"sequential-touch\"\nmin_ball_separation = 0.25\n", &dir);
     assert!(apart.contains("task.min_ball_separation") && apart.contains("0.25"), "{apart}");
-    let tall = build_error("[task]\nkind = \"sequential-touch\"\nball_region_min = [0.1, -0.22, -1.0]\nball_region_max = [0.22, 0.22, 1.0]\nmin_ball_separation = 1.0\n", &dir);
+    let tall = build_error(
+        "[task]\nkind = \"sequential-touch\"\nball_region_min = [0.1, -0.22, -1.0]\nball_region_max = [0.22, 0.22, 1.0]\nmin_ball_separation = 1.0\n",
+        &dir,
+    );
     assert!(tall.contains("task.min_ball_separation"), "{tall}");
     assert!(started.elapsed().as_secs_f64() < 10.0, "the checks took {:?}", started.elapsed());
 
@@ -651,7 +663,6 @@ fn absolute_actions_set_the_goals() {
         let want = lo + (a + 1.0) / 2.0 * (hi - lo);
         assert!((goals[i] - want).abs() < 1e-12, "joint {i}: {} vs {want}", goals[i]);
     }
-
 }
 
 #[test]
@@ -659,11 +670,20 @@ fn difficulty_keys_are_validated_with_the_key_and_the_range() {
     let dir = temp_dir("difficulty");
     let scale = build_error("[task]\nkind = \"sequential-touch\"\nlayout_scale = 1.5\n", &dir);
     assert!(scale.contains("task.layout_scale") && scale.contains("[0, 1]"), "{scale}");
-    let outside = build_error("[task]\nkind = \"sequential-touch\"\nlayout_scale = 0.5\nlayout_centre = [[0.16, 0.12, -0.06], [0.18, -0.12, -0.04], [0.3, 0.1, 0.02]]\n", &dir);
+    let outside = build_error(
+        "[task]\nkind = \"sequential-touch\"\nlayout_scale = 0.5\nlayout_centre = [[0.16, 0.12, -0.06], [0.18, -0.12, -0.04], [0.3, 0.1, 0.02]]\n",
+        &dir,
+    );
     assert!(outside.contains("task.layout_centre") && outside.contains("blue") && outside.contains("outside"), "{outside}");
-    let close = build_error("[task]\nkind = \"sequential-touch\"\nlayout_scale = 0.5\nlayout_centre = [[0.16, 0.12, -0.06], [0.16, 0.13, -0.06], [0.15, -0.1, 0.02]]\n", &dir);
+    let close = build_error(
+        "[task]\nkind = \"sequential-touch\"\nlayout_scale = 0.5\nlayout_centre = [[0.16, 0.12, -0.06], [0.16, 0.13, -0.06], [0.15, -0.1, 0.02]]\n",
+        &dir,
+    );
     assert!(close.contains("task.layout_centre") && close.contains("red and green"), "{close}");
-    let unreachable = build_error("[task]\nkind = \"sequential-touch\"\nlayout_scale = 0.2\nlayout_centre = [[0.16, 0.12, -0.06], [0.22, -0.22, 0.08], [0.15, 0.1, 0.02]]\n", &dir);
+    let unreachable = build_error(
+        "[task]\nkind = \"sequential-touch\"\nlayout_scale = 0.2\nlayout_centre = [[0.16, 0.12, -0.06], [0.22, -0.22, 0.08], [0.15, 0.1, 0.02]]\n",
+        &dir,
+    );
     assert!(unreachable.contains("task.layout_centre") && unreachable.contains("green") && unreachable.contains("out of reach"), "{unreachable}");
     let mode = build_error("[task]\nkind = \"sequential-touch\"\naction_mode = \"relative\"\n", &dir);
     assert!(mode.contains("task.action_mode") && mode.contains("increment"), "{mode}");

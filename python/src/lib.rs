@@ -17,9 +17,9 @@ use std::sync::{Mutex, MutexGuard};
 use numpy::ndarray::{Array2, Array3, Array4};
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyArray3, PyArray4, PyArrayMethods, PyReadonlyArray1, PyUntypedArray, PyUntypedArrayMethods};
 use pyo3::exceptions::{PyFileNotFoundError, PyOSError, PyRuntimeError, PyValueError};
+use pyo3::intern;
 use pyo3::prelude::*;
 use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyList, PyString, PyTuple};
-use pyo3::intern;
 use readerlab_scenario::{Override, Scenario, ScenarioError};
 use readerlab_tasks::{StepError, StepInfo, Task, TaskConfig, TaskSpec, validate_action};
 
@@ -49,33 +49,23 @@ fn task_config(kind: &str, origin: &str, scenario: Option<PathBuf>, overrides: O
     let scenario_task = loaded.map_err(scenario_error)?.task;
     if scenario_task.kind() != kind {
         let file = scenario.map(|p| p.display().to_string()).unwrap_or_default();
-        return Err(PyValueError::new_err(format!(
-            "{file}: key `task.kind`: the scenario's task is `{}`, but {origin} is `{kind}`",
-            scenario_task.kind()
-        )));
+        return Err(PyValueError::new_err(format!("{file}: key `task.kind`: the scenario's task is `{}`, but {origin} is `{kind}`", scenario_task.kind())));
     }
     Ok(scenario_task)
 }
 
 /// The task, through the one constructor every readerlab front end uses.
 fn build(config: &TaskConfig, origin: &str) -> PyResult<Box<dyn Task>> {
-    readerlab_tasks::build(config).map_err(|e| PyValueError::new_err(one_line(&format!("{origin}: {e}"))))
+    readerlab_tasks::build(config).map_err(|e| PyValueError::new_err(readerlab_io::one_line(&format!("{origin}: {e}"))))
 }
 
 fn scenario_error(e: ScenarioError) -> PyErr {
-    let message = one_line(&e.to_string());
+    let message = readerlab_io::one_line(&e.to_string());
     match &e {
         ScenarioError::Io { source, .. } if source.kind() == std::io::ErrorKind::NotFound => PyFileNotFoundError::new_err(message),
         ScenarioError::Io { .. } => PyOSError::new_err(message),
         _ => PyValueError::new_err(message),
     }
-}
-
-/// Parser messages can span lines (TOML quotes the offending line); fold them into one, by the
-/// same rule as the `readerlab` binary, so Python and the command line say the same thing.
-fn one_line(message: &str) -> String {
-    let keep = |l: &&str| !l.is_empty() && !l.chars().all(|c| c == '|' || c == '^' || c.is_whitespace());
-    message.lines().map(str::trim).filter(keep).collect::<Vec<_>>().join(" ")
 }
 
 /// A keyword argument's value as the TOML value `--set` would have parsed.
@@ -503,7 +493,14 @@ impl VecEnv {
 impl VecEnv {
     #[new]
     #[pyo3(signature = (kind, origin, num_envs, scenario=None, overrides=None, num_threads=None))]
-    fn new(kind: &str, origin: &str, num_envs: usize, scenario: Option<PathBuf>, overrides: Option<&Bound<'_, PyDict>>, num_threads: Option<usize>) -> PyResult<Self> {
+    fn new(
+        kind: &str,
+        origin: &str,
+        num_envs: usize,
+        scenario: Option<PathBuf>,
+        overrides: Option<&Bound<'_, PyDict>>,
+        num_threads: Option<usize>,
+    ) -> PyResult<Self> {
         if num_envs == 0 {
             return Err(PyValueError::new_err(format!("{origin}: num_envs must be at least 1")));
         }
@@ -593,13 +590,27 @@ impl VecEnv {
         &self,
         py: Python<'py>,
         actions: &Bound<'py, PyAny>,
-    ) -> PyResult<(Bound<'py, PyArray2<f32>>, Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<bool>>, Bound<'py, PyArray1<bool>>, Bound<'py, PyArray1<bool>>, Bound<'py, PyArray1<i64>>)> {
+    ) -> PyResult<(
+        Bound<'py, PyArray2<f32>>,
+        Bound<'py, PyArray1<f64>>,
+        Bound<'py, PyArray1<bool>>,
+        Bound<'py, PyArray1<bool>>,
+        Bound<'py, PyArray1<bool>>,
+        Bound<'py, PyArray1<i64>>,
+    )> {
         let actions = self.actions(actions)?;
         let result = py.detach(|| self.batch.lock().ok().map(|mut batch| batch.step(&actions)));
         let out = result.ok_or_else(poisoned)??;
         let shape = (self.num_envs, self.spec.observation.size());
         let observations = Array2::from_shape_vec(shape, out.observations).expect("sized at construction").into_pyarray(py);
-        Ok((observations, out.rewards.into_pyarray(py), out.terminated.into_pyarray(py), out.truncated.into_pyarray(py), out.success.into_pyarray(py), out.stage.into_pyarray(py)))
+        Ok((
+            observations,
+            out.rewards.into_pyarray(py),
+            out.terminated.into_pyarray(py),
+            out.truncated.into_pyarray(py),
+            out.success.into_pyarray(py),
+            out.stage.into_pyarray(py),
+        ))
     }
 
     /// Whether each task will be reset by the next step (its episode ended on the last one).
@@ -627,7 +638,7 @@ fn load_demos<'py>(py: Python<'py>, path: PathBuf, count: Option<usize>) -> PyRe
         Ok::<_, readerlab_dataset::DatasetError>((set.episodes, trajectories))
     });
     let (metas, trajectories) = read.map_err(|e| {
-        let message = one_line(&e.to_string());
+        let message = readerlab_io::one_line(&e.to_string());
         if path.exists() { PyValueError::new_err(message) } else { PyFileNotFoundError::new_err(message) }
     })?;
     let episodes = PyList::empty(py);

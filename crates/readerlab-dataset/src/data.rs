@@ -120,7 +120,8 @@ pub(crate) struct Encoded {
 }
 
 pub(crate) fn encode_episode(batch: &RecordBatch) -> Result<Encoded, String> {
-    let properties = WriterProperties::builder().set_compression(Compression::SNAPPY).set_created_by(format!("readerlab {}", env!("CARGO_PKG_VERSION"))).build();
+    let properties =
+        WriterProperties::builder().set_compression(Compression::SNAPPY).set_created_by(format!("readerlab {}", env!("CARGO_PKG_VERSION"))).build();
     let mut bytes = Vec::new();
     let mut writer = ArrowWriter::try_new(&mut bytes, batch.schema(), Some(properties)).map_err(|e| e.to_string())?;
     writer.write(batch).map_err(|e| e.to_string())?;
@@ -203,7 +204,10 @@ pub(crate) fn read_episode(path: &Path, place: &Place, meta: &EpisodeMeta, obs: 
         return Err(format!("has {total} rows, but {} says the episode has {} steps", place.meta_name, meta.length));
     }
     if total < place.rows.end {
-        return Err(format!("has {total} rows, but {} places episode {} at rows {}..{}", place.meta_name, meta.episode_index, place.rows.start, place.rows.end));
+        return Err(format!(
+            "has {total} rows, but {} places episode {} at rows {}..{}",
+            place.meta_name, meta.episode_index, place.rows.start, place.rows.end
+        ));
     }
     // Only the row groups that hold the episode (ours hold one episode each).
     let (mut groups, mut start, mut first_row) = (Vec::new(), 0usize, None);
@@ -216,7 +220,17 @@ pub(crate) fn read_episode(path: &Path, place: &Place, meta: &EpisodeMeta, obs: 
         start += n;
     }
     let reader = builder.with_row_groups(groups).with_batch_size(8192).build().map_err(|e| format!("{UNREADABLE}: {e}"))?;
-    let mut c = Columns { obs: vec![], next_obs: vec![], actions: vec![], rewards: vec![], done: vec![], truncated: vec![], frame_index: vec![], episode_index: vec![], index: vec![] };
+    let mut c = Columns {
+        obs: vec![],
+        next_obs: vec![],
+        actions: vec![],
+        rewards: vec![],
+        done: vec![],
+        truncated: vec![],
+        frame_index: vec![],
+        episode_index: vec![],
+        index: vec![],
+    };
     let mut at = first_row.unwrap_or(0);
     for batch in reader {
         let batch = batch.map_err(|e| format!("{UNREADABLE}: {e}"))?;
@@ -302,7 +316,8 @@ pub(crate) fn column<'a, T: Array + 'static>(batch: &'a RecordBatch, name: &str,
 }
 
 fn read_list(batch: &RecordBatch, name: &str, width: usize, out: &mut Vec<f32>) -> Result<(), String> {
-    let expected = if width == 1 { "float32 (or fixed_size_list<float32>[1], as v2.1 sets have it)".to_string() } else { format!("fixed_size_list<float32>[{width}]") };
+    let expected =
+        if width == 1 { "float32 (or fixed_size_list<float32>[1], as v2.1 sets have it)".to_string() } else { format!("fixed_size_list<float32>[{width}]") };
     let array = batch.column_by_name(name).ok_or_else(|| format!("missing column `{name}`"))?;
     if width == 1 && array.data_type() == &DataType::Float32 {
         out.extend(column::<Float32Array>(batch, name, &expected)?.values().iter());
@@ -312,7 +327,8 @@ fn read_list(batch: &RecordBatch, name: &str, width: usize, out: &mut Vec<f32>) 
     if list.value_length() as usize != width {
         return Err(format!("column `{name}` has {} elements per row, expected {width} (meta/info.json)", list.value_length()));
     }
-    let values = list.values().as_any().downcast_ref::<Float32Array>().ok_or_else(|| format!("column `{name}` is {}, expected {expected}", list.data_type()))?;
+    let values =
+        list.values().as_any().downcast_ref::<Float32Array>().ok_or_else(|| format!("column `{name}` is {}, expected {expected}", list.data_type()))?;
     if values.null_count() > 0 {
         return Err(format!("column `{name}` has missing values"));
     }

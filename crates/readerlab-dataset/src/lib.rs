@@ -34,8 +34,6 @@ mod v30;
 mod writer;
 
 use std::collections::BTreeMap;
-use std::fs::File;
-use std::io::Write;
 use std::path::{Path, PathBuf};
 
 use readerlab_tasks::TaskSpec;
@@ -289,23 +287,6 @@ impl Header {
 fn fps(period: f64) -> f64 {
     let f = 1.0 / period;
     if (f - f.round()).abs() < 1e-6 { f.round() } else { f }
-}
-
-/// Write `bytes` to `path` through a temporary file in the same folder, then rename. A rename is
-/// atomic, so a reader (or a recording killed mid-write) sees the old file or the new one;
-/// `sync` also flushes it to the disk first, for a power cut.
-pub fn write_atomic(path: &Path, bytes: &[u8], sync: bool) -> std::io::Result<()> {
-    let dir = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
-    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
-    let temporary = dir.join(format!(".{name}.partial-{}", std::process::id()));
-    {
-        let mut file = File::create(&temporary)?;
-        file.write_all(bytes)?;
-        if sync {
-            file.sync_all()?;
-        }
-    }
-    std::fs::rename(&temporary, path)
 }
 
 /// Where a set's files are, relative to its folder.

@@ -66,7 +66,10 @@ impl Dataset {
             CODEBASE_VERSION => open_v30(dir, &info)?,
             LEGACY_CODEBASE_VERSION => open_v21(dir, &info)?,
             other => {
-                return Err(error(&info_path, format!("codebase_version is `{other}`: this readerlab reads LeRobot {CODEBASE_VERSION} and {LEGACY_CODEBASE_VERSION} sets")));
+                return Err(error(
+                    &info_path,
+                    format!("codebase_version is `{other}`: this readerlab reads LeRobot {CODEBASE_VERSION} and {LEGACY_CODEBASE_VERSION} sets"),
+                ));
             }
         };
         let frames = episodes.iter().try_fold(0usize, |sum, e| sum.checked_add(e.length));
@@ -112,9 +115,21 @@ impl Dataset {
             let feature = &self.info.features[name];
             let ours = feature.names.clone().unwrap_or_default();
             if feature.shape[0] != names.len() {
-                differences.push(format!("{name}: the set has {} elements [{}], the task {} [{}]", feature.shape[0], ours.join(", "), names.len(), names.join(", ")));
+                differences.push(format!(
+                    "{name}: the set has {} elements [{}], the task {} [{}]",
+                    feature.shape[0],
+                    ours.join(", "),
+                    names.len(),
+                    names.join(", ")
+                ));
             } else if &ours != names {
-                let which: Vec<String> = ours.iter().zip(names).enumerate().filter(|(_, (a, b))| a != b).map(|(i, (a, b))| format!("element {i} is `{a}` in the set, `{b}` in the task")).collect();
+                let which: Vec<String> = ours
+                    .iter()
+                    .zip(names)
+                    .enumerate()
+                    .filter(|(_, (a, b))| a != b)
+                    .map(|(i, (a, b))| format!("element {i} is `{a}` in the set, `{b}` in the task"))
+                    .collect();
                 differences.push(format!("{name}: {}", which.join(", ")));
             }
         }
@@ -124,11 +139,7 @@ impl Dataset {
     /// Fail, listing every difference, unless the set was recorded on `spec`'s task.
     pub fn check_features(&self, spec: &TaskSpec) -> Result<(), DatasetError> {
         let differences = self.differences(spec);
-        if differences.is_empty() {
-            Ok(())
-        } else {
-            Err(error(&self.dir, format!("does not fit the scenario's task: {}", differences.join("; "))))
-        }
+        if differences.is_empty() { Ok(()) } else { Err(error(&self.dir, format!("does not fit the scenario's task: {}", differences.join("; ")))) }
     }
 
     /// Read episode `index` from its data file, checking every column.
@@ -153,7 +164,11 @@ impl Dataset {
     pub fn header(&self) -> Result<Header, DatasetError> {
         let r = &self.info.readerlab;
         let names = |f: &str| self.info.features[f].names.clone().unwrap_or_default();
-        let bounds = |names: Vec<String>, low: &[f32], high: &[f32]| readerlab_tasks::BoxSpec { low: pad(low, names.len(), f32::NEG_INFINITY), high: pad(high, names.len(), f32::INFINITY), names };
+        let bounds = |names: Vec<String>, low: &[f32], high: &[f32]| readerlab_tasks::BoxSpec {
+            low: pad(low, names.len(), f32::NEG_INFINITY),
+            high: pad(high, names.len(), f32::INFINITY),
+            names,
+        };
         let spec = TaskSpec {
             name: readerlab_tasks::TASK_KINDS.iter().map(|k| k.0).find(|&k| k == r.task).unwrap_or("unknown"),
             observation: bounds(names("observation.state"), &r.observation_low, &r.observation_high),
@@ -180,8 +195,12 @@ fn open_v21(dir: &Path, info: &Info) -> Result<Opened, DatasetError> {
     let mut stored = Vec::new();
     let mut first_index = 0usize;
     for meta in &episodes {
-        let file = v21::episode_file(&info.data_path, meta.episode_index, info.chunks_size)
-            .ok_or_else(|| error(&dir.join("meta/info.json"), format!("data_path `{}`: expected the v2.1 template with {{episode_chunk:03d}} and {{episode_index:06d}}", info.data_path)))?;
+        let file = v21::episode_file(&info.data_path, meta.episode_index, info.chunks_size).ok_or_else(|| {
+            error(
+                &dir.join("meta/info.json"),
+                format!("data_path `{}`: expected the v2.1 template with {{episode_chunk:03d}} and {{episode_index:06d}}", info.data_path),
+            )
+        })?;
         stored.push(Stored { file, rows: 0..meta.length, first_index, whole_file: true, meta_name: v21::EPISODES.into(), data: (0, 0), meta_at: (0, 0) });
         // An overflow is reported by the caller's total_frames check.
         first_index = first_index.saturating_add(meta.length);
@@ -222,12 +241,21 @@ fn open_v30(dir: &Path, info: &Info) -> Result<Opened, DatasetError> {
                 let start = match stored.last() {
                     Some(last) if last.data == row.data => last.rows.end,
                     Some(last) if last.data > row.data => {
-                        return Err(here(format!("episode {i} is in data file {:?}, before episode {}'s {:?} (files hold episodes in order)", row.data, i - 1, last.data)));
+                        return Err(here(format!(
+                            "episode {i} is in data file {:?}, before episode {}'s {:?} (files hold episodes in order)",
+                            row.data,
+                            i - 1,
+                            last.data
+                        )));
                     }
                     _ => 0,
                 };
-                let file = data_file_from(&info.data_path, row.data)
-                    .ok_or_else(|| error(&dir.join("meta/info.json"), format!("data_path `{}`: expected the v3.0 template with {{chunk_index:03d}} and {{file_index:03d}}", info.data_path)))?;
+                let file = data_file_from(&info.data_path, row.data).ok_or_else(|| {
+                    error(
+                        &dir.join("meta/info.json"),
+                        format!("data_path `{}`: expected the v3.0 template with {{chunk_index:03d}} and {{file_index:03d}}", info.data_path),
+                    )
+                })?;
                 stored.push(Stored {
                     file,
                     rows: start..start.saturating_add(row.meta.length),

@@ -106,7 +106,9 @@ pub(crate) fn aggregate(episodes: &[Vec<FeatureStats>]) -> Vec<FeatureStats> {
             let n = count as f64;
             let weighted = |get: &dyn Fn(&FeatureStats) -> &Vec<f64>, j: usize| parts.iter().map(|p| get(p)[j] * p.count as f64).sum::<f64>() / n;
             let mean: Vec<f64> = (0..width).map(|j| weighted(&|p| &p.mean, j)).collect();
-            let std = (0..width).map(|j| (parts.iter().map(|p| (p.std[j].powi(2) + (p.mean[j] - mean[j]).powi(2)) * p.count as f64).sum::<f64>() / n).sqrt()).collect();
+            let std = (0..width)
+                .map(|j| (parts.iter().map(|p| (p.std[j].powi(2) + (p.mean[j] - mean[j]).powi(2)) * p.count as f64).sum::<f64>() / n).sqrt())
+                .collect();
             let mut quantiles: [Vec<f64>; 5] = Default::default();
             for (k, q) in quantiles.iter_mut().enumerate() {
                 *q = (0..width).map(|j| weighted(&|p| &p.quantiles[k], j)).collect();

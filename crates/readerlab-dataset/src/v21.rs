@@ -33,7 +33,11 @@ pub(crate) fn read_episodes(dir: &Path, total: usize) -> Result<Vec<EpisodeMeta>
 pub(crate) fn read_tasks(dir: &Path) -> Result<Vec<String>, DatasetError> {
     let path = dir.join(TASKS);
     let text = std::fs::read_to_string(&path).map_err(|e| error(&path, format!("cannot read: {e}")))?;
-    let first: Value = text.lines().next().and_then(|l| serde_json::from_str(l).ok()).ok_or_else(|| error(&path, "expected a JSON line {\"task_index\": 0, \"task\": ...}"))?;
+    let first: Value = text
+        .lines()
+        .next()
+        .and_then(|l| serde_json::from_str(l).ok())
+        .ok_or_else(|| error(&path, "expected a JSON line {\"task_index\": 0, \"task\": ...}"))?;
     Ok(vec![first.get("task").and_then(Value::as_str).unwrap_or_default().to_string()])
 }
 

@@ -176,10 +176,22 @@ pub(crate) fn read_episodes(path: &Path) -> Result<Vec<ReadRow>, String> {
         let batch = batch.map_err(|e| format!("{UNREADABLE}: {e}"))?;
         let ints = |name: &str| -> Result<Vec<usize>, String> {
             let values = column::<Int64Array>(&batch, name, "int64")?;
-            values.values().iter().enumerate().map(|(i, &v)| usize::try_from(v).map_err(|_| format!("column `{name}`: row {} is {v}, expected a count or an index", rows.len() + i))).collect()
+            values
+                .values()
+                .iter()
+                .enumerate()
+                .map(|(i, &v)| usize::try_from(v).map_err(|_| format!("column `{name}`: row {} is {v}, expected a count or an index", rows.len() + i)))
+                .collect()
         };
-        let (episode, length, chunk, file, from, to, stage) =
-            (ints("episode_index")?, ints("length")?, ints("data/chunk_index")?, ints("data/file_index")?, ints("dataset_from_index")?, ints("dataset_to_index")?, ints("stage")?);
+        let (episode, length, chunk, file, from, to, stage) = (
+            ints("episode_index")?,
+            ints("length")?,
+            ints("data/chunk_index")?,
+            ints("data/file_index")?,
+            ints("dataset_from_index")?,
+            ints("dataset_to_index")?,
+            ints("stage")?,
+        );
         let returns = column::<Float64Array>(&batch, "return", "float64")?;
         let flags = |name: &str| column::<BooleanArray>(&batch, name, "bool");
         let (success, terminated, truncated) = (flags("success")?, flags("terminated")?, flags("truncated")?);
@@ -188,7 +200,8 @@ pub(crate) fn read_episodes(path: &Path) -> Result<Vec<ReadRow>, String> {
         let tasks = column::<ListArray>(&batch, "tasks", "list<string>")?;
         for i in 0..batch.num_rows() {
             let names = tasks.value(i);
-            let names = names.as_any().downcast_ref::<StringArray>().ok_or_else(|| format!("column `tasks` is {}, expected list<string>", tasks.data_type()))?;
+            let names =
+                names.as_any().downcast_ref::<StringArray>().ok_or_else(|| format!("column `tasks` is {}, expected list<string>", tasks.data_type()))?;
             let stage = u32::try_from(stage[i]).map_err(|_| format!("column `stage`: row {} is {}, more stages than a task has", rows.len(), stage[i]))?;
             rows.push(ReadRow {
                 meta: EpisodeMeta {

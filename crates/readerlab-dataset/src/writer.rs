@@ -8,8 +8,8 @@ use readerlab_tasks::Trajectory;
 use crate::reader::{metadata_files, numbered};
 use crate::stats::{self, FeatureStats};
 use crate::{
-    CHUNK_SIZE, CODEBASE_VERSION, DATA_FILES_SIZE_IN_MB, DATA_PATH, Dataset, DatasetError, EpisodeMeta, Header, Info, LEGACY_CODEBASE_VERSION, data, data_file, episodes_file, error, next_file, v30,
-    write_atomic,
+    CHUNK_SIZE, CODEBASE_VERSION, DATA_FILES_SIZE_IN_MB, DATA_PATH, Dataset, DatasetError, EpisodeMeta, Header, Info, LEGACY_CODEBASE_VERSION, data, data_file,
+    episodes_file, error, next_file, v30,
 };
 
 /// When a data or episode-metadata file is closed and the next one begun (LeRobot's
@@ -82,9 +82,6 @@ pub struct DatasetWriter {
     /// The episodes committed before this session (their files are kept).
     committed: usize,
     cleaned: bool,
-    /// Flush every file to disk before it is renamed (interactive recording does; bulk writes of
-    /// sets that can be regenerated do not).
-    pub sync: bool,
 }
 
 impl DatasetWriter {
@@ -119,7 +116,6 @@ impl DatasetWriter {
             last_meta: None,
             committed: 0,
             cleaned: false,
-            sync: false,
         };
         let meta = dir.join("meta");
         std::fs::create_dir_all(&meta).map_err(|e| error(&meta, format!("cannot create: {e}")))?;
@@ -134,10 +130,19 @@ impl DatasetWriter {
     pub fn append_to(dir: &Path) -> Result<DatasetWriter, DatasetError> {
         let set = Dataset::open(dir)?;
         if set.layout() == LEGACY_CODEBASE_VERSION {
-            return Err(error(dir, format!("is a LeRobot {LEGACY_CODEBASE_VERSION} set: convert it first (`readerlab demos convert {} --out NEW`), then append to the new set", dir.display())));
+            return Err(error(
+                dir,
+                format!(
+                    "is a LeRobot {LEGACY_CODEBASE_VERSION} set: convert it first (`readerlab demos convert {} --out NEW`), then append to the new set",
+                    dir.display()
+                ),
+            ));
         }
         if set.info.data_path != DATA_PATH {
-            return Err(error(&dir.join("meta/info.json"), format!("data_path is `{}`: readerlab appends only to sets with `{DATA_PATH}`", set.info.data_path)));
+            return Err(error(
+                &dir.join("meta/info.json"),
+                format!("data_path is `{}`: readerlab appends only to sets with `{DATA_PATH}`", set.info.data_path),
+            ));
         }
         let limits = FileLimits { chunks_size: set.info.chunks_size, data_files_size_in_mb: set.info.data_files_size_in_mb.unwrap_or(DATA_FILES_SIZE_IN_MB) };
         if !(limits.data_files_size_in_mb > 0.0 && limits.data_files_size_in_mb.is_finite()) {
@@ -150,7 +155,8 @@ impl DatasetWriter {
         let stored = set.stored().to_vec();
         let period = set.info.readerlab.control_period;
         let description = set.tasks[0].clone();
-        let stats: Vec<Vec<FeatureStats>> = trajectories.iter().zip(&stored).enumerate().map(|(i, (t, s))| stats::episode(t, i, s.first_index, period)).collect();
+        let stats: Vec<Vec<FeatureStats>> =
+            trajectories.iter().zip(&stored).enumerate().map(|(i, (t, s))| stats::episode(t, i, s.first_index, period)).collect();
         let n = set.len();
         let mut writer = DatasetWriter {
             dir: dir.to_path_buf(),
@@ -166,7 +172,6 @@ impl DatasetWriter {
             last_meta: stored.last().map(|s| s.meta_at),
             committed: n,
             cleaned: false,
-            sync: false,
             stats,
             episodes: set.episodes,
             info: set.info,
@@ -220,7 +225,7 @@ impl DatasetWriter {
         if let Some(folder) = path.parent() {
             std::fs::create_dir_all(folder).map_err(|e| error(folder, format!("cannot create: {e}")))?;
         }
-        write_atomic(path, bytes, self.sync).map_err(|e| error(path, format!("cannot write: {e}")))
+        readerlab_io::write_atomic(path, bytes).map_err(|e| error(path, format!("cannot write: {e}")))
     }
 
     fn limit_bytes(&self) -> f64 {
@@ -245,14 +250,22 @@ impl DatasetWriter {
         let index = self.episodes.len();
         let (obs, act) = set_sizes(&self.info);
         if trajectory.observation_size != obs || trajectory.action_size != act {
-            return Err(error(&self.dir, format!("episode {index} has observations of size {} and actions of size {}, the set {obs} and {act}", trajectory.observation_size, trajectory.action_size)));
+            return Err(error(
+                &self.dir,
+                format!(
+                    "episode {index} has observations of size {} and actions of size {}, the set {obs} and {act}",
+                    trajectory.observation_size, trajectory.action_size
+                ),
+            ));
         }
         if trajectory.is_empty() {
             return Err(error(&self.dir, format!("episode {index}: an episode needs at least one step")));
         }
         let first_index = self.info.total_frames;
         let period = self.info.readerlab.control_period;
-        let batch = data::episode_batch(trajectory, index as i64, first_index as i64, period).and_then(|b| data::encode_episode(&b)).map_err(|e| error(&self.dir, e))?;
+        let batch = data::episode_batch(trajectory, index as i64, first_index as i64, period)
+            .and_then(|b| data::encode_episode(&b))
+            .map_err(|e| error(&self.dir, e))?;
 
         let data_bytes = (data::frame_bytes(obs, act) * trajectory.len()) as f64;
         let (new, at) = self.place(self.data, self.last_data, data_bytes);

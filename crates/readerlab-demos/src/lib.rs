@@ -17,14 +17,14 @@
 //! Recorded sets live on disk in the LeRobot layout (crate `readerlab-dataset`); humans record
 //! them through an [`teleop::InputDevice`] (keyboard, gamepad) in the real-time loop of [`teleop`].
 
+pub mod draw;
+#[cfg(feature = "gamepad")]
+pub mod gamepad;
 pub mod mountain_car;
 pub mod sequential_reach;
 pub mod sequential_touch;
-pub mod draw;
 pub mod teleop;
 pub mod terminal;
-#[cfg(feature = "gamepad")]
-pub mod gamepad;
 
 use std::path::Path;
 
@@ -82,21 +82,29 @@ pub fn demonstrator(task: &TaskConfig, demos: &DemosConfig) -> Result<Box<dyn De
     let kind = task.kind();
     match (demos.source, task) {
         (DemoSource::None, _) => Err(DemoError::NoDemonstrator { which: "\"none\"", kind }),
-        (DemoSource::Scripted, TaskConfig::MountainCarContinuous(_) | TaskConfig::PoMountainCarContinuous(_)) => {
-            Ok(noisy(Box::new(mountain_car::Expert), 1))
-        }
+        (DemoSource::Scripted, TaskConfig::MountainCarContinuous(_) | TaskConfig::PoMountainCarContinuous(_)) => Ok(noisy(Box::new(mountain_car::Expert), 1)),
         (DemoSource::Suboptimal, TaskConfig::MountainCarContinuous(_) | TaskConfig::PoMountainCarContinuous(_)) => {
             Ok(noisy(Box::new(mountain_car::Suboptimal::new(demos.suboptimal_circles)), 2))
         }
         (DemoSource::Scripted, TaskConfig::SequentialReach(_)) => Ok(noisy(Box::<sequential_reach::Expert>::default(), 3)),
         (DemoSource::Suboptimal, TaskConfig::SequentialReach(_)) => {
             // A hesitant expert: half speed, and it reacts late.
-            Ok(Box::new(Noisy::new(Box::new(sequential_reach::Expert { speed: 0.5 }), demos.noise.max(0.3), demos.reaction_delay.max(2) as usize, demos.seed ^ 4)))
+            Ok(Box::new(Noisy::new(
+                Box::new(sequential_reach::Expert { speed: 0.5 }),
+                demos.noise.max(0.3),
+                demos.reaction_delay.max(2) as usize,
+                demos.seed ^ 4,
+            )))
         }
         (DemoSource::Scripted, TaskConfig::SequentialTouch(_)) => Ok(noisy(Box::<sequential_touch::Expert>::default(), 5)),
         (DemoSource::Suboptimal, TaskConfig::SequentialTouch(_)) => {
             // A hesitant expert: half speed, noisy, and it reacts late.
-            Ok(Box::new(Noisy::new(Box::new(sequential_touch::Expert { speed: 0.5 }), demos.noise.max(0.3), demos.reaction_delay.max(2) as usize, demos.seed ^ 6)))
+            Ok(Box::new(Noisy::new(
+                Box::new(sequential_touch::Expert { speed: 0.5 }),
+                demos.noise.max(0.3),
+                demos.reaction_delay.max(2) as usize,
+                demos.seed ^ 6,
+            )))
         }
     }
 }
@@ -114,7 +122,12 @@ pub fn record_set(task_config: &TaskConfig, demos: &DemosConfig) -> Result<Vec<T
 
 /// [`record_set`], handing each episode and its reset seed to `save` as soon as it ends. With
 /// `pace`, every step waits for its slot in real time (start + k · pace), as a human's would.
-pub fn record_each<E: From<DemoError>>(task_config: &TaskConfig, demos: &DemosConfig, pace: Option<std::time::Duration>, mut save: impl FnMut(Trajectory, u64) -> Result<(), E>) -> Result<(), E> {
+pub fn record_each<E: From<DemoError>>(
+    task_config: &TaskConfig,
+    demos: &DemosConfig,
+    pace: Option<std::time::Duration>,
+    mut save: impl FnMut(Trajectory, u64) -> Result<(), E>,
+) -> Result<(), E> {
     if demos.count == 0 {
         return Ok(());
     }

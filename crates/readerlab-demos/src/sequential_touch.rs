@@ -53,7 +53,8 @@ impl Demonstrator for Expert {
             }
         }
         let step = config.max_goal_step * self.speed;
-        let increments: [f64; 6] = std::array::from_fn(|i| ((desired[i] - goals[i]) / config.max_goal_step).clamp(-step / config.max_goal_step, step / config.max_goal_step));
+        let increments: [f64; 6] =
+            std::array::from_fn(|i| ((desired[i] - goals[i]) / config.max_goal_step).clamp(-step / config.max_goal_step, step / config.max_goal_step));
         touch.action_from_increments(&increments)
     }
 }

@@ -125,7 +125,9 @@ impl Mapping {
                 let (forward, turn) = (c.left[1], c.left[0]);
                 vec![(forward - turn).clamp(-1.0, 1.0), (forward + turn).clamp(-1.0, 1.0)]
             }
-            Mapping::SixJoints => vec![c.left[1], c.left[0], elbow(c.left_trigger, c.left_bumper), c.right[1], c.right[0], elbow(c.right_trigger, c.right_bumper)],
+            Mapping::SixJoints => {
+                vec![c.left[1], c.left[0], elbow(c.left_trigger, c.left_bumper), c.right[1], c.right[0], elbow(c.right_trigger, c.right_bumper)]
+            }
         };
         unit.iter()
             .enumerate()
@@ -231,7 +233,14 @@ pub fn teleoperate(
         let seed = options.seed.wrapping_add((options.first_index + summary.kept) as u64);
         device.reset();
         task.reset_into(Some(seed), &mut observation);
-        let mut status = Status { kept: summary.kept, wanted: options.episodes, time_limit: spec.time_limit, action: vec![0.0; spec.action.size()], observation: observation.clone(), ..Status::default() };
+        let mut status = Status {
+            kept: summary.kept,
+            wanted: options.episodes,
+            time_limit: spec.time_limit,
+            action: vec![0.0; spec.action.size()],
+            observation: observation.clone(),
+            ..Status::default()
+        };
         display.frame(task, &status);
         if device.interactive() {
             display.message("Enter (gamepad A): start the episode; Esc (Start): quit");
@@ -293,7 +302,12 @@ pub fn teleoperate(
             Command::Keep => {
                 save(&trajectory, seed).map_err(TeleopError::Save)?;
                 summary.kept += 1;
-                display.message(&format!("kept episode {} ({} steps, return {:.3})", options.first_index + summary.kept - 1, trajectory.len(), trajectory.episode_return()));
+                display.message(&format!(
+                    "kept episode {} ({} steps, return {:.3})",
+                    options.first_index + summary.kept - 1,
+                    trajectory.len(),
+                    trajectory.episode_return()
+                ));
             }
             Command::Discard => {
                 summary.discarded += 1;
@@ -420,11 +434,11 @@ impl LineDevice {
             "quit" => return Ok(Some(Command::Quit)),
             _ => {}
         }
-        let values: Vec<f32> = line
-            .split_whitespace()
-            .map(|v| v.parse::<f32>().ok().filter(|x| x.is_finite()))
-            .collect::<Option<_>>()
-            .ok_or_else(|| TeleopError::Device(format!("input line `{line}`: expected up to 6 numbers (left x, left y, right x, right y, left trigger, right trigger) or keep / discard / quit")))?;
+        let values: Vec<f32> = line.split_whitespace().map(|v| v.parse::<f32>().ok().filter(|x| x.is_finite())).collect::<Option<_>>().ok_or_else(|| {
+            TeleopError::Device(format!(
+                "input line `{line}`: expected up to 6 numbers (left x, left y, right x, right y, left trigger, right trigger) or keep / discard / quit"
+            ))
+        })?;
         if values.len() > 6 {
             return Err(TeleopError::Device(format!("input line `{line}`: expected at most 6 numbers, found {}", values.len())));
         }

@@ -23,7 +23,8 @@ pub fn read_metrics(path: &Path) -> Result<RunMetrics, String> {
     let mut lines = text.lines();
     let header: Vec<&str> = lines.next().ok_or_else(|| format!("{}: empty file", path.display()))?.split(',').collect();
     let column = |name: &str| header.iter().position(|c| *c == name).ok_or_else(|| format!("{}: no column `{name}`", path.display()));
-    let (ret, success, demo, experience, wall) = (column("return")?, column("success")?, column("demo_priority")?, column("experience_priority")?, column("wall_time_s")?);
+    let (ret, success, demo, experience, wall) =
+        (column("return")?, column("success")?, column("demo_priority")?, column("experience_priority")?, column("wall_time_s")?);
     // Optional: a table of training episodes alone is still a run's record.
     let eval = header.iter().position(|c| *c == "eval_success");
     let mut m = RunMetrics::default();

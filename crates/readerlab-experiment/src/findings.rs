@@ -10,7 +10,6 @@ use readerlab_scenario::experiment::{Finding, FindingTest, Measure};
 
 use crate::summary::SettingSummary;
 
-
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Verdict {
     Holds,
@@ -148,7 +147,10 @@ pub fn check(finding: &Finding, summaries: &[SettingSummary], demonstration: Opt
             let start = ratio(0, window);
             let end_at = *by_episode as usize;
             let end = ratio(end_at.saturating_sub(window), end_at);
-            let test = format!("`{}`: demonstration / experience priority at least 2 over the first {window} episodes, at most 1.5 over the {window} before episode {end_at}", s.label);
+            let test = format!(
+                "`{}`: demonstration / experience priority at least 2 over the first {window} episodes, at most 1.5 over the {window} before episode {end_at}",
+                s.label
+            );
             let runs = s.per_run.len();
             let numbers = if end.is_finite() || runs == 0 {
                 format!("ratio {start:.2} at the start, {end:.2} by episode {end_at} (mean over {runs} runs)")
@@ -227,10 +229,15 @@ mod tests {
     #[test]
     fn levels_by_mean_or_every_run() {
         let s = [summary("a", &[80.0, 100.0, 100.0])];
-        let level = |every_run| check(&finding(FindingTest::Level { setting: 0, at_least: Some(90.0), at_most: None, every_run, above_demonstration: false }), &s, None).verdict;
+        let level = |every_run| {
+            check(&finding(FindingTest::Level { setting: 0, at_least: Some(90.0), at_most: None, every_run, above_demonstration: false }), &s, None).verdict
+        };
         assert_eq!(level(false), Verdict::Holds, "mean 93.3");
         assert_eq!(level(true), Verdict::DoesNotHold, "one run at 80");
-        let above = |demonstration| check(&finding(FindingTest::Level { setting: 0, at_least: None, at_most: None, every_run: false, above_demonstration: true }), &s, demonstration).verdict;
+        let above = |demonstration| {
+            check(&finding(FindingTest::Level { setting: 0, at_least: None, at_most: None, every_run: false, above_demonstration: true }), &s, demonstration)
+                .verdict
+        };
         assert_eq!(above(Some(90.0)), Verdict::Holds);
         assert_eq!(above(Some(95.0)), Verdict::DoesNotHold);
         assert_eq!(above(None), Verdict::NotEnoughRuns, "no demonstration line");

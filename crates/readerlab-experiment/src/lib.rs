@@ -266,18 +266,15 @@ pub fn lock(run: &Run) -> std::io::Result<Result<RunLock, String>> {
 
 /// Shell-quote one argument (for the Slurm script).
 fn quote(arg: &str) -> String {
-    if arg.chars().all(|c| c.is_ascii_alphanumeric() || "-_./=:,+".contains(c)) {
-        arg.to_string()
-    } else {
-        format!("'{}'", arg.replace('\'', "'\\''"))
-    }
+    if arg.chars().all(|c| c.is_ascii_alphanumeric() || "-_./=:,+".contains(c)) { arg.to_string() } else { format!("'{}'", arg.replace('\'', "'\\''")) }
 }
 
 /// A Slurm job array for the experiment: one array task per run, each calling
 /// `readerlab experiment FILE --run INDEX` (which decides at start whether to skip, resume or
 /// start the run, so resubmitting the array finishes what is left). Returns the script.
 pub fn slurm_script(experiment: &Experiment, binary: &Path, runs: &Path, count: usize, workdir: &Path) -> String {
-    let mut command = vec![binary.display().to_string(), "experiment".into(), experiment.file.display().to_string(), "--runs".into(), runs.display().to_string()];
+    let mut command =
+        vec![binary.display().to_string(), "experiment".into(), experiment.file.display().to_string(), "--runs".into(), runs.display().to_string()];
     if experiment.quick {
         command.push("--quick".into());
     }

@@ -32,14 +32,18 @@ pub struct Figure<'a> {
     pub log_y: bool,
 }
 
-const FONT_PATHS: &[&str] = &["/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf", "/usr/share/fonts/TTF/DejaVuSans.ttf", "/usr/share/fonts/dejavu/DejaVuSans.ttf"];
+const FONT_PATHS: &[&str] =
+    &["/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf", "/usr/share/fonts/TTF/DejaVuSans.ttf", "/usr/share/fonts/dejavu/DejaVuSans.ttf"];
 
 fn font_setup() -> Result<(), String> {
     static FONT: OnceLock<Result<(), String>> = OnceLock::new();
     FONT.get_or_init(|| {
         let candidates: Vec<PathBuf> = std::env::var_os("READERLAB_FONT").map(PathBuf::from).into_iter().chain(FONT_PATHS.iter().map(PathBuf::from)).collect();
         let path = candidates.iter().find(|p| p.exists()).ok_or_else(|| {
-            format!("no font for the plots' text: install Debian's fonts-dejavu-core, or set READERLAB_FONT to a .ttf file (looked in {})", FONT_PATHS.join(", "))
+            format!(
+                "no font for the plots' text: install Debian's fonts-dejavu-core, or set READERLAB_FONT to a .ttf file (looked in {})",
+                FONT_PATHS.join(", ")
+            )
         })?;
         let bytes = std::fs::read(path).map_err(|e| format!("{}: {e}", path.display()))?;
         let bytes: &'static [u8] = Box::leak(bytes.into_boxed_slice());
@@ -95,18 +99,34 @@ where
         let mut c = chart.build_cartesian_2d(x_range, (lo * 0.8..hi * 1.25).log_scale()).map_err(err)?;
         c.configure_mesh().x_desc(figure.x_label).y_desc(figure.y_label).label_style(("sans-serif", 14)).draw().map_err(err)?;
         series(&mut c, figure, true)?;
-        c.configure_series_labels().background_style(WHITE.mix(0.85)).border_style(BLACK).label_font(("sans-serif", 14)).position(SeriesLabelPosition::UpperRight).draw().map_err(err)?;
+        c.configure_series_labels()
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .label_font(("sans-serif", 14))
+            .position(SeriesLabelPosition::UpperRight)
+            .draw()
+            .map_err(err)?;
     } else {
         let mut c = chart.build_cartesian_2d(x_range, (lo - pad)..(hi + pad)).map_err(err)?;
         c.configure_mesh().x_desc(figure.x_label).y_desc(figure.y_label).label_style(("sans-serif", 14)).draw().map_err(err)?;
         series(&mut c, figure, false)?;
-        c.configure_series_labels().background_style(WHITE.mix(0.85)).border_style(BLACK).label_font(("sans-serif", 14)).position(SeriesLabelPosition::LowerRight).draw().map_err(err)?;
+        c.configure_series_labels()
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .label_font(("sans-serif", 14))
+            .position(SeriesLabelPosition::LowerRight)
+            .draw()
+            .map_err(err)?;
     }
     area.present().map_err(err)?;
     Ok(())
 }
 
-fn series<DB: DrawingBackend, Y>(chart: &mut ChartContext<'_, DB, Cartesian2d<plotters::coord::types::RangedCoordf64, Y>>, figure: &Figure<'_>, log_y: bool) -> Result<(), String>
+fn series<DB: DrawingBackend, Y>(
+    chart: &mut ChartContext<'_, DB, Cartesian2d<plotters::coord::types::RangedCoordf64, Y>>,
+    figure: &Figure<'_>,
+    log_y: bool,
+) -> Result<(), String>
 where
     DB::ErrorType: 'static,
     Y: Ranged<ValueType = f64>,
@@ -118,13 +138,25 @@ where
         let c = &line.curve;
         let points: Vec<(f64, f64)> = c.mean.iter().enumerate().filter(|(_, m)| keep(**m)).map(|(i, &m)| ((i + 1) as f64, m)).collect();
         if !line.dashed {
-            let mut band: Vec<(f64, f64)> = c.mean.iter().zip(&c.stderr).enumerate().filter(|(_, (m, _))| keep(**m)).map(|(i, (m, s))| ((i + 1) as f64, m + s)).collect();
-            let lower: Vec<(f64, f64)> = c.mean.iter().zip(&c.stderr).enumerate().filter(|(_, (m, s))| keep(**m) && keep(**m - **s)).map(|(i, (m, s))| ((i + 1) as f64, m - s)).collect();
+            let mut band: Vec<(f64, f64)> =
+                c.mean.iter().zip(&c.stderr).enumerate().filter(|(_, (m, _))| keep(**m)).map(|(i, (m, s))| ((i + 1) as f64, m + s)).collect();
+            let lower: Vec<(f64, f64)> = c
+                .mean
+                .iter()
+                .zip(&c.stderr)
+                .enumerate()
+                .filter(|(_, (m, s))| keep(**m) && keep(**m - **s))
+                .map(|(i, (m, s))| ((i + 1) as f64, m - s))
+                .collect();
             band.extend(lower.into_iter().rev());
             if band.len() > 2 {
                 chart.draw_series(std::iter::once(Polygon::new(band, colour.mix(0.2).filled()))).map_err(err)?;
             }
-            chart.draw_series(LineSeries::new(points, colour.stroke_width(2))).map_err(err)?.label(line.label).legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], colour.stroke_width(2)));
+            chart
+                .draw_series(LineSeries::new(points, colour.stroke_width(2)))
+                .map_err(err)?
+                .label(line.label)
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], colour.stroke_width(2)));
         } else {
             chart
                 .draw_series(DashedLineSeries::new(points, 6, 4, colour.stroke_width(2)))
@@ -191,7 +223,14 @@ mod tests {
             let workers: Vec<_> = (0..6)
                 .map(|_| {
                     scope.spawn(|| {
-                        let figure = Figure { title: "race".into(), x_label: "episode", y_label: "return", lines: vec![Line { label: "a", curve: &curve, dashed: false, colour: 0 }], reference: Vec::new(), log_y: false };
+                        let figure = Figure {
+                            title: "race".into(),
+                            x_label: "episode",
+                            y_label: "return",
+                            lines: vec![Line { label: "a", curve: &curve, dashed: false, colour: 0 }],
+                            reference: Vec::new(),
+                            log_y: false,
+                        };
                         (0..3).map(|_| write(&figure, &stem)).collect::<Result<Vec<_>, _>>()
                     })
                 })

@@ -7,10 +7,10 @@ use std::path::{Path, PathBuf};
 
 use readerlab_scenario::experiment::{Experiment, Metric};
 
-use crate::findings;
-use crate::summary::SettingSummary;
 use crate::curves::{Collapse, Curve};
+use crate::findings;
 use crate::plot::{Figure, Line};
+use crate::summary::SettingSummary;
 
 /// Write the experiment's figures (`<name>.png/.svg` of its metric, `<name>-priority.png/.svg`)
 /// and `<name>.md` into `out`. `reference` adds horizontal lines (the demonstrations' return).
@@ -40,7 +40,14 @@ pub fn write(experiment: &Experiment, summaries: &[SettingSummary], reference: &
         lines.push(Line { label: &labels[i].1, curve: &s.experience_priority, dashed: true, colour: i });
     }
     let priority_stem = out.join(format!("{}-priority", experiment.name));
-    let priority = Figure { title: format!("{} — average priority of demonstration vs experience episodes", experiment.name), x_label: "episode", y_label: "average priority", lines, reference: Vec::new(), log_y: true };
+    let priority = Figure {
+        title: format!("{} — average priority of demonstration vs experience episodes", experiment.name),
+        x_label: "episode",
+        y_label: "average priority",
+        lines,
+        reference: Vec::new(),
+        log_y: true,
+    };
     crate::plot::write(&priority, &priority_stem)?;
 
     let mut md = String::new();
@@ -59,7 +66,10 @@ pub fn write(experiment: &Experiment, summaries: &[SettingSummary], reference: &
         env!("CARGO_PKG_VERSION"),
     );
     let _ = writeln!(md, "![{0}]({0}.png)\n\n![priorities]({0}-priority.png)\n", experiment.name);
-    let _ = writeln!(md, "| setting | runs finished | episodes to 50% | episodes to 90% | final success % (last {window}) | final evaluation success % (last {window}) | final return | AUC (mean success %) | wall time per run (s) |");
+    let _ = writeln!(
+        md,
+        "| setting | runs finished | episodes to 50% | episodes to 90% | final success % (last {window}) | final evaluation success % (last {window}) | final return | AUC (mean success %) | wall time per run (s) |"
+    );
     let _ = writeln!(md, "|---|---|---|---|---|---|---|---|---|");
     let episodes = |e: Option<usize>| e.map(|e| e.to_string()).unwrap_or_else(|| "never".into());
     for s in summaries {
@@ -90,8 +100,18 @@ pub fn write(experiment: &Experiment, summaries: &[SettingSummary], reference: &
     let collapsed: Vec<(&str, u64, Collapse)> = summaries.iter().flat_map(|s| s.collapses.iter().map(move |&(seed, c)| (s.label.as_str(), seed, c))).collect();
     if !collapsed.is_empty() {
         let _ = writeln!(md, "\n## Collapses\n");
-        let _ = writeln!(md, "Runs whose evaluation success (the policy's mean action) reached {:.0}% and later fell to {:.0}% or less: the task was learned, then lost.\n", 100.0 * Collapse::HIGH, 100.0 * Collapse::LOW);
-        let _ = writeln!(md, "| setting | seed | first evaluation ≥ {:.0}% (episode) | first later evaluation ≤ {:.0}% (episode) |", 100.0 * Collapse::HIGH, 100.0 * Collapse::LOW);
+        let _ = writeln!(
+            md,
+            "Runs whose evaluation success (the policy's mean action) reached {:.0}% and later fell to {:.0}% or less: the task was learned, then lost.\n",
+            100.0 * Collapse::HIGH,
+            100.0 * Collapse::LOW
+        );
+        let _ = writeln!(
+            md,
+            "| setting | seed | first evaluation ≥ {:.0}% (episode) | first later evaluation ≤ {:.0}% (episode) |",
+            100.0 * Collapse::HIGH,
+            100.0 * Collapse::LOW
+        );
         let _ = writeln!(md, "|---|---|---|---|");
         for (label, seed, c) in collapsed {
             let _ = writeln!(md, "| {label} | {seed} | {} | {} |", c.learned_at, c.lost_at);
@@ -99,7 +119,10 @@ pub fn write(experiment: &Experiment, summaries: &[SettingSummary], reference: &
     }
     if !experiment.findings.is_empty() {
         let _ = writeln!(md, "\n## The paper's findings\n");
-        let _ = writeln!(md, "Each claim of docs/algorithm.md (\"What the paper reports\") that this experiment addresses, tested on the finished runs above: per-run numbers, mean ± standard error over runs; a difference counts when it exceeds two standard errors of the difference.\n");
+        let _ = writeln!(
+            md,
+            "Each claim of docs/algorithm.md (\"What the paper reports\") that this experiment addresses, tested on the finished runs above: per-run numbers, mean ± standard error over runs; a difference counts when it exceeds two standard errors of the difference.\n"
+        );
         let _ = writeln!(md, "| claim | test | numbers | verdict |");
         let _ = writeln!(md, "|---|---|---|---|");
         for finding in &experiment.findings {

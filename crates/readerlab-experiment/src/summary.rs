@@ -40,7 +40,12 @@ impl RunStats {
                 let last: Vec<f64> = eval_success.iter().rev().take(window).copied().filter(|v| v.is_finite()).collect();
                 if last.is_empty() { f64::NAN } else { 100.0 * last.iter().sum::<f64>() / last.len() as f64 }
             },
-            best_success: smoothed.iter().skip((window.max(1) - 1).min(smoothed.len().saturating_sub(1))).copied().filter(|v| v.is_finite()).fold(f64::NAN, f64::max),
+            best_success: smoothed
+                .iter()
+                .skip((window.max(1) - 1).min(smoothed.len().saturating_sub(1)))
+                .copied()
+                .filter(|v| v.is_finite())
+                .fold(f64::NAN, f64::max),
         }
     }
 
@@ -119,7 +124,9 @@ pub fn summarise(experiment: &Experiment, runs: &[Run]) -> Result<Vec<SettingSum
         }
         let every: Vec<&RunMetrics> = all.iter().collect();
         let whole: Vec<&RunMetrics> = all.iter().zip(&is_finished).filter(|(_, f)| **f).map(|(m, _)| m).collect();
-        let success_curve = |runs: &[&RunMetrics]| mean_and_stderr(&runs.iter().map(|m| moving_mean(&m.success, window).into_iter().map(|v| 100.0 * v).collect()).collect::<Vec<_>>());
+        let success_curve = |runs: &[&RunMetrics]| {
+            mean_and_stderr(&runs.iter().map(|m| moving_mean(&m.success, window).into_iter().map(|v| 100.0 * v).collect()).collect::<Vec<_>>())
+        };
         let raw = |f: &dyn Fn(&RunMetrics) -> &Vec<f64>| mean_and_stderr(&all.iter().map(|m| f(m).clone()).collect::<Vec<_>>());
         let success = success_curve(&every);
         let returns = mean_and_stderr(&all.iter().map(|m| moving_mean(&m.returns, window)).collect::<Vec<_>>());

@@ -44,7 +44,13 @@ impl Actor {
 
     /// One exploring episode from `reset(seed)`: the trajectory and the replay episode with its
     /// behaviour log-densities. Fails only when the task's simulation diverges.
-    pub fn explore<R: Rng + ?Sized>(&mut self, behaviour: Behaviour<'_>, task: &mut dyn Task, seed: u64, rng: &mut R) -> Result<(Trajectory, Episode), StepError> {
+    pub fn explore<R: Rng + ?Sized>(
+        &mut self,
+        behaviour: Behaviour<'_>,
+        task: &mut dyn Task,
+        seed: u64,
+        rng: &mut R,
+    ) -> Result<(Trajectory, Episode), StepError> {
         self.state.reset_all();
         let sigma = behaviour.variance.sqrt();
         let variance = behaviour.variance;

@@ -22,8 +22,8 @@
 //! its behaviour log-densities, and the episode has ended (at least one flag set). Deserialising
 //! runs the same validation, so a corrupt checkpoint is an error, never a silently wrong episode.
 
-use serde::{Deserialize, Deserializer, Serialize, Serializer};
 use readerlab_tasks::Trajectory;
+use serde::{Deserialize, Deserializer, Serialize, Serializer};
 
 /// Why an episode was rejected.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -33,17 +33,9 @@ pub enum EpisodeError {
     #[error("an episode needs at least one step")]
     Empty,
     #[error("{what}: expected {expected} values, got {got}")]
-    Length {
-        what: &'static str,
-        expected: usize,
-        got: usize,
-    },
+    Length { what: &'static str, expected: usize, got: usize },
     #[error("{what}[{index}] is not finite ({value})")]
-    NotFinite {
-        what: &'static str,
-        index: usize,
-        value: f64,
-    },
+    NotFinite { what: &'static str, index: usize, value: f64 },
     #[error("an experience episode needs its behaviour log-densities log μ(a_t|X_t)")]
     MissingBehaviour,
     #[error("the episode has not ended: neither terminated nor truncated is set")]
@@ -84,24 +76,12 @@ pub struct Episode {
 fn check_finite<T: Copy + Into<f64>>(what: &'static str, values: &[T]) -> Result<(), EpisodeError> {
     match values.iter().position(|&v| !v.into().is_finite()) {
         None => Ok(()),
-        Some(index) => Err(EpisodeError::NotFinite {
-            what,
-            index,
-            value: values[index].into(),
-        }),
+        Some(index) => Err(EpisodeError::NotFinite { what, index, value: values[index].into() }),
     }
 }
 
 fn check_len(what: &'static str, expected: usize, got: usize) -> Result<(), EpisodeError> {
-    if expected == got {
-        Ok(())
-    } else {
-        Err(EpisodeError::Length {
-            what,
-            expected,
-            got,
-        })
-    }
+    if expected == got { Ok(()) } else { Err(EpisodeError::Length { what, expected, got }) }
 }
 
 impl Episode {
@@ -157,11 +137,7 @@ impl Episode {
         if steps == 0 {
             return Err(EpisodeError::Empty);
         }
-        check_len(
-            "observations",
-            (steps + 1) * p.obs_dim,
-            p.observations.len(),
-        )?;
+        check_len("observations", (steps + 1) * p.obs_dim, p.observations.len())?;
         check_len("actions", steps * p.act_dim, p.actions.len())?;
         match &p.behaviour_log_probs {
             Some(log_mu) => check_len("behaviour_log_probs", steps, log_mu.len())?,
@@ -273,11 +249,7 @@ impl Episode {
 
     /// Discounted return `Σ_t γ^t r_t` (docs/algorithm.md, "Training loop", item 3).
     pub fn discounted_return(&self, gamma: f64) -> f64 {
-        self.parts
-            .rewards
-            .iter()
-            .rev()
-            .fold(0.0, |acc, &r| r + gamma * acc)
+        self.parts.rewards.iter().rev().fold(0.0, |acc, &r| r + gamma * acc)
     }
 }
 
@@ -329,22 +301,10 @@ mod tests {
     fn inconsistent_or_non_finite_episodes_are_rejected() {
         let mut p = parts(3);
         p.observations.pop();
-        assert!(matches!(
-            Episode::new(p),
-            Err(EpisodeError::Length {
-                what: "observations",
-                ..
-            })
-        ));
+        assert!(matches!(Episode::new(p), Err(EpisodeError::Length { what: "observations", .. })));
         let mut p = parts(3);
         p.actions.push(0.0);
-        assert!(matches!(
-            Episode::new(p),
-            Err(EpisodeError::Length {
-                what: "actions",
-                ..
-            })
-        ));
+        assert!(matches!(Episode::new(p), Err(EpisodeError::Length { what: "actions", .. })));
         let mut p = parts(3);
         p.behaviour_log_probs = Some(vec![0.0; 2]);
         assert!(matches!(Episode::new(p), Err(EpisodeError::Length { .. })));
@@ -353,40 +313,20 @@ mod tests {
         assert_eq!(Episode::new(p), Err(EpisodeError::MissingBehaviour));
         let mut p = parts(3);
         p.rewards[1] = f64::NAN;
-        assert!(matches!(
-            Episode::new(p),
-            Err(EpisodeError::NotFinite {
-                what: "rewards",
-                index: 1,
-                ..
-            })
-        ));
+        assert!(matches!(Episode::new(p), Err(EpisodeError::NotFinite { what: "rewards", index: 1, .. })));
         let mut p = parts(3);
         p.observations[4] = f32::INFINITY;
-        assert!(matches!(
-            Episode::new(p),
-            Err(EpisodeError::NotFinite {
-                what: "observations",
-                index: 4,
-                ..
-            })
-        ));
+        assert!(matches!(Episode::new(p), Err(EpisodeError::NotFinite { what: "observations", index: 4, .. })));
         let mut p = parts(3);
         p.behaviour_log_probs.as_mut().unwrap()[0] = f64::NEG_INFINITY;
-        assert!(matches!(
-            Episode::new(p),
-            Err(EpisodeError::NotFinite { .. })
-        ));
+        assert!(matches!(Episode::new(p), Err(EpisodeError::NotFinite { .. })));
         let mut p = parts(3);
         p.terminated = false;
         assert_eq!(Episode::new(p), Err(EpisodeError::NotEnded));
         assert_eq!(Episode::new(parts(0)), Err(EpisodeError::Empty));
         let mut p = parts(3);
         p.obs_dim = 0;
-        assert!(matches!(
-            Episode::new(p),
-            Err(EpisodeError::ZeroDimension { .. })
-        ));
+        assert!(matches!(Episode::new(p), Err(EpisodeError::ZeroDimension { .. })));
     }
 
     #[test]
@@ -410,12 +350,7 @@ mod tests {
         let bytes = postcard::to_stdvec(&e).unwrap();
         assert_eq!(postcard::from_bytes::<Episode>(&bytes).unwrap(), e);
         let bad = json.replace("\"terminated\":true", "\"terminated\":false");
-        assert!(
-            serde_json::from_str::<Episode>(&bad)
-                .unwrap_err()
-                .to_string()
-                .contains("not ended")
-        );
+        assert!(serde_json::from_str::<Episode>(&bad).unwrap_err().to_string().contains("not ended"));
     }
 
     #[test]

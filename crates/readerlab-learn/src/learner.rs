@@ -9,8 +9,8 @@ use crate::episode::Episode;
 use crate::normalize::ObservationNorm;
 use crate::rdpgfd::Rdpgfd;
 use crate::reader::Reader;
-use crate::shared::{Behaviour, LearnError, LearningAlgorithm, StepStats};
 use crate::replay::JointReplay;
+use crate::shared::{Behaviour, LearnError, LearningAlgorithm, StepStats};
 
 /// The checkpoint file of the observation statistics (only when `observation_norm` is not "none").
 const NORM_FILE: &str = "observation_norm.safetensors";
@@ -27,7 +27,14 @@ pub enum Learner {
 
 impl Learner {
     /// Fresh networks for the algorithm `config` names, initialised from `rng`.
-    pub fn new<R: Rng + ?Sized>(config: LearnerConfig, observation_size: usize, action_size: usize, action_low: &[f32], action_high: &[f32], rng: &mut R) -> Self {
+    pub fn new<R: Rng + ?Sized>(
+        config: LearnerConfig,
+        observation_size: usize,
+        action_size: usize,
+        action_low: &[f32],
+        action_high: &[f32],
+        rng: &mut R,
+    ) -> Self {
         match config.algorithm {
             Algorithm::Reader => Learner::Reader(Reader::new(config, observation_size, action_size, action_low, action_high, rng)),
             Algorithm::Rdpgfd => Learner::Rdpgfd(Rdpgfd::new(config, observation_size, action_size, action_low, action_high, rng)),

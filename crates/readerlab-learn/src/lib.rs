@@ -38,15 +38,13 @@ pub mod learner;
 pub mod normalize;
 pub mod rdpgfd;
 pub mod reader;
-pub mod train;
 pub mod replay;
 pub mod shared;
 pub mod sumtree;
 pub mod targets;
+pub mod train;
 
 pub use episode::{Episode, EpisodeError, EpisodeParts};
-pub use replay::{
-    EpisodeHandle, JointReplay, PriorityStats, Pushed, ReplayConfig, ReplayError, Sample,
-};
+pub use replay::{EpisodeHandle, JointReplay, PriorityStats, Pushed, ReplayConfig, ReplayError, Sample};
 pub use sumtree::SumTree;
 pub use targets::{EpisodeTargets, Source, TargetInputs, TargetParams, TraceRatio};

@@ -28,8 +28,8 @@ use readerlab_scenario::LearnerConfig;
 
 use crate::episode::Episode;
 use crate::normalize::ObservationNorm;
-use crate::shared::{Behaviour, LearnError, LearningAlgorithm, MeanMap, StepStats, adam_config, gather_padded, load_error, net_config, resize};
 use crate::replay::{EpisodeHandle, JointReplay, Sample};
+use crate::shared::{Behaviour, LearnError, LearningAlgorithm, MeanMap, StepStats, adam_config, gather_padded, load_error, net_config, resize};
 use crate::targets::episode_priority;
 
 /// A sampled batch as padded time-major arrays, and what the step derives from it.
@@ -84,7 +84,14 @@ pub struct Rdpgfd<F> {
 
 impl<F: Float> Rdpgfd<F> {
     /// Fresh networks from `rng`; the targets start equal to the online networks.
-    pub fn new<R: Rng + ?Sized>(config: LearnerConfig, observation_size: usize, action_size: usize, action_low: &[f32], action_high: &[f32], rng: &mut R) -> Self {
+    pub fn new<R: Rng + ?Sized>(
+        config: LearnerConfig,
+        observation_size: usize,
+        action_size: usize,
+        action_low: &[f32],
+        action_high: &[f32],
+        rng: &mut R,
+    ) -> Self {
         let net = net_config(&config, observation_size, action_size);
         let policy = Policy::new(net, rng);
         let critic = QNet::new(net, rng);
@@ -283,7 +290,6 @@ impl<F: Float> Rdpgfd<F> {
         }
     }
 }
-
 
 /// RDPGfD in the training loop: its checkpoint is the policy, the critic, their targets and the
 /// two Adam states. It learns on one thread.

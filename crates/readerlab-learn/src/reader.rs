@@ -192,7 +192,14 @@ pub fn target_params(config: &LearnerConfig) -> TargetParams {
 impl<F: Float> Reader<F> {
     /// Fresh networks initialised from `rng`; the target SRDN starts equal to the online one
     /// (Algorithm 1: θ'_v = θ_v).
-    pub fn new<R: Rng + ?Sized>(config: LearnerConfig, observation_size: usize, action_size: usize, action_low: &[f32], action_high: &[f32], rng: &mut R) -> Self {
+    pub fn new<R: Rng + ?Sized>(
+        config: LearnerConfig,
+        observation_size: usize,
+        action_size: usize,
+        action_low: &[f32],
+        action_high: &[f32],
+        rng: &mut R,
+    ) -> Self {
         let net = net_config(&config, observation_size, action_size);
         let policy = Policy::new(net, rng);
         let srdn = Srdn::new(net, rng);
@@ -208,7 +215,21 @@ impl<F: Float> Reader<F> {
         };
         let cloning = crate::cloning::CloningBatch::default();
         let obs_norm = ObservationNorm::identity();
-        Reader { config, policy, srdn, target, policy_optimizer, value_optimizer, mean_map, obs_norm, threads: 1, observation_size, action_size, batch, cloning }
+        Reader {
+            config,
+            policy,
+            srdn,
+            target,
+            policy_optimizer,
+            value_optimizer,
+            mean_map,
+            obs_norm,
+            threads: 1,
+            observation_size,
+            action_size,
+            batch,
+            cloning,
+        }
     }
 
     pub fn observation_size(&self) -> usize {

@@ -65,14 +65,7 @@ pub struct ReplayConfig {
 
 impl Default for ReplayConfig {
     fn default() -> Self {
-        ReplayConfig {
-            experience_capacity: 1000,
-            prioritized: true,
-            alpha: 0.3,
-            is_exponent: 1.0,
-            epsilon: 1e-6,
-            initial_max_priority: 1.0,
-        }
+        ReplayConfig { experience_capacity: 1000, prioritized: true, alpha: 0.3, is_exponent: 1.0, epsilon: 1e-6, initial_max_priority: 1.0 }
     }
 }
 
@@ -218,14 +211,7 @@ impl JointReplay {
     pub fn new(config: ReplayConfig) -> Result<Self, ReplayError> {
         config.validate()?;
         Ok(JointReplay {
-            state: State {
-                config,
-                slots: Vec::new(),
-                tree: SumTree::new(),
-                fifo: VecDeque::new(),
-                max_priority: config.initial_max_priority,
-                next_id: 0,
-            },
+            state: State { config, slots: Vec::new(), tree: SumTree::new(), fifo: VecDeque::new(), max_priority: config.initial_max_priority, next_id: 0 },
             total_steps: 0,
             demonstrations: 0,
         })
@@ -251,33 +237,14 @@ impl JointReplay {
         let is_demo = episode.is_demo();
         let reuse = !is_demo && self.state.fifo.len() == self.state.config.experience_capacity;
         let (slot, evicted) = if reuse {
-            let slot = self
-                .state
-                .fifo
-                .pop_front()
-                .expect("a full FIFO is not empty");
-            let old = std::mem::replace(
-                &mut self.state.slots[slot as usize],
-                Slot {
-                    id,
-                    priority,
-                    episode,
-                },
-            );
+            let slot = self.state.fifo.pop_front().expect("a full FIFO is not empty");
+            let old = std::mem::replace(&mut self.state.slots[slot as usize], Slot { id, priority, episode });
             self.state.tree.set(slot as usize, leaf);
             self.total_steps -= old.episode.len();
-            (
-                slot,
-                Some((EpisodeHandle { slot, id: old.id }, old.episode)),
-            )
+            (slot, Some((EpisodeHandle { slot, id: old.id }, old.episode)))
         } else {
-            let slot =
-                u32::try_from(self.state.slots.len()).map_err(|_| ReplayError::TooManyEpisodes)?;
-            self.state.slots.push(Slot {
-                id,
-                priority,
-                episode,
-            });
+            let slot = u32::try_from(self.state.slots.len()).map_err(|_| ReplayError::TooManyEpisodes)?;
+            self.state.slots.push(Slot { id, priority, episode });
             self.state.tree.push(leaf);
             (slot, None)
         };
@@ -288,10 +255,7 @@ impl JointReplay {
         }
         self.state.next_id += 1;
         self.total_steps += steps;
-        Ok(Pushed {
-            handle: EpisodeHandle { slot, id },
-            evicted,
-        })
+        Ok(Pushed { handle: EpisodeHandle { slot, id }, evicted })
     }
 
     /// Number of episodes in D ∪ E.
@@ -324,10 +288,7 @@ impl JointReplay {
     }
 
     fn current(&self, handle: EpisodeHandle) -> Option<&Slot> {
-        self.state
-            .slots
-            .get(handle.slot as usize)
-            .filter(|s| s.id == handle.id)
+        self.state.slots.get(handle.slot as usize).filter(|s| s.id == handle.id)
     }
 
     /// The episode, or `None` when the handle is stale (evicted).
@@ -347,18 +308,13 @@ impl JointReplay {
     }
 
     fn probability_of_slot(&self, slot: usize) -> f64 {
-        if self.state.config.prioritized {
-            self.state.tree.get(slot) / self.state.tree.total()
-        } else {
-            1.0 / self.len() as f64
-        }
+        if self.state.config.prioritized { self.state.tree.get(slot) / self.state.tree.total() } else { 1.0 / self.len() as f64 }
     }
 
     /// The importance weight `w_i = (1/(N·P(i)))^β` (Equation "weight", with the `is_exponent`
     /// option), or `None` when the handle is stale.
     pub fn weight(&self, handle: EpisodeHandle) -> Option<f64> {
-        self.probability(handle)
-            .map(|p| self.weight_of_probability(p))
+        self.probability(handle).map(|p| self.weight_of_probability(p))
     }
 
     fn weight_of_probability(&self, probability: f64) -> f64 {
@@ -371,12 +327,7 @@ impl JointReplay {
     /// batch is b = 32 episodes drawn independently by P"), into `out` (cleared first), in
     /// `O(b log n)`. Each prioritized draw consumes one `f64` from `rng`; each uniform draw one
     /// `random_range(0..n)`.
-    pub fn sample_into<R: Rng + ?Sized>(
-        &self,
-        rng: &mut R,
-        batch_size: usize,
-        out: &mut Vec<Sample>,
-    ) -> Result<(), ReplayError> {
+    pub fn sample_into<R: Rng + ?Sized>(&self, rng: &mut R, batch_size: usize, out: &mut Vec<Sample>) -> Result<(), ReplayError> {
         out.clear();
         if self.is_empty() {
             return Err(ReplayError::Empty);
@@ -393,10 +344,7 @@ impl JointReplay {
             };
             let probability = self.probability_of_slot(slot);
             out.push(Sample {
-                handle: EpisodeHandle {
-                    slot: slot as u32,
-                    id: self.state.slots[slot].id,
-                },
+                handle: EpisodeHandle { slot: slot as u32, id: self.state.slots[slot].id },
                 probability,
                 weight: self.weight_of_probability(probability),
             });
@@ -405,11 +353,7 @@ impl JointReplay {
     }
 
     /// [`JointReplay::sample_into`] into a new vector.
-    pub fn sample<R: Rng + ?Sized>(
-        &self,
-        rng: &mut R,
-        batch_size: usize,
-    ) -> Result<Vec<Sample>, ReplayError> {
+    pub fn sample<R: Rng + ?Sized>(&self, rng: &mut R, batch_size: usize) -> Result<Vec<Sample>, ReplayError> {
         let mut out = Vec::with_capacity(batch_size);
         self.sample_into(rng, batch_size, &mut out)?;
         Ok(out)
@@ -420,15 +364,8 @@ impl JointReplay {
     /// `η·max δ + (1 − η)·mean δ` of [`crate::targets::episode_priority`], and raises the running
     /// maximum. Stale handles (evicted episodes) are skipped; when a handle appears twice the last
     /// value wins. All values are checked before any is applied. Returns how many were applied.
-    pub fn update_priorities(
-        &mut self,
-        updates: &[(EpisodeHandle, f64)],
-    ) -> Result<usize, ReplayError> {
-        if let Some((index, &(_, value))) = updates
-            .iter()
-            .enumerate()
-            .find(|(_, (_, p))| !(p.is_finite() && *p >= 0.0))
-        {
+    pub fn update_priorities(&mut self, updates: &[(EpisodeHandle, f64)]) -> Result<usize, ReplayError> {
+        if let Some((index, &(_, value))) = updates.iter().enumerate().find(|(_, (_, p))| !(p.is_finite() && *p >= 0.0)) {
             return Err(ReplayError::InvalidPriority { index, value });
         }
         let mut applied = 0;
@@ -449,23 +386,12 @@ impl JointReplay {
 
     /// Every stored episode with its handle and priority, in slot order.
     pub fn iter(&self) -> impl Iterator<Item = (EpisodeHandle, &Episode, f64)> + '_ {
-        self.state.slots.iter().enumerate().map(|(i, s)| {
-            (
-                EpisodeHandle {
-                    slot: i as u32,
-                    id: s.id,
-                },
-                &s.episode,
-                s.priority,
-            )
-        })
+        self.state.slots.iter().enumerate().map(|(i, s)| (EpisodeHandle { slot: i as u32, id: s.id }, &s.episode, s.priority))
     }
 
     /// The demonstrations (D), in slot order (e.g. for behaviour-cloning pre-training).
     pub fn demonstrations(&self) -> impl Iterator<Item = (EpisodeHandle, &Episode)> + '_ {
-        self.iter()
-            .filter(|(_, e, _)| e.is_demo())
-            .map(|(h, e, _)| (h, e))
+        self.iter().filter(|(_, e, _)| e.is_demo()).map(|(h, e, _)| (h, e))
     }
 
     /// The experience (E), oldest first.
@@ -510,9 +436,7 @@ impl JointReplay {
 
     /// Reads [`JointReplay::to_bytes`]' format, validating every invariant.
     pub fn from_bytes(bytes: &[u8]) -> Result<Self, ReplayError> {
-        let rest = bytes
-            .strip_prefix(FORMAT_MAGIC.as_slice())
-            .ok_or(ReplayError::BadMagic)?;
+        let rest = bytes.strip_prefix(FORMAT_MAGIC.as_slice()).ok_or(ReplayError::BadMagic)?;
         if rest.len() < 4 {
             return Err(ReplayError::Decode("truncated header".into()));
         }
@@ -520,13 +444,9 @@ impl JointReplay {
         if version != FORMAT_VERSION {
             return Err(ReplayError::UnsupportedVersion(version));
         }
-        let (replay, tail) = postcard::take_from_bytes::<JointReplay>(&rest[4..])
-            .map_err(|e| ReplayError::Decode(e.to_string()))?;
+        let (replay, tail) = postcard::take_from_bytes::<JointReplay>(&rest[4..]).map_err(|e| ReplayError::Decode(e.to_string()))?;
         if !tail.is_empty() {
-            return Err(ReplayError::Decode(format!(
-                "{} trailing bytes",
-                tail.len()
-            )));
+            return Err(ReplayError::Decode(format!("{} trailing bytes", tail.len())));
         }
         Ok(replay)
     }
@@ -555,28 +475,19 @@ impl JointReplay {
             return Err("more than 2^32 episodes".into());
         }
         if !(state.max_priority.is_finite() && state.max_priority > 0.0) {
-            return Err(format!(
-                "maximum priority {} is not positive",
-                state.max_priority
-            ));
+            return Err(format!("maximum priority {} is not positive", state.max_priority));
         }
         let mut ids: Vec<u64> = Vec::with_capacity(n);
         let (mut total_steps, mut demonstrations) = (0, 0);
         for (i, s) in state.slots.iter().enumerate() {
             if !(s.priority.is_finite() && s.priority > 0.0) || s.priority > state.max_priority {
-                return Err(format!(
-                    "episode {i} has priority {} (maximum {})",
-                    s.priority, state.max_priority
-                ));
+                return Err(format!("episode {i} has priority {} (maximum {})", s.priority, state.max_priority));
             }
             if state.tree.get(i) <= 0.0 {
                 return Err(format!("episode {i} has a zero sampling weight"));
             }
             if s.id >= state.next_id {
-                return Err(format!(
-                    "episode {i} has id {} not below the next id {}",
-                    s.id, state.next_id
-                ));
+                return Err(format!("episode {i} has id {} not below the next id {}", s.id, state.next_id));
             }
             ids.push(s.id);
             total_steps += s.episode.len();
@@ -586,9 +497,7 @@ impl JointReplay {
         if ids.windows(2).any(|w| w[0] == w[1]) {
             return Err("two episodes share an id".into());
         }
-        if state.fifo.len() != n - demonstrations
-            || state.fifo.len() > state.config.experience_capacity
-        {
+        if state.fifo.len() != n - demonstrations || state.fifo.len() > state.config.experience_capacity {
             return Err(format!(
                 "FIFO holds {} slots for {} experience episodes (capacity {})",
                 state.fifo.len(),
@@ -600,17 +509,11 @@ impl JointReplay {
         for &slot in &state.fifo {
             let slot = slot as usize;
             if slot >= n || seen[slot] || state.slots[slot].episode.is_demo() {
-                return Err(format!(
-                    "FIFO slot {slot} is out of range, repeated or a demonstration"
-                ));
+                return Err(format!("FIFO slot {slot} is out of range, repeated or a demonstration"));
             }
             seen[slot] = true;
         }
-        Ok(JointReplay {
-            state,
-            total_steps,
-            demonstrations,
-        })
+        Ok(JointReplay { state, total_steps, demonstrations })
     }
 }
 

@@ -95,7 +95,13 @@ pub fn adam_config(config: &LearnerConfig, learning_rate: f64) -> AdamConfig {
 /// `observations` `[T+1, b, obs]` (normalised by `norm`) and `taken` `[T+1, b, act]` (zero past
 /// each episode's end), where `T + 1` (returned) is the longest episode's length plus its final
 /// observation.
-pub fn gather_padded<F: Float>(episodes: &[&Episode], (obs_dim, norm): (usize, &ObservationNorm), act_dim: usize, observations: &mut Vec<F>, taken: &mut Vec<F>) -> usize {
+pub fn gather_padded<F: Float>(
+    episodes: &[&Episode],
+    (obs_dim, norm): (usize, &ObservationNorm),
+    act_dim: usize,
+    observations: &mut Vec<F>,
+    taken: &mut Vec<F>,
+) -> usize {
     let b = episodes.len();
     let rows = episodes.iter().map(|e| e.len() + 1).max().unwrap_or(0);
     resize(observations, rows * b * obs_dim);

@@ -26,20 +26,13 @@ impl Default for SumTree {
 }
 
 fn check_value(value: f64) {
-    assert!(
-        value.is_finite() && value >= 0.0,
-        "sum tree values must be finite and non-negative, got {value}"
-    );
+    assert!(value.is_finite() && value >= 0.0, "sum tree values must be finite and non-negative, got {value}");
 }
 
 impl SumTree {
     /// An empty tree.
     pub fn new() -> Self {
-        SumTree {
-            len: 0,
-            cap: 1,
-            nodes: vec![0.0; 2],
-        }
+        SumTree { len: 0, cap: 1, nodes: vec![0.0; 2] }
     }
 
     /// A tree holding `leaves` in order.
@@ -47,11 +40,7 @@ impl SumTree {
     /// # Panics
     /// If a value is negative or not finite.
     pub fn from_leaves(leaves: &[f64]) -> Self {
-        let mut tree = SumTree {
-            len: 0,
-            cap: 1,
-            nodes: Vec::new(),
-        };
+        let mut tree = SumTree { len: 0, cap: 1, nodes: Vec::new() };
         tree.rebuild(leaves.len().next_power_of_two().max(1), leaves);
         tree
     }
@@ -163,9 +152,7 @@ impl<'de> Deserialize<'de> for SumTree {
     fn deserialize<D: Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
         let leaves = Vec::<f64>::deserialize(deserializer)?;
         if let Some(bad) = leaves.iter().find(|v| !(v.is_finite() && **v >= 0.0)) {
-            return Err(serde::de::Error::custom(format!(
-                "sum tree leaf {bad} is not finite and non-negative"
-            )));
+            return Err(serde::de::Error::custom(format!("sum tree leaf {bad} is not finite and non-negative")));
         }
         Ok(SumTree::from_leaves(&leaves))
     }
@@ -203,11 +190,7 @@ mod tests {
                 reference.push(v);
             } else {
                 let i = rng.random_range(0..reference.len());
-                let v = if rng.random_range(0..5) == 0 {
-                    0.0
-                } else {
-                    rng.random_range(1..40) as f64 * 0.5
-                };
+                let v = if rng.random_range(0..5) == 0 { 0.0 } else { rng.random_range(1..40) as f64 * 0.5 };
                 tree.set(i, v);
                 reference[i] = v;
             }
@@ -217,11 +200,7 @@ mod tests {
             if total > 0.0 {
                 for _ in 0..4 {
                     let u = rng.random_range(0.0..total);
-                    assert_eq!(
-                        tree.find(u),
-                        Some(linear_find(&reference, u)),
-                        "step {step}, u {u}"
-                    );
+                    assert_eq!(tree.find(u), Some(linear_find(&reference, u)), "step {step}, u {u}");
                 }
                 // Every interval boundary goes to the leaf that starts there.
                 let mut acc = 0.0;

@@ -71,22 +71,12 @@ pub struct TargetParams {
 
 impl Default for TargetParams {
     fn default() -> Self {
-        TargetParams {
-            gamma: 0.99,
-            lambda: 1.0,
-            c: 1.0,
-            trace_ratio: TraceRatio::Plain,
-            eta: 0.9,
-            demo_weight: DemoWeight::Density,
-        }
+        TargetParams { gamma: 0.99, lambda: 1.0, c: 1.0, trace_ratio: TraceRatio::Plain, eta: 0.9, demo_weight: DemoWeight::Density }
     }
 }
 
 fn assert_len(what: &str, expected: usize, got: usize) {
-    assert_eq!(
-        got, expected,
-        "{what}: expected {expected} values, got {got}"
-    );
+    assert_eq!(got, expected, "{what}: expected {expected} values, got {got}");
 }
 
 /// Retrace traces `ρ̄_t = λ·min(1, ρ_t)` with `ρ_t = π(a_t|X_t)/μ(a_t|X_t)`, or with
@@ -96,14 +86,7 @@ fn assert_len(what: &str, expected: usize, got: usize) {
 ///
 /// # Panics
 /// If the slices' lengths differ or `action_dim` is 0.
-pub fn trace_coefficients(
-    log_pi: &[f64],
-    log_mu: &[f64],
-    lambda: f64,
-    trace_ratio: TraceRatio,
-    action_dim: usize,
-    out: &mut [f64],
-) {
+pub fn trace_coefficients(log_pi: &[f64], log_mu: &[f64], lambda: f64, trace_ratio: TraceRatio, action_dim: usize, out: &mut [f64]) {
     assert_len("log_mu", log_pi.len(), log_mu.len());
     assert_len("out", log_pi.len(), out.len());
     assert!(action_dim > 0, "action_dim must be at least 1");
@@ -130,15 +113,7 @@ pub fn trace_coefficients(
 ///
 /// # Panics
 /// On inconsistent lengths, or `L = 0`.
-pub fn retrace(
-    rewards: &[f64],
-    v_target_net: &[f64],
-    q_target_net: &[f64],
-    traces: &[f64],
-    gamma: f64,
-    terminated: bool,
-    out: &mut [f64],
-) {
+pub fn retrace(rewards: &[f64], v_target_net: &[f64], q_target_net: &[f64], traces: &[f64], gamma: f64, terminated: bool, out: &mut [f64]) {
     let steps = rewards.len();
     assert!(steps > 0, "an episode needs at least one step");
     assert_len("v_target_net", steps + 1, v_target_net.len());
@@ -146,16 +121,9 @@ pub fn retrace(
     assert_len("traces", steps, traces.len());
     assert_len("out", steps, out.len());
     let last = steps - 1;
-    out[last] = rewards[last]
-        + if terminated {
-            0.0
-        } else {
-            gamma * v_target_net[steps]
-        };
+    out[last] = rewards[last] + if terminated { 0.0 } else { gamma * v_target_net[steps] };
     for t in (0..last).rev() {
-        out[t] = rewards[t]
-            + gamma * traces[t + 1] * (out[t + 1] - q_target_net[t + 1])
-            + gamma * v_target_net[t + 1];
+        out[t] = rewards[t] + gamma * traces[t + 1] * (out[t + 1] - q_target_net[t + 1]) + gamma * v_target_net[t + 1];
     }
 }
 
@@ -167,23 +135,13 @@ pub fn retrace(
 ///
 /// # Panics
 /// On inconsistent lengths, or `L = 0`.
-pub fn one_step(
-    rewards: &[f64],
-    v_target_net: &[f64],
-    gamma: f64,
-    terminated: bool,
-    out: &mut [f64],
-) {
+pub fn one_step(rewards: &[f64], v_target_net: &[f64], gamma: f64, terminated: bool, out: &mut [f64]) {
     let steps = rewards.len();
     assert!(steps > 0, "an episode needs at least one step");
     assert_len("v_target_net", steps + 1, v_target_net.len());
     assert_len("out", steps, out.len());
     for t in 0..steps {
-        let bootstrap = if t + 1 == steps && terminated {
-            0.0
-        } else {
-            gamma * v_target_net[t + 1]
-        };
+        let bootstrap = if t + 1 == steps && terminated { 0.0 } else { gamma * v_target_net[t + 1] };
         out[t] = rewards[t] + bootstrap;
     }
 }
@@ -195,20 +153,9 @@ pub fn one_step(
 ///
 /// # Panics
 /// If the slices' lengths differ.
-pub fn v_targets(
-    q_ret: &[f64],
-    q_online: &[f64],
-    v_online: &[f64],
-    log_pi: &[f64],
-    log_mu: &[f64],
-    out: &mut [f64],
-) {
+pub fn v_targets(q_ret: &[f64], q_online: &[f64], v_online: &[f64], log_pi: &[f64], log_mu: &[f64], out: &mut [f64]) {
     let n = q_ret.len();
-    for (what, len) in [
-        ("q_online", q_online.len()),
-        ("v_online", v_online.len()),
-        ("log_pi", log_pi.len()),
-    ] {
+    for (what, len) in [("q_online", q_online.len()), ("v_online", v_online.len()), ("log_pi", log_pi.len())] {
         assert_len(what, n, len);
     }
     assert_len("log_mu", n, log_mu.len());
@@ -275,9 +222,7 @@ pub fn td_errors(q_target: &[f64], q_online: &[f64], out: &mut [f64]) {
 /// If `deltas` is empty.
 pub fn episode_priority(deltas: &[f64], eta: f64) -> f64 {
     assert!(!deltas.is_empty(), "an episode needs at least one step");
-    let (max, sum) = deltas
-        .iter()
-        .fold((f64::NEG_INFINITY, 0.0), |(m, s), &d| (m.max(d), s + d));
+    let (max, sum) = deltas.iter().fold((f64::NEG_INFINITY, 0.0), |(m, s), &d| (m.max(d), s + d));
     eta * max + (1.0 - eta) * sum / deltas.len() as f64
 }
 
@@ -352,44 +297,16 @@ impl EpisodeTargets {
             Source::Experience { log_mu } => {
                 resize(&mut self.trace, steps);
                 resize(&mut self.v_target, steps);
-                trace_coefficients(
-                    inputs.log_pi,
-                    log_mu,
-                    params.lambda,
-                    params.trace_ratio,
-                    inputs.action_dim,
-                    &mut self.trace,
-                );
-                retrace(
-                    inputs.rewards,
-                    inputs.v_target_net,
-                    inputs.q_target_net,
-                    &self.trace,
-                    params.gamma,
-                    inputs.terminated,
-                    &mut self.q_target,
-                );
-                v_targets(
-                    &self.q_target,
-                    inputs.q_online,
-                    inputs.v_online,
-                    inputs.log_pi,
-                    log_mu,
-                    &mut self.v_target,
-                );
+                trace_coefficients(inputs.log_pi, log_mu, params.lambda, params.trace_ratio, inputs.action_dim, &mut self.trace);
+                retrace(inputs.rewards, inputs.v_target_net, inputs.q_target_net, &self.trace, params.gamma, inputs.terminated, &mut self.q_target);
+                v_targets(&self.q_target, inputs.q_online, inputs.v_online, inputs.log_pi, log_mu, &mut self.v_target);
                 policy_weights_experience(inputs.log_pi, log_mu, params.c, &mut self.policy_weight);
             }
             Source::Demonstration => {
                 self.trace.clear();
                 self.v_target.clear();
                 assert_len("v_online", steps, inputs.v_online.len());
-                one_step(
-                    inputs.rewards,
-                    inputs.v_target_net,
-                    params.gamma,
-                    inputs.terminated,
-                    &mut self.q_target,
-                );
+                one_step(inputs.rewards, inputs.v_target_net, params.gamma, inputs.terminated, &mut self.q_target);
                 policy_weights_demonstration(inputs.log_pi, params.c, params.demo_weight, inputs.action_dim, &mut self.policy_weight);
             }
         }
@@ -420,25 +337,16 @@ mod tests {
     /// `c_{t,s} = γ^{s−t} Π_{t<j≤s} ρ̄_j` (`c_{t,t} = 1`); adding and subtracting `Q̃'(t)` gives
     /// the operator form above. Each `Q_ret(t)` is an independent O(L) sum: O(L²) in all.
     fn naive_retrace(e: &Random, gamma: f64, lambda: f64, root: f64, terminated: bool) -> Vec<f64> {
-        let Random {
-            r,
-            v_next,
-            q_next,
-            log_pi,
-            log_mu,
-        } = e;
+        let Random { r, v_next, q_next, log_pi, log_mu } = e;
         let l = r.len();
-        let trace =
-            |j: usize| lambda * f64::min(1.0, (log_pi[j] - log_mu[j]).exp().powf(1.0 / root));
+        let trace = |j: usize| lambda * f64::min(1.0, (log_pi[j] - log_mu[j]).exp().powf(1.0 / root));
         (0..l)
             .map(|t| {
                 let mut total = q_next[t];
                 for s in t..l {
                     let product: f64 = (t + 1..=s).map(trace).product();
                     let b = if s == l - 1 && terminated { 0.0 } else { 1.0 };
-                    total += gamma.powi((s - t) as i32)
-                        * product
-                        * (r[s] + gamma * b * v_next[s + 1] - q_next[s]);
+                    total += gamma.powi((s - t) as i32) * product * (r[s] + gamma * b * v_next[s + 1] - q_next[s]);
                 }
                 total
             })
@@ -454,11 +362,7 @@ mod tests {
     }
 
     fn random_episode(rng: &mut ChaCha8Rng, l: usize) -> Random {
-        let mut v = |n: usize, lo: f64, hi: f64| {
-            (0..n)
-                .map(|_| rng.random_range(lo..hi))
-                .collect::<Vec<f64>>()
-        };
+        let mut v = |n: usize, lo: f64, hi: f64| (0..n).map(|_| rng.random_range(lo..hi)).collect::<Vec<f64>>();
         Random {
             r: v(l, -2.0, 2.0),
             v_next: v(l + 1, -5.0, 5.0),
@@ -477,35 +381,16 @@ mod tests {
             let e = random_episode(&mut rng, l);
             let terminated = case % 2 == 0;
             let gamma = rng.random_range(0.5..1.0);
-            let lambda = if case % 3 == 0 {
-                1.0
-            } else {
-                rng.random_range(0.0..1.0)
-            };
-            let (ratio, d) = if case % 5 == 0 {
-                (TraceRatio::DthRoot, 3)
-            } else {
-                (TraceRatio::Plain, 3)
-            };
-            let root = if ratio == TraceRatio::DthRoot {
-                d as f64
-            } else {
-                1.0
-            };
+            let lambda = if case % 3 == 0 { 1.0 } else { rng.random_range(0.0..1.0) };
+            let (ratio, d) = if case % 5 == 0 { (TraceRatio::DthRoot, 3) } else { (TraceRatio::Plain, 3) };
+            let root = if ratio == TraceRatio::DthRoot { d as f64 } else { 1.0 };
             let mut traces = vec![0.0; l];
             trace_coefficients(&e.log_pi, &e.log_mu, lambda, ratio, d, &mut traces);
             let mut fast = vec![0.0; l];
-            retrace(
-                &e.r, &e.v_next, &e.q_next, &traces, gamma, terminated, &mut fast,
-            );
+            retrace(&e.r, &e.v_next, &e.q_next, &traces, gamma, terminated, &mut fast);
             let slow = naive_retrace(&e, gamma, lambda, root, terminated);
             for t in 0..l {
-                assert!(
-                    close(fast[t], slow[t], 1e-10),
-                    "case {case} t {t}: {} vs {}",
-                    fast[t],
-                    slow[t]
-                );
+                assert!(close(fast[t], slow[t], 1e-10), "case {case} t {t}: {} vs {}", fast[t], slow[t]);
             }
         }
     }
@@ -521,15 +406,7 @@ mod tests {
         let traces = vec![1.0; l];
         for terminated in [true, false] {
             let mut out = vec![0.0; l];
-            retrace(
-                &e.r,
-                &e.v_next,
-                &e.v_next[..l],
-                &traces,
-                gamma,
-                terminated,
-                &mut out,
-            );
+            retrace(&e.r, &e.v_next, &e.v_next[..l], &traces, gamma, terminated, &mut out);
             for (t, &q_ret) in out.iter().enumerate() {
                 let mut mc: f64 = (t..l).map(|s| gamma.powi((s - t) as i32) * e.r[s]).sum();
                 if !terminated {
@@ -543,15 +420,7 @@ mod tests {
     #[test]
     fn terminated_episodes_never_read_the_final_value() {
         let mut out = vec![0.0; 2];
-        retrace(
-            &[1.0, 2.0],
-            &[0.0, 3.0, f64::NAN],
-            &[0.0, 1.0],
-            &[1.0, 1.0],
-            0.9,
-            true,
-            &mut out,
-        );
+        retrace(&[1.0, 2.0], &[0.0, 3.0, f64::NAN], &[0.0, 1.0], &[1.0, 1.0], 0.9, true, &mut out);
         assert!(out.iter().all(|v| v.is_finite()));
         one_step(&[1.0, 2.0], &[0.0, 3.0, f64::NAN], 0.9, true, &mut out);
         assert_eq!(out, [1.0 + 0.9 * 3.0, 2.0]);
@@ -584,16 +453,10 @@ mod tests {
         // Truncated: Q_ret(1) = 2 + 0.9·4 = 5.6;
         //            Q_ret(0) = 1 + 0.9·0.5·(5.6 − 2.5) + 0.9·3 = 1 + 1.395 + 2.7 = 5.095.
         retrace(&r, &v, &q, &trace, 0.9, false, &mut out);
-        assert!(
-            (out[1] - 5.6).abs() < 1e-12 && (out[0] - 5.095).abs() < 1e-12,
-            "{out:?}"
-        );
+        assert!((out[1] - 5.6).abs() < 1e-12 && (out[0] - 5.095).abs() < 1e-12, "{out:?}");
         // Terminated: Q_ret(1) = 2; Q_ret(0) = 1 + 0.45·(2 − 2.5) + 2.7 = 3.475.
         retrace(&r, &v, &q, &trace, 0.9, true, &mut out);
-        assert!(
-            (out[1] - 2.0).abs() < 1e-12 && (out[0] - 3.475).abs() < 1e-12,
-            "{out:?}"
-        );
+        assert!((out[1] - 2.0).abs() < 1e-12 && (out[0] - 3.475).abs() < 1e-12, "{out:?}");
         // Q0 (truncated): [1 + 0.9·3, 2 + 0.9·4] = [3.7, 5.6].
         one_step(&r, &v, 0.9, false, &mut out);
         assert!((out[0] - 3.7).abs() < 1e-12 && (out[1] - 5.6).abs() < 1e-12);
@@ -623,10 +486,7 @@ mod tests {
         let log_pi = [-1.0 + 0.5f64.ln(), -1.0 + 2f64.ln()];
         let mut out = [0.0; 2];
         v_targets(&q_ret, &q, &v, &log_pi, &log_mu, &mut out);
-        assert!(
-            (out[0] - 2.6475).abs() < 1e-12 && (out[1] - 5.1).abs() < 1e-12,
-            "{out:?}"
-        );
+        assert!((out[0] - 2.6475).abs() < 1e-12 && (out[1] - 5.1).abs() < 1e-12, "{out:?}");
         // min(c, ρ) with c = 1: [0.5, 1]; with c = 10: [0.5, 2].
         policy_weights_experience(&log_pi, &log_mu, 1.0, &mut out);
         assert!((out[0] - 0.5).abs() < 1e-15 && out[1] == 1.0);
@@ -654,10 +514,7 @@ mod tests {
         let (q, v) = ([0.6, 2.0], [0.4, 1.5]);
         let log_mu = [-1.0, -1.0];
         let log_pi = [-1.0 + 0.5f64.ln(), -1.0 + 0.5f64.ln()];
-        let params = TargetParams {
-            gamma: 0.9,
-            ..TargetParams::default()
-        };
+        let params = TargetParams { gamma: 0.9, ..TargetParams::default() };
         let mut targets = EpisodeTargets::default();
         let mut inputs = TargetInputs {
             rewards: &r,
@@ -677,9 +534,7 @@ mod tests {
         assert!((targets.priority - episode_priority(&targets.td_error, 0.9)).abs() == 0.0);
         inputs.source = Source::Demonstration;
         targets.compute(&inputs, &params);
-        assert!(
-            (targets.q_target[0] - 3.7).abs() < 1e-12 && (targets.q_target[1] - 5.6).abs() < 1e-12
-        );
+        assert!((targets.q_target[0] - 3.7).abs() < 1e-12 && (targets.q_target[1] - 5.6).abs() < 1e-12);
         assert!(targets.v_target.is_empty() && targets.trace.is_empty());
         assert!((targets.policy_weight[0] - log_pi[0].exp()).abs() < 1e-16);
         assert!((targets.td_error[1] - 3.6).abs() < 1e-12);
@@ -698,13 +553,7 @@ mod tests {
     #[test]
     fn params_deserialise_with_paper_defaults() {
         let p: TargetParams = serde_json::from_str(r#"{"trace_ratio":"dth-root"}"#).unwrap();
-        assert_eq!(
-            p,
-            TargetParams {
-                trace_ratio: TraceRatio::DthRoot,
-                ..TargetParams::default()
-            }
-        );
+        assert_eq!(p, TargetParams { trace_ratio: TraceRatio::DthRoot, ..TargetParams::default() });
         assert!(serde_json::from_str::<TargetParams>(r#"{"gama":0.9}"#).is_err());
     }
 }

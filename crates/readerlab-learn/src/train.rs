@@ -30,13 +30,15 @@ use crate::actor::Actor;
 use crate::episode::Episode;
 use crate::learner::Learner;
 use crate::normalize::ObservationNorm;
-use crate::shared::{LearnError, StepStats};
 use crate::replay::{JointReplay, ReplayConfig};
+use crate::shared::{LearnError, StepStats};
 
 /// Everything that can stop a run, with what the user can do about it.
 #[derive(Debug, thiserror::Error)]
 pub enum TrainError {
-    #[error("demonstration {index} has observations of size {got} and actions of size {got_action}, but task {task} has observations of size {expected} and actions of size {expected_action}")]
+    #[error(
+        "demonstration {index} has observations of size {got} and actions of size {got_action}, but task {task} has observations of size {expected} and actions of size {expected_action}"
+    )]
     DemoShape { index: usize, task: &'static str, got: usize, expected: usize, got_action: usize, expected_action: usize },
     #[error("demonstration {index} is not a valid episode: {message}")]
     BadDemo { index: usize, message: String },
@@ -343,7 +345,8 @@ impl Trainer {
             demonstrations: self.demo_count,
         });
         self.pretrain(observer)?;
-        let mut metrics = std::fs::OpenOptions::new().append(true).open(self.dir.join("metrics.csv")).map_err(|e| io_error(&self.dir.join("metrics.csv"), e))?;
+        let mut metrics =
+            std::fs::OpenOptions::new().append(true).open(self.dir.join("metrics.csv")).map_err(|e| io_error(&self.dir.join("metrics.csv"), e))?;
         while self.episode < budget {
             if stop.load(Ordering::SeqCst) {
                 break;
@@ -438,7 +441,10 @@ impl Trainer {
         let (mut total, mut successes) = (0.0, 0u32);
         for _ in 0..episodes {
             let seed = rand::Rng::next_u64(&mut self.streams.evaluation);
-            let t = self.actor.greedy(self.learner.behaviour(), self.eval_task.as_mut(), seed).map_err(|source| TrainError::Task { episode: self.episode, source })?;
+            let t = self
+                .actor
+                .greedy(self.learner.behaviour(), self.eval_task.as_mut(), seed)
+                .map_err(|source| TrainError::Task { episode: self.episode, source })?;
             total += t.episode_return();
             successes += u32::from(t.success());
         }
@@ -500,7 +506,10 @@ fn check_resumed_state(state: &crate::checkpoint::State, spec: &readerlab_tasks:
     }
     let most_learning = episodes.saturating_mul(u64::from(scenario.learner.learning_steps));
     if state.learning_steps > most_learning {
-        return Err(format!("learning_steps is {}, more than {episodes} episodes of {} learning steps make", state.learning_steps, scenario.learner.learning_steps));
+        return Err(format!(
+            "learning_steps is {}, more than {episodes} episodes of {} learning steps make",
+            state.learning_steps, scenario.learner.learning_steps
+        ));
     }
     if !(state.wall_time.is_finite() && state.wall_time >= 0.0) {
         return Err(format!("wall_time is {}, expected seconds >= 0", state.wall_time));
@@ -576,7 +585,10 @@ fn scale(s: StepStats, n: f64) -> StepStats {
 /// recomputed by the resumed run).
 fn truncate_metrics(path: &Path, rows: u64) -> Result<(), String> {
     let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
-    let wanted = usize::try_from(rows).ok().and_then(|r| r.checked_add(1)).ok_or_else(|| format!("the checkpoint records {rows} metrics rows, more than a file can hold"))?;
+    let wanted = usize::try_from(rows)
+        .ok()
+        .and_then(|r| r.checked_add(1))
+        .ok_or_else(|| format!("the checkpoint records {rows} metrics rows, more than a file can hold"))?;
     let kept: Vec<&str> = text.lines().take(wanted).collect();
     if kept.len() != wanted {
         return Err(format!("{} has {} rows but the checkpoint recorded {rows}", path.display(), kept.len().saturating_sub(1)));

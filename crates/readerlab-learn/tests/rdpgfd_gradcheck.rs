@@ -19,11 +19,13 @@ fn random_episode(rng: &mut ChaCha8Rng, is_demo: bool, terminated: bool) -> Epis
     let actions = (0..steps * ACT).map(|_| rng.random_range(-1.5..1.5f32)).collect();
     let rewards = (0..steps).map(|_| rng.random_range(-1.0..2.0f64)).collect();
     let behaviour_log_probs = if is_demo { None } else { Some((0..steps).map(|_| rng.random_range(-3.0..0.5f64)).collect()) };
-    Episode::new(EpisodeParts { obs_dim: OBS, act_dim: ACT, observations, actions, rewards, behaviour_log_probs, terminated, truncated: !terminated, is_demo }).unwrap()
+    Episode::new(EpisodeParts { obs_dim: OBS, act_dim: ACT, observations, actions, rewards, behaviour_log_probs, terminated, truncated: !terminated, is_demo })
+        .unwrap()
 }
 
 fn learner(mean_bound: MeanBound, rng: &mut ChaCha8Rng) -> (Rdpgfd<f64>, JointReplay) {
-    let config = LearnerConfig { algorithm: Algorithm::Rdpgfd, hidden_size: 5, lstm_size: 4, batch_size: 6, mean_bound, ..LearnerConfig::paper_for("sequential-reach") };
+    let config =
+        LearnerConfig { algorithm: Algorithm::Rdpgfd, hidden_size: 5, lstm_size: 4, batch_size: 6, mean_bound, ..LearnerConfig::paper_for("sequential-reach") };
     let mut learner: Rdpgfd<f64> = Rdpgfd::new(config, OBS, ACT, &[-1.0; ACT], &[1.0; ACT], rng);
     for p in learner.target_critic.params_mut().values_mut().iter_mut().chain(learner.target_policy.params_mut().values_mut()) {
         *p += rng.random_range(-0.1..0.1);

@@ -24,14 +24,7 @@ fn random_episode(rng: &mut ChaCha8Rng, is_demo: bool, terminated: bool) -> Epis
 }
 
 fn config(mean_bound: MeanBound) -> LearnerConfig {
-    LearnerConfig {
-        hidden_size: 5,
-        lstm_size: 4,
-        advantage_samples: 3,
-        batch_size: 6,
-        mean_bound,
-        ..LearnerConfig::paper_for("sequential-reach")
-    }
+    LearnerConfig { hidden_size: 5, lstm_size: 4, advantage_samples: 3, batch_size: 6, mean_bound, ..LearnerConfig::paper_for("sequential-reach") }
 }
 
 fn check(mean_bound: MeanBound, seed: u64, threads: usize) {

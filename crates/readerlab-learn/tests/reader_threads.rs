@@ -86,10 +86,7 @@ fn learning_step_is_bit_identical_on_one_two_and_three_threads() {
             let (other, other_stats) = run(threads, mean_bound, batch_size, 6);
             assert_eq!(one, other, "networks, optimisers or priorities differ with {threads} threads ({mean_bound:?}, batch {batch_size})");
             assert_eq!(stats_bits(&one_stats), stats_bits(&other_stats), "stats differ with {threads} threads");
-            assert_eq!(
-                one_stats.iter().map(|s| s.demonstrations).collect::<Vec<_>>(),
-                other_stats.iter().map(|s| s.demonstrations).collect::<Vec<_>>()
-            );
+            assert_eq!(one_stats.iter().map(|s| s.demonstrations).collect::<Vec<_>>(), other_stats.iter().map(|s| s.demonstrations).collect::<Vec<_>>());
         }
     }
 }

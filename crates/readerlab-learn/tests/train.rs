@@ -68,7 +68,11 @@ fn metrics_without_time(dir: &Path) -> Vec<String> {
 
 /// The checkpoint's files (all but state.json, which records wall time) with a digest of each.
 fn checkpoint_bytes(dir: &Path) -> Vec<(String, usize, u64)> {
-    let mut names: Vec<String> = std::fs::read_dir(dir.join("checkpoint")).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).filter(|n| n != "state.json").collect();
+    let mut names: Vec<String> = std::fs::read_dir(dir.join("checkpoint"))
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|n| n != "state.json")
+        .collect();
     names.sort();
     assert!(names.len() >= 6 && names.iter().any(|n| n == "replay.bin"), "{names:?}");
     names

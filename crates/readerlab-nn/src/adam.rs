@@ -38,20 +38,11 @@ pub struct AdamConfig {
 impl AdamConfig {
     /// PyTorch defaults with learning rate `lr`, no clipping.
     pub fn new(lr: f64) -> Self {
-        Self {
-            lr,
-            beta1: 0.9,
-            beta2: 0.999,
-            eps: 1e-8,
-            clip_norm: None,
-        }
+        Self { lr, beta1: 0.9, beta2: 0.999, eps: 1e-8, clip_norm: None }
     }
     /// The same with global-norm clipping at `max_norm`.
     pub fn with_clip_norm(self, max_norm: f64) -> Self {
-        Self {
-            clip_norm: Some(max_norm),
-            ..self
-        }
+        Self { clip_norm: Some(max_norm), ..self }
     }
 }
 
@@ -84,12 +75,7 @@ pub struct Adam<F> {
 impl<F: Float> Adam<F> {
     /// Fresh state (t = 0, m = v = 0) for `n` parameters.
     pub fn new(config: AdamConfig, n: usize) -> Self {
-        Self {
-            config,
-            step: 0,
-            m: vec![F::ZERO; n],
-            v: vec![F::ZERO; n],
-        }
+        Self { config, step: 0, m: vec![F::ZERO; n], v: vec![F::ZERO; n] }
     }
 
     /// Fresh state sized for `store`.
@@ -131,20 +117,8 @@ impl<F: Float> Adam<F> {
     /// # Panics
     /// If the lengths do not match the state.
     pub fn step_slices(&mut self, params: &mut [F], grads: &mut [F]) -> AdamStep {
-        assert_eq!(
-            params.len(),
-            self.m.len(),
-            "adam: {} parameters for a state of {}",
-            params.len(),
-            self.m.len()
-        );
-        assert_eq!(
-            grads.len(),
-            self.m.len(),
-            "adam: {} gradients for a state of {}",
-            grads.len(),
-            self.m.len()
-        );
+        assert_eq!(params.len(), self.m.len(), "adam: {} parameters for a state of {}", params.len(), self.m.len());
+        assert_eq!(grads.len(), self.m.len(), "adam: {} gradients for a state of {}", grads.len(), self.m.len());
         let (grad_norm, clipped) = match self.config.clip_norm {
             Some(max) => {
                 let n = clip_grad_norm(grads, max);
@@ -162,13 +136,7 @@ impl<F: Float> Adam<F> {
         let (b1, b2) = (F::from_f64(c.beta1), F::from_f64(c.beta2));
         let (ob1, ob2) = (F::from_f64(1.0 - c.beta1), F::from_f64(1.0 - c.beta2));
         let eps = F::from_f64(c.eps);
-        adam_update(
-            params,
-            grads,
-            &mut self.m,
-            &mut self.v,
-            [b1, ob1, b2, ob2, step_size, inv_bc2_sqrt, eps],
-        );
+        adam_update(params, grads, &mut self.m, &mut self.v, [b1, ob1, b2, ob2, step_size, inv_bc2_sqrt, eps]);
         AdamStep { grad_norm, clipped }
     }
 
@@ -182,51 +150,23 @@ impl<F: Float> Adam<F> {
             ("beta2".to_string(), c.beta2.to_string()),
             ("eps".to_string(), c.eps.to_string()),
         ]);
-        encode(
-            &[
-                Group {
-                    prefix: "exp_avg.",
-                    layout,
-                    values: &self.m,
-                },
-                Group {
-                    prefix: "exp_avg_sq.",
-                    layout,
-                    values: &self.v,
-                },
-            ],
-            meta,
-        )
+        encode(&[Group { prefix: "exp_avg.", layout, values: &self.m }, Group { prefix: "exp_avg_sq.", layout, values: &self.v }], meta)
     }
 
     /// Restores the state (step count, m, v) from [`Adam::to_safetensors`] bytes; the
     /// configuration is kept. Nothing changes on error.
     pub fn load_safetensors(&mut self, layout: &ParamLayout, bytes: &[u8]) -> Result<(), NnError> {
         if layout.len() != self.m.len() {
-            return Err(NnError::LayoutMismatch(format!(
-                "optimiser state of {} parameters, layout of {}",
-                self.m.len(),
-                layout.len()
-            )));
+            return Err(NnError::LayoutMismatch(format!("optimiser state of {} parameters, layout of {}", self.m.len(), layout.len())));
         }
         let mut m = vec![F::ZERO; layout.len()];
         let mut v = vec![F::ZERO; layout.len()];
-        let meta = decode(
-            bytes,
-            &[("exp_avg.", layout), ("exp_avg_sq.", layout)],
-            &mut [&mut m, &mut v],
-        )?;
+        let meta = decode(bytes, &[("exp_avg.", layout), ("exp_avg_sq.", layout)], &mut [&mut m, &mut v])?;
         let step = meta
             .get("step")
-            .ok_or_else(|| NnError::Metadata {
-                key: "step".into(),
-                reason: "missing".into(),
-            })?
+            .ok_or_else(|| NnError::Metadata { key: "step".into(), reason: "missing".into() })?
             .parse::<u64>()
-            .map_err(|e| NnError::Metadata {
-                key: "step".into(),
-                reason: e.to_string(),
-            })?;
+            .map_err(|e| NnError::Metadata { key: "step".into(), reason: e.to_string() })?;
         self.step = step;
         self.m = m;
         self.v = v;
@@ -239,11 +179,7 @@ impl<F: Float> Adam<F> {
     }
 
     /// [`Adam::load_safetensors`] from a file.
-    pub fn load_file(
-        &mut self,
-        layout: &ParamLayout,
-        path: impl AsRef<Path>,
-    ) -> Result<(), NnError> {
+    pub fn load_file(&mut self, layout: &ParamLayout, path: impl AsRef<Path>) -> Result<(), NnError> {
         self.load_safetensors(layout, &read_file(path.as_ref())?)
     }
 }

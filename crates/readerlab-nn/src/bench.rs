@@ -49,17 +49,7 @@ impl BenchConfig {
     /// READER's sizes (batch 32, n = 16, widths 64) for the given T, observation and action
     /// sizes; batch in the reference's order; 10 iterations.
     pub fn reader(steps: usize, obs_dim: usize, act_dim: usize) -> Self {
-        Self {
-            steps,
-            batch: 32,
-            obs_dim,
-            act_dim,
-            samples: 16,
-            widths: Widths::default(),
-            iters: 10,
-            sort_by_length: false,
-            threads: 1,
-        }
+        Self { steps, batch: 32, obs_dim, act_dim, samples: 16, widths: Widths::default(), iters: 10, sort_by_length: false, threads: 1 }
     }
 }
 
@@ -138,16 +128,7 @@ struct Work {
 
 impl Work {
     #[allow(clippy::too_many_arguments)]
-    fn new(
-        c: &BenchConfig,
-        t: usize,
-        lengths: Vec<usize>,
-        obs: Vec<f32>,
-        taken: Vec<f32>,
-        d_v: Vec<f32>,
-        d_q: Vec<f32>,
-        seed: u64,
-    ) -> Self {
+    fn new(c: &BenchConfig, t: usize, lengths: Vec<usize>, obs: Vec<f32>, taken: Vec<f32>, d_v: Vec<f32>, d_q: Vec<f32>, seed: u64) -> Self {
         let (b, k, ad) = (lengths.len(), c.samples + 1, c.act_dim);
         Self {
             t,
@@ -171,16 +152,7 @@ impl Work {
             sub.gather(x, w, &mut v);
             v
         };
-        Self::new(
-            c,
-            sub.steps(),
-            sub.lengths().to_vec(),
-            g(&self.obs, c.obs_dim),
-            g(&self.taken, c.act_dim),
-            g(&self.d_v, 1),
-            g(&self.d_q, 1),
-            seed,
-        )
+        Self::new(c, sub.steps(), sub.lengths().to_vec(), g(&self.obs, c.obs_dim), g(&self.taken, c.act_dim), g(&self.d_v, 1), g(&self.d_q, 1), seed)
     }
 
     /// Samples n actions per step around `mu`, fills `acts` (taken first) and an arbitrary
@@ -190,8 +162,7 @@ impl Work {
         gauss.sample(&self.zero_mu, &mut self.rng, &mut self.noise);
         for r in 0..self.t * self.b {
             let m = &mu[r * ad..(r + 1) * ad];
-            self.acts[r * k * ad..(r * k + 1) * ad]
-                .copy_from_slice(&self.taken[r * ad..(r + 1) * ad]);
+            self.acts[r * k * ad..(r * k + 1) * ad].copy_from_slice(&self.taken[r * ad..(r + 1) * ad]);
             for s in 0..c.samples {
                 let dst = &mut self.acts[(r * k + 1 + s) * ad..(r * k + 2 + s) * ad];
                 let src = &self.noise[(r * c.samples + s) * ad..(r * c.samples + s + 1) * ad];
@@ -216,12 +187,7 @@ struct Part {
 }
 
 impl Part {
-    fn step(
-        &mut self,
-        c: &BenchConfig,
-        gauss: &FixedGaussian,
-        nets: (&Policy<f32>, &Srdn<f32>, &Srdn<f32>),
-    ) {
+    fn step(&mut self, c: &BenchConfig, gauss: &FixedGaussian, nets: (&Policy<f32>, &Srdn<f32>, &Srdn<f32>)) {
         let (pi, q, tq) = nets;
         let w = &mut self.work;
         let (t, b, k) = (w.t, w.b, c.samples + 1);
@@ -233,8 +199,7 @@ impl Part {
         m[2] = Instant::now();
         self.q.forward(q, &w.obs, &w.acts, t, b, k, &w.lengths);
         m[3] = Instant::now();
-        self.tq
-            .forward_no_grad(tq, &w.obs, &w.acts, t, b, k, &w.lengths);
+        self.tq.forward_no_grad(tq, &w.obs, &w.acts, t, b, k, &w.lengths);
         m[4] = Instant::now();
         self.q.zero_grad();
         self.q.backward(q, &w.d_v, &w.d_q);
@@ -261,14 +226,11 @@ pub fn run(c: BenchConfig) -> BenchReport {
     let gauss = FixedGaussian::new(0.1, c.act_dim);
 
     let (t, b, k, ad) = (c.steps + 1, c.batch, c.samples + 1, c.act_dim);
-    let mut lengths: Vec<usize> = (0..b)
-        .map(|i| c.steps - (i * 7) % (c.steps / 2 + 1) + 1)
-        .collect();
+    let mut lengths: Vec<usize> = (0..b).map(|i| c.steps - (i * 7) % (c.steps / 2 + 1) + 1).collect();
     if c.sort_by_length {
         lengths.sort_unstable_by(|x, y| y.cmp(x));
     }
-    let mut randv =
-        |n: usize| -> Vec<f32> { (0..n).map(|_| rng.random_range(-1.0..1.0)).collect() };
+    let mut randv = |n: usize| -> Vec<f32> { (0..n).map(|_| rng.random_range(-1.0..1.0)).collect() };
     let obs = randv(t * b * c.obs_dim);
     let taken = randv(t * b * ad);
     let d_v = randv(t * b);
@@ -279,13 +241,7 @@ pub fn run(c: BenchConfig) -> BenchReport {
         .parts()
         .iter()
         .enumerate()
-        .map(|(i, sub)| Part {
-            work: whole.part(&c, sub, 8 + i as u64),
-            pi: pi.replica(),
-            q: q.replica(),
-            tq: tq.replica(),
-            marks: [Instant::now(); 7],
-        })
+        .map(|(i, sub)| Part { work: whole.part(&c, sub, 8 + i as u64), pi: pi.replica(), q: q.replica(), tq: tq.replica(), marks: [Instant::now(); 7] })
         .collect();
 
     let mut ph: [Vec<f64>; 8] = Default::default();
@@ -313,10 +269,7 @@ pub fn run(c: BenchConfig) -> BenchReport {
             let c = &c;
             std::thread::scope(|sc| {
                 let (first, rest) = parts.split_first_mut().expect("threads > 0");
-                let others: Vec<_> = rest
-                    .iter_mut()
-                    .map(|p| sc.spawn(move || p.step(c, gauss, nets)))
-                    .collect();
+                let others: Vec<_> = rest.iter_mut().map(|p| sc.spawn(move || p.step(c, gauss, nets))).collect();
                 first.step(c, gauss, nets);
                 for h in others {
                     h.join().expect("bench part panicked");

@@ -59,15 +59,7 @@ impl Dense {
     /// into `packed` first: no allocation once `packed` has room (for small products that
     /// happen once, such as one step of acting, where a general gemm's packing buffers would
     /// be allocated every call).
-    pub fn forward_packed<F: Float>(
-        &self,
-        params: &[F],
-        x: &[F],
-        n: usize,
-        y: &mut [F],
-        relu: bool,
-        packed: &mut PackedB<F>,
-    ) {
+    pub fn forward_packed<F: Float>(&self, params: &[F], x: &[F], n: usize, y: &mut [F], relu: bool, packed: &mut PackedB<F>) {
         let (i, o) = (self.inp, self.out);
         let y = &mut y[..n * o];
         packed.pack(i, o, &params[self.w.clone()], true);
@@ -82,18 +74,7 @@ impl Dense {
     fn forward_act<F: Float>(&self, params: &[F], x: &[F], n: usize, y: &mut [F], relu: bool) {
         let (i, o) = (self.inp, self.out);
         let y = &mut y[..n * o];
-        gemm(
-            n,
-            i,
-            o,
-            F::ONE,
-            &x[..n * i],
-            false,
-            &params[self.w.clone()],
-            true,
-            F::ZERO,
-            y,
-        );
+        gemm(n, i, o, F::ONE, &x[..n * i], false, &params[self.w.clone()], true, F::ZERO, y);
         match &self.b {
             Some(b) => add_bias_inplace(y, &params[b.clone()], relu),
             None if relu => relu_inplace(y),
@@ -104,47 +85,16 @@ impl Dense {
     /// Backward of [`Dense::forward`]: adds `dyᵀ·x` to dW and the column sums of `dy` to db in
     /// `grads`; if `dx` is given, writes (or with `accumulate_dx`, adds) `dy·W` into it.
     #[allow(clippy::too_many_arguments)]
-    pub fn backward<F: Float>(
-        &self,
-        params: &[F],
-        grads: &mut [F],
-        x: &[F],
-        dy: &[F],
-        n: usize,
-        dx: Option<&mut [F]>,
-        accumulate_dx: bool,
-    ) {
+    pub fn backward<F: Float>(&self, params: &[F], grads: &mut [F], x: &[F], dy: &[F], n: usize, dx: Option<&mut [F]>, accumulate_dx: bool) {
         let (i, o) = (self.inp, self.out);
         let dy = &dy[..n * o];
-        gemm(
-            o,
-            n,
-            i,
-            F::ONE,
-            dy,
-            true,
-            &x[..n * i],
-            false,
-            F::ONE,
-            &mut grads[self.w.clone()],
-        );
+        gemm(o, n, i, F::ONE, dy, true, &x[..n * i], false, F::ONE, &mut grads[self.w.clone()]);
         if let Some(b) = &self.b {
             col_sum_add(dy, o, &mut grads[b.clone()]);
         }
         if let Some(dx) = dx {
             let beta = if accumulate_dx { F::ONE } else { F::ZERO };
-            gemm(
-                n,
-                o,
-                i,
-                F::ONE,
-                dy,
-                false,
-                &params[self.w.clone()],
-                false,
-                beta,
-                &mut dx[..n * i],
-            );
+            gemm(n, o, i, F::ONE, dy, false, &params[self.w.clone()], false, beta, &mut dx[..n * i]);
         }
     }
 }

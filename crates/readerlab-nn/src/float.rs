@@ -165,9 +165,7 @@ impl Float for f64 {
         csc: isize,
     ) {
         // SAFETY: forwarded contract.
-        unsafe {
-            matrixmultiply::dgemm(m, k, n, alpha, a, rsa, csa, b, rsb, csb, beta, c, rsc, csc)
-        }
+        unsafe { matrixmultiply::dgemm(m, k, n, alpha, a, rsa, csa, b, rsb, csb, beta, c, rsc, csc) }
     }
 }
 
@@ -239,9 +237,7 @@ impl Float for f32 {
         csc: isize,
     ) {
         // SAFETY: forwarded contract.
-        unsafe {
-            matrixmultiply::sgemm(m, k, n, alpha, a, rsa, csa, b, rsb, csb, beta, c, rsc, csc)
-        }
+        unsafe { matrixmultiply::sgemm(m, k, n, alpha, a, rsa, csa, b, rsb, csb, beta, c, rsc, csc) }
     }
 }
 
@@ -294,36 +290,10 @@ pub fn fast_tanh_f32(x: f32) -> f32 {
 /// transposed, stored `[n, k]`). With β = 0, `C` need not be initialised.
 #[allow(clippy::too_many_arguments)]
 #[inline]
-pub fn gemm<F: Float>(
-    m: usize,
-    k: usize,
-    n: usize,
-    alpha: F,
-    a: &[F],
-    trans_a: bool,
-    b: &[F],
-    trans_b: bool,
-    beta: F,
-    c: &mut [F],
-) {
-    assert!(
-        a.len() >= m * k,
-        "gemm: A has {} elements, needs {}",
-        a.len(),
-        m * k
-    );
-    assert!(
-        b.len() >= k * n,
-        "gemm: B has {} elements, needs {}",
-        b.len(),
-        k * n
-    );
-    assert!(
-        c.len() >= m * n,
-        "gemm: C has {} elements, needs {}",
-        c.len(),
-        m * n
-    );
+pub fn gemm<F: Float>(m: usize, k: usize, n: usize, alpha: F, a: &[F], trans_a: bool, b: &[F], trans_b: bool, beta: F, c: &mut [F]) {
+    assert!(a.len() >= m * k, "gemm: A has {} elements, needs {}", a.len(), m * k);
+    assert!(b.len() >= k * n, "gemm: B has {} elements, needs {}", b.len(), k * n);
+    assert!(c.len() >= m * n, "gemm: C has {} elements, needs {}", c.len(), m * n);
     if m == 0 || n == 0 {
         return;
     }
@@ -336,36 +306,11 @@ pub fn gemm<F: Float>(
         }
         return;
     }
-    let (rsa, csa) = if trans_a {
-        (1, m as isize)
-    } else {
-        (k as isize, 1)
-    };
-    let (rsb, csb) = if trans_b {
-        (1, k as isize)
-    } else {
-        (n as isize, 1)
-    };
+    let (rsa, csa) = if trans_a { (1, m as isize) } else { (k as isize, 1) };
+    let (rsb, csb) = if trans_b { (1, k as isize) } else { (n as isize, 1) };
     // SAFETY: the asserts above guarantee the strided extents lie inside the slices, and `c` is
     // a unique borrow.
-    unsafe {
-        F::gemm_raw(
-            m,
-            k,
-            n,
-            alpha,
-            a.as_ptr(),
-            rsa,
-            csa,
-            b.as_ptr(),
-            rsb,
-            csb,
-            beta,
-            c.as_mut_ptr(),
-            n as isize,
-            1,
-        )
-    }
+    unsafe { F::gemm_raw(m, k, n, alpha, a.as_ptr(), rsa, csa, b.as_ptr(), rsb, csb, beta, c.as_mut_ptr(), n as isize, 1) }
 }
 
 /// Defines an elementwise kernel `fn name<F: Float>(args)` whose body is compiled three times:

@@ -71,12 +71,7 @@ impl FixedGaussian {
         assert_eq!(a.len(), g.len() * d);
         assert_eq!(dmu.len(), a.len());
         let inv = F::from_f64(1.0 / self.sigma2);
-        for (((dr, ar), mr), &gr) in dmu
-            .chunks_exact_mut(d)
-            .zip(a.chunks_exact(d))
-            .zip(mu.chunks_exact(d))
-            .zip(g)
-        {
+        for (((dr, ar), mr), &gr) in dmu.chunks_exact_mut(d).zip(a.chunks_exact(d)).zip(mu.chunks_exact(d)).zip(g) {
             let s = gr * inv;
             for ((dv, &x), &m) in dr.iter_mut().zip(ar).zip(mr) {
                 *dv += s * (x - m);

@@ -42,38 +42,20 @@ pub(crate) struct Group<'a, F> {
 }
 
 /// Serialises groups of tensors and the metadata to safetensors bytes.
-pub(crate) fn encode<F: Float>(
-    groups: &[Group<'_, F>],
-    metadata: HashMap<String, String>,
-) -> Result<Vec<u8>, NnError> {
+pub(crate) fn encode<F: Float>(groups: &[Group<'_, F>], metadata: HashMap<String, String>) -> Result<Vec<u8>, NnError> {
     let mut raws = Vec::new();
     for g in groups {
-        assert_eq!(
-            g.values.len(),
-            g.layout.len(),
-            "values do not match their layout"
-        );
+        assert_eq!(g.values.len(), g.layout.len(), "values do not match their layout");
         for t in g.layout.tensors() {
             let mut data = Vec::with_capacity(t.len() * F::BYTES);
             for &v in &g.values[t.range()] {
                 v.extend_le_bytes(&mut data);
             }
-            raws.push((
-                format!("{}{}", g.prefix, t.name),
-                Raw {
-                    dtype: F::DTYPE,
-                    shape: t.shape.clone(),
-                    data,
-                },
-            ));
+            raws.push((format!("{}{}", g.prefix, t.name), Raw { dtype: F::DTYPE, shape: t.shape.clone(), data }));
         }
     }
     let views = raws.iter().map(|(n, r)| (n.as_str(), r));
-    let meta = if metadata.is_empty() {
-        None
-    } else {
-        Some(metadata)
-    };
+    let meta = if metadata.is_empty() { None } else { Some(metadata) };
     let mut bytes = safetensors::serialize(views, meta)?;
     canonical_header(&mut bytes);
     Ok(bytes)
@@ -105,11 +87,7 @@ fn canonical_header(bytes: &mut [u8]) {
 
 /// Checks `bytes` against the groups (strictly) and, only if all is well, decodes the tensors
 /// into `values`. Returns the file's metadata.
-pub(crate) fn decode<F: Float>(
-    bytes: &[u8],
-    groups: &[(&str, &ParamLayout)],
-    values: &mut [&mut [F]],
-) -> Result<HashMap<String, String>, NnError> {
+pub(crate) fn decode<F: Float>(bytes: &[u8], groups: &[(&str, &ParamLayout)], values: &mut [&mut [F]]) -> Result<HashMap<String, String>, NnError> {
     assert_eq!(groups.len(), values.len());
     let st = SafeTensors::deserialize(bytes)?;
     let mut expected = 0;
@@ -117,47 +95,26 @@ pub(crate) fn decode<F: Float>(
         for t in layout.tensors() {
             expected += 1;
             let name = format!("{prefix}{}", t.name);
-            let view = st
-                .tensor(&name)
-                .map_err(|_| NnError::MissingTensor { name: name.clone() })?;
+            let view = st.tensor(&name).map_err(|_| NnError::MissingTensor { name: name.clone() })?;
             if view.dtype() != F::DTYPE {
-                return Err(NnError::DtypeMismatch {
-                    name,
-                    expected: format!("{:?}", F::DTYPE),
-                    found: format!("{:?}", view.dtype()),
-                });
+                return Err(NnError::DtypeMismatch { name, expected: format!("{:?}", F::DTYPE), found: format!("{:?}", view.dtype()) });
             }
             if view.shape() != t.shape.as_slice() {
-                return Err(NnError::ShapeMismatch {
-                    name,
-                    expected: t.shape.clone(),
-                    found: view.shape().to_vec(),
-                });
+                return Err(NnError::ShapeMismatch { name, expected: t.shape.clone(), found: view.shape().to_vec() });
             }
         }
     }
     if st.len() != expected {
-        let known: Vec<String> = groups
-            .iter()
-            .flat_map(|(p, l)| l.tensors().iter().map(move |t| format!("{p}{}", t.name)))
-            .collect();
+        let known: Vec<String> = groups.iter().flat_map(|(p, l)| l.tensors().iter().map(move |t| format!("{p}{}", t.name))).collect();
         let mut names = st.names();
         names.sort();
-        let extra = names
-            .into_iter()
-            .find(|n| !known.iter().any(|k| k == n))
-            .unwrap_or("?");
-        return Err(NnError::UnexpectedTensor {
-            name: extra.to_string(),
-        });
+        let extra = names.into_iter().find(|n| !known.iter().any(|k| k == n)).unwrap_or("?");
+        return Err(NnError::UnexpectedTensor { name: extra.to_string() });
     }
     for ((prefix, layout), vals) in groups.iter().zip(values.iter_mut()) {
         for t in layout.tensors() {
             let view = st.tensor(&format!("{prefix}{}", t.name))?;
-            for (v, chunk) in vals[t.range()]
-                .iter_mut()
-                .zip(view.data().chunks_exact(F::BYTES))
-            {
+            for (v, chunk) in vals[t.range()].iter_mut().zip(view.data().chunks_exact(F::BYTES)) {
                 *v = F::from_le_slice(chunk);
             }
         }
@@ -173,23 +130,13 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), NnError> {
 
 /// Reads a whole file.
 pub fn read_file(path: &Path) -> Result<Vec<u8>, NnError> {
-    std::fs::read(path).map_err(|source| NnError::Io {
-        path: path.to_path_buf(),
-        source,
-    })
+    std::fs::read(path).map_err(|source| NnError::Io { path: path.to_path_buf(), source })
 }
 
 impl<F: Float> ParamStore<F> {
     /// The parameter values as safetensors bytes, with `metadata` in the header.
     pub fn to_safetensors(&self, metadata: HashMap<String, String>) -> Result<Vec<u8>, NnError> {
-        encode(
-            &[Group {
-                prefix: "",
-                layout: self.layout(),
-                values: self.values(),
-            }],
-            metadata,
-        )
+        encode(&[Group { prefix: "", layout: self.layout(), values: self.values() }], metadata)
     }
 
     /// Loads values from safetensors bytes (strict: names, shapes and dtype must match exactly;
@@ -200,19 +147,12 @@ impl<F: Float> ParamStore<F> {
     }
 
     /// [`ParamStore::to_safetensors`] into a file, atomically.
-    pub fn save_file(
-        &self,
-        path: impl AsRef<Path>,
-        metadata: HashMap<String, String>,
-    ) -> Result<(), NnError> {
+    pub fn save_file(&self, path: impl AsRef<Path>, metadata: HashMap<String, String>) -> Result<(), NnError> {
         write_atomic(path.as_ref(), &self.to_safetensors(metadata)?)
     }
 
     /// [`ParamStore::load_safetensors`] from a file.
-    pub fn load_file(
-        &mut self,
-        path: impl AsRef<Path>,
-    ) -> Result<HashMap<String, String>, NnError> {
+    pub fn load_file(&mut self, path: impl AsRef<Path>) -> Result<HashMap<String, String>, NnError> {
         self.load_safetensors(&read_file(path.as_ref())?)
     }
 }

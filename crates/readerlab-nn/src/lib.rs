@@ -115,8 +115,8 @@ pub mod io;
 pub mod lstm;
 pub mod nets;
 pub mod pack;
-pub mod qnet;
 pub mod params;
+pub mod qnet;
 pub mod recurrent;
 pub mod split;
 
@@ -126,9 +126,7 @@ pub use error::NnError;
 pub use float::{Float, gemm};
 pub use gaussian::FixedGaussian;
 pub use lstm::{Lstm, LstmCarry, LstmState};
-pub use nets::{
-    NetConfig, Network, Policy, PolicyReplica, PolicyState, Srdn, SrdnOutput, SrdnReplica, Widths,
-};
+pub use nets::{NetConfig, Network, Policy, PolicyReplica, PolicyState, Srdn, SrdnOutput, SrdnReplica, Widths};
 pub use pack::PackPlan;
-pub use qnet::QNet;
 pub use params::{ParamLayout, ParamStore, TensorSpec, clip_grad_norm, soft_update};
+pub use qnet::QNet;

@@ -174,12 +174,7 @@ impl Lstm {
     pub fn forward<F: Float>(&self, params: &[F], x: &[F], plan: &PackPlan, st: &mut LstmState<F>) {
         let (hs, g4) = (self.hidden, 4 * self.hidden);
         let n = plan.rows();
-        assert!(
-            x.len() >= n * self.inp,
-            "lstm: input has {} values, needs {}",
-            x.len(),
-            n * self.inp
-        );
+        assert!(x.len() >= n * self.inp, "lstm: input has {} values, needs {}", x.len(), n * self.inp);
         st.n = n;
         st.hs = hs;
         ensure(&mut st.gates, n * g4);
@@ -193,26 +188,11 @@ impl Lstm {
         let w_ih = &params[self.w_ih.clone()];
         let w_hh = &params[self.w_hh.clone()];
         st.whh_packed.pack(hs, g4, w_hh, true);
-        for ((s, &a), &c) in st.bias[..g4]
-            .iter_mut()
-            .zip(&params[self.b_ih.clone()])
-            .zip(&params[self.b_hh.clone()])
-        {
+        for ((s, &a), &c) in st.bias[..g4].iter_mut().zip(&params[self.b_ih.clone()]).zip(&params[self.b_hh.clone()]) {
             *s = a + c;
         }
         // The biases are added by the cell update, which reads the gates anyway.
-        gemm(
-            n,
-            self.inp,
-            g4,
-            F::ONE,
-            &x[..n * self.inp],
-            false,
-            w_ih,
-            true,
-            F::ZERO,
-            &mut st.gates[..n * g4],
-        );
+        gemm(n, self.inp, g4, F::ONE, &x[..n * self.inp], false, w_ih, true, F::ZERO, &mut st.gates[..n * g4]);
 
         let (sizes, offsets) = (plan.sizes(), plan.offsets());
         if let Some(&p0) = sizes.first() {
@@ -225,13 +205,7 @@ impl Lstm {
             }
             let (rows_g, rows_s) = (o * g4..(o + p) * g4, o * hs..(o + p) * hs);
             if step > 0 {
-                gemm_packed(
-                    p,
-                    &st.hprev[rows_s.clone()],
-                    &st.whh_packed,
-                    &mut st.gates[rows_g.clone()],
-                    true,
-                );
+                gemm_packed(p, &st.hprev[rows_s.clone()], &st.whh_packed, &mut st.gates[rows_g.clone()], true);
             }
             let (c_before, c_rest) = st.c.split_at_mut(o * hs);
             let c_prev: &[F] = if step == 0 {
@@ -240,15 +214,7 @@ impl Lstm {
                 let po = offsets[step - 1];
                 &c_before[po * hs..(po + p) * hs]
             };
-            cell_forward(
-                hs,
-                &st.bias[..g4],
-                &mut st.gates[rows_g],
-                c_prev,
-                &mut c_rest[..p * hs],
-                &mut st.tc[rows_s.clone()],
-                &mut st.h[rows_s.clone()],
-            );
+            cell_forward(hs, &st.bias[..g4], &mut st.gates[rows_g], c_prev, &mut c_rest[..p * hs], &mut st.tc[rows_s.clone()], &mut st.h[rows_s.clone()]);
             if step + 1 < plan.steps() {
                 let (pn, on) = (sizes[step + 1], offsets[step + 1]);
                 let (h, hp) = (&st.h, &mut st.hprev);
@@ -264,48 +230,19 @@ impl Lstm {
     ///
     /// # Panics
     /// If `x` is too short or `carry` has another hidden size.
-    pub fn step<F: Float>(
-        &self,
-        params: &[F],
-        x: &[F],
-        carry: &mut LstmCarry<F>,
-        packed: &mut PackedB<F>,
-    ) {
+    pub fn step<F: Float>(&self, params: &[F], x: &[F], carry: &mut LstmCarry<F>, packed: &mut PackedB<F>) {
         let (hs, g4, n) = (self.hidden, 4 * self.hidden, carry.n);
         assert_eq!(carry.hs, hs, "lstm step: carry of another hidden size");
-        assert!(
-            x.len() >= n * self.inp,
-            "lstm step: input has {} values, needs {}",
-            x.len(),
-            n * self.inp
-        );
+        assert!(x.len() >= n * self.inp, "lstm step: input has {} values, needs {}", x.len(), n * self.inp);
         let st = carry;
-        for ((s, &a), &c) in st.bias[..g4]
-            .iter_mut()
-            .zip(&params[self.b_ih.clone()])
-            .zip(&params[self.b_hh.clone()])
-        {
+        for ((s, &a), &c) in st.bias[..g4].iter_mut().zip(&params[self.b_ih.clone()]).zip(&params[self.b_hh.clone()]) {
             *s = a + c;
         }
         packed.pack(self.inp, g4, &params[self.w_ih.clone()], true);
-        gemm_packed(
-            n,
-            &x[..n * self.inp],
-            packed,
-            &mut st.gates[..n * g4],
-            false,
-        );
+        gemm_packed(n, &x[..n * self.inp], packed, &mut st.gates[..n * g4], false);
         packed.pack(hs, g4, &params[self.w_hh.clone()], true);
         gemm_packed(n, &st.h[..n * hs], packed, &mut st.gates[..n * g4], true);
-        cell_forward(
-            hs,
-            &st.bias[..g4],
-            &mut st.gates[..n * g4],
-            &st.c[..n * hs],
-            &mut st.c_next[..n * hs],
-            &mut st.tc[..n * hs],
-            &mut st.h[..n * hs],
-        );
+        cell_forward(hs, &st.bias[..g4], &mut st.gates[..n * g4], &st.c[..n * hs], &mut st.c_next[..n * hs], &mut st.tc[..n * hs], &mut st.h[..n * hs]);
         std::mem::swap(&mut st.c, &mut st.c_next);
     }
 
@@ -327,23 +264,14 @@ impl Lstm {
     ) {
         let (hs, g4) = (self.hidden, 4 * self.hidden);
         let n = plan.rows();
-        assert_eq!(
-            n, st.n,
-            "lstm backward: plan does not match the forward pass"
-        );
-        assert!(
-            dh.len() >= n * hs,
-            "lstm backward: dh has {} values, needs {}",
-            dh.len(),
-            n * hs
-        );
+        assert_eq!(n, st.n, "lstm backward: plan does not match the forward pass");
+        assert!(dh.len() >= n * hs, "lstm backward: dh has {} values, needs {}", dh.len(), n * hs);
         let b = plan.batch();
         ensure(&mut st.dgates, n * g4);
         ensure(&mut st.dh_rec, b * hs);
         ensure(&mut st.dc, b * hs);
         ensure(&mut st.db, g4);
-        st.whh_packed
-            .pack(g4, hs, &params[self.w_hh.clone()], false);
+        st.whh_packed.pack(g4, hs, &params[self.w_hh.clone()], false);
         let (sizes, offsets) = (plan.sizes(), plan.offsets());
 
         let mut p_next = 0;
@@ -372,44 +300,16 @@ impl Lstm {
                 &mut st.dgates[o * g4..(o + p) * g4],
             );
             if step > 0 {
-                gemm_packed(
-                    p,
-                    &st.dgates[o * g4..(o + p) * g4],
-                    &st.whh_packed,
-                    &mut st.dh_rec[..p * hs],
-                    false,
-                );
+                gemm_packed(p, &st.dgates[o * g4..(o + p) * g4], &st.whh_packed, &mut st.dh_rec[..p * hs], false);
             }
             p_next = p;
         }
 
         let dg = &st.dgates[..n * g4];
-        gemm(
-            g4,
-            n,
-            self.inp,
-            F::ONE,
-            dg,
-            true,
-            &x[..n * self.inp],
-            false,
-            F::ONE,
-            &mut grads[self.w_ih.clone()],
-        );
+        gemm(g4, n, self.inp, F::ONE, dg, true, &x[..n * self.inp], false, F::ONE, &mut grads[self.w_ih.clone()]);
         let o1 = offsets.get(1).copied().unwrap_or(n).min(n);
         if n > o1 {
-            gemm(
-                g4,
-                n - o1,
-                hs,
-                F::ONE,
-                &dg[o1 * g4..],
-                true,
-                &st.hprev[o1 * hs..n * hs],
-                false,
-                F::ONE,
-                &mut grads[self.w_hh.clone()],
-            );
+            gemm(g4, n - o1, hs, F::ONE, &dg[o1 * g4..], true, &st.hprev[o1 * hs..n * hs], false, F::ONE, &mut grads[self.w_hh.clone()]);
         }
         st.db[..g4].fill(F::ZERO);
         crate::dense::col_sum_add(dg, g4, &mut st.db[..g4]);
@@ -419,15 +319,8 @@ impl Lstm {
             }
         }
         if let Some(dx) = dx {
-            st.whh_packed
-                .pack(g4, self.inp, &params[self.w_ih.clone()], false);
-            gemm_packed(
-                n,
-                &st.dgates[..n * g4],
-                &st.whh_packed,
-                &mut dx[..n * self.inp],
-                accumulate_dx,
-            );
+            st.whh_packed.pack(g4, self.inp, &params[self.w_ih.clone()], false);
+            gemm_packed(n, &st.dgates[..n * g4], &st.whh_packed, &mut dx[..n * self.inp], accumulate_dx);
         }
     }
 }
@@ -462,33 +355,10 @@ fn cell_forward<F: Float>(
 /// One row of [`cell_forward`]; separate arguments so the compiler knows nothing aliases.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn cell_row_forward<F: Float>(
-    gi: &mut [F],
-    gf: &mut [F],
-    gg: &mut [F],
-    go: &mut [F],
-    bias: &[F],
-    cp: &[F],
-    c: &mut [F],
-    tc: &mut [F],
-    h: &mut [F],
-) {
+fn cell_row_forward<F: Float>(gi: &mut [F], gf: &mut [F], gg: &mut [F], go: &mut [F], bias: &[F], cp: &[F], c: &mut [F], tc: &mut [F], h: &mut [F]) {
     let hs = gi.len();
-    let (gf, gg, go, cp, c, tc, h) = (
-        &mut gf[..hs],
-        &mut gg[..hs],
-        &mut go[..hs],
-        &cp[..hs],
-        &mut c[..hs],
-        &mut tc[..hs],
-        &mut h[..hs],
-    );
-    let (bi, bf, bg, bo) = (
-        &bias[..hs],
-        &bias[hs..2 * hs],
-        &bias[2 * hs..3 * hs],
-        &bias[3 * hs..4 * hs],
-    );
+    let (gf, gg, go, cp, c, tc, h) = (&mut gf[..hs], &mut gg[..hs], &mut go[..hs], &cp[..hs], &mut c[..hs], &mut tc[..hs], &mut h[..hs]);
+    let (bi, bf, bg, bo) = (&bias[..hs], &bias[hs..2 * hs], &bias[2 * hs..3 * hs], &bias[3 * hs..4 * hs]);
     for j in 0..hs {
         let i = (gi[j] + bi[j]).sigmoid();
         let f = (gf[j] + bf[j]).sigmoid();
@@ -564,22 +434,8 @@ fn cell_row_backward<F: Float, const REC: bool>(
 ) {
     let hs = gi.len();
     let one = F::ONE;
-    let (gf, gg, go, cp, tc, up, rec) = (
-        &gf[..hs],
-        &gg[..hs],
-        &go[..hs],
-        &cp[..hs],
-        &tc[..hs],
-        &up[..hs],
-        &rec[..hs],
-    );
-    let (dc, dgi, dgf, dgg, dgo) = (
-        &mut dc[..hs],
-        &mut dgi[..hs],
-        &mut dgf[..hs],
-        &mut dgg[..hs],
-        &mut dgo[..hs],
-    );
+    let (gf, gg, go, cp, tc, up, rec) = (&gf[..hs], &gg[..hs], &go[..hs], &cp[..hs], &tc[..hs], &up[..hs], &rec[..hs]);
+    let (dc, dgi, dgf, dgg, dgo) = (&mut dc[..hs], &mut dgi[..hs], &mut dgf[..hs], &mut dgg[..hs], &mut dgo[..hs]);
     for j in 0..hs {
         let dhv = if REC { up[j] + rec[j] } else { up[j] };
         let (i, f, gv, o, t) = (gi[j], gf[j], gg[j], go[j], tc[j]);

@@ -42,10 +42,7 @@ impl PackPlan {
     pub fn plan(&mut self, lengths: &[usize], t: usize) {
         let b = lengths.len();
         for (i, &l) in lengths.iter().enumerate() {
-            assert!(
-                l <= t,
-                "lengths[{i}] = {l} exceeds the {t} steps of the batch"
-            );
+            assert!(l <= t, "lengths[{i}] = {l} exceeds the {t} steps of the batch");
         }
         self.t = t;
         self.b = b;
@@ -53,8 +50,7 @@ impl PackPlan {
         self.lengths.extend_from_slice(lengths);
         self.order.clear();
         self.order.extend(0..b);
-        self.order
-            .sort_unstable_by(|&x, &y| lengths[y].cmp(&lengths[x]).then(x.cmp(&y)));
+        self.order.sort_unstable_by(|&x, &y| lengths[y].cmp(&lengths[x]).then(x.cmp(&y)));
         self.sizes.clear();
         self.sizes.resize(t, 0);
         for &l in lengths {
@@ -102,14 +98,8 @@ impl PackPlan {
 
     /// Packs `src` `[T, B, width]` into `dst` `[rows(), width]`.
     pub fn gather<F: Float>(&self, src: &[F], width: usize, dst: &mut [F]) {
-        assert!(
-            src.len() >= self.t * self.b * width,
-            "gather: source too short"
-        );
-        assert!(
-            dst.len() >= self.rows() * width,
-            "gather: destination too short"
-        );
+        assert!(src.len() >= self.t * self.b * width, "gather: source too short");
+        assert!(dst.len() >= self.rows() * width, "gather: destination too short");
         for s in 0..self.t {
             let o = self.offsets[s];
             for (rank, &bi) in self.order[..self.sizes[s]].iter().enumerate() {
@@ -122,14 +112,8 @@ impl PackPlan {
 
     /// Unpacks `src` `[rows(), width]` into `dst` `[T, B, width]`, writing zeros at padded steps.
     pub fn scatter<F: Float>(&self, src: &[F], width: usize, dst: &mut [F]) {
-        assert!(
-            src.len() >= self.rows() * width,
-            "scatter: source too short"
-        );
-        assert!(
-            dst.len() >= self.t * self.b * width,
-            "scatter: destination too short"
-        );
+        assert!(src.len() >= self.rows() * width, "scatter: source too short");
+        assert!(dst.len() >= self.t * self.b * width, "scatter: destination too short");
         for s in 0..self.t {
             let o = self.offsets[s];
             let size = self.sizes[s];
@@ -158,19 +142,12 @@ mod tests {
         assert_eq!(p.offsets(), &[0, 3, 6, 8]);
         assert_eq!(p.rows(), 8);
         // value = 10·step + batch index
-        let src: Vec<f64> = (0..3)
-            .flat_map(|s| (0..4).map(move |b| (10 * s + b) as f64))
-            .collect();
+        let src: Vec<f64> = (0..3).flat_map(|s| (0..4).map(move |b| (10 * s + b) as f64)).collect();
         let mut packed = vec![0.0; 8];
         p.gather(&src, 1, &mut packed);
         assert_eq!(packed, [1.0, 3.0, 0.0, 11.0, 13.0, 10.0, 21.0, 23.0]);
         let mut back = vec![-1.0; 12];
         p.scatter(&packed, 1, &mut back);
-        assert_eq!(
-            back,
-            [
-                0.0, 1.0, 0.0, 3.0, 10.0, 11.0, 0.0, 13.0, 0.0, 21.0, 0.0, 23.0
-            ]
-        );
+        assert_eq!(back, [0.0, 1.0, 0.0, 3.0, 10.0, 11.0, 0.0, 13.0, 0.0, 21.0, 0.0, 23.0]);
     }
 }

@@ -54,11 +54,7 @@ impl ParamLayout {
     pub fn push(&mut self, name: impl Into<String>, shape: &[usize]) -> Range<usize> {
         let name = name.into();
         assert!(self.get(&name).is_none(), "tensor {name} registered twice");
-        let spec = TensorSpec {
-            name,
-            shape: shape.to_vec(),
-            offset: self.len,
-        };
+        let spec = TensorSpec { name, shape: shape.to_vec(), offset: self.len };
         let r = spec.range();
         self.len = r.end;
         self.tensors.push(spec);
@@ -101,11 +97,7 @@ impl<F: Float> ParamStore<F> {
     /// Zero values and gradients for `layout`.
     pub fn zeros(layout: ParamLayout) -> Self {
         let n = layout.len();
-        Self {
-            layout,
-            values: vec![F::ZERO; n],
-            grads: vec![F::ZERO; n],
-        }
+        Self { layout, values: vec![F::ZERO; n], grads: vec![F::ZERO; n] }
     }
 
     /// The layout.
@@ -162,13 +154,7 @@ impl<F: Float> ParamStore<F> {
     /// # Panics
     /// If `g` does not have [`ParamStore::len`] values.
     pub fn add_grads(&mut self, g: &[F]) {
-        assert_eq!(
-            g.len(),
-            self.grads.len(),
-            "add_grads: {} values for a store of {}",
-            g.len(),
-            self.grads.len()
-        );
+        assert_eq!(g.len(), self.grads.len(), "add_grads: {} values for a store of {}", g.len(), self.grads.len());
         for (a, &b) in self.grads.iter_mut().zip(g) {
             *a += b;
         }
@@ -188,9 +174,7 @@ impl<F: Float> ParamStore<F> {
     /// [`NnError::LayoutMismatch`] if the two stores do not have the same layout.
     pub fn soft_update_from(&mut self, online: &ParamStore<F>, beta: F) -> Result<(), NnError> {
         if self.layout != online.layout {
-            return Err(NnError::LayoutMismatch(
-                "soft update between networks of different shapes".into(),
-            ));
+            return Err(NnError::LayoutMismatch("soft update between networks of different shapes".into()));
         }
         soft_update(&mut self.values, &online.values, beta);
         Ok(())
@@ -202,9 +186,7 @@ impl<F: Float> ParamStore<F> {
     /// [`NnError::LayoutMismatch`] if the layouts differ.
     pub fn copy_values_from(&mut self, other: &ParamStore<F>) -> Result<(), NnError> {
         if self.layout != other.layout {
-            return Err(NnError::LayoutMismatch(
-                "copy between networks of different shapes".into(),
-            ));
+            return Err(NnError::LayoutMismatch("copy between networks of different shapes".into()));
         }
         self.values.copy_from_slice(&other.values);
         Ok(())
@@ -225,10 +207,7 @@ pub fn soft_update<F: Float>(target: &mut [F], online: &[F], beta: F) {
 
 /// Euclidean norm of a slice, accumulated in `f64`.
 pub fn l2_norm<F: Float>(x: &[F]) -> f64 {
-    x.iter()
-        .map(|&g| g.to_f64() * g.to_f64())
-        .sum::<f64>()
-        .sqrt()
+    x.iter().map(|&g| g.to_f64() * g.to_f64()).sum::<f64>().sqrt()
 }
 
 /// Global-norm gradient clipping, as `torch.nn.utils.clip_grad_norm_`: if the norm of `grads`

@@ -10,7 +10,6 @@
 //! Inputs and outputs are padded time-major `[T, B, ·]` arrays with `lengths[b]` valid steps,
 //! packed inside like the other networks (padding never reaches a gradient).
 
-
 use crate::dense::{Dense, relu_backward_inplace};
 use crate::float::Float;
 use crate::lstm::{Lstm, LstmState, ensure};
@@ -177,7 +176,18 @@ impl<F: Float> QNet<F> {
             }
         }
         relu_backward_inplace(&mut ws.dhidden[..n * w.head], &ws.hidden[..n * w.head]);
-        crate::float::gemm(n, w.head, c.act_dim, F::ONE, &ws.dhidden[..n * w.head], false, &p[self.q_a.weight_range()], false, F::ZERO, &mut ws.dacts_packed[..n * c.act_dim]);
+        crate::float::gemm(
+            n,
+            w.head,
+            c.act_dim,
+            F::ONE,
+            &ws.dhidden[..n * w.head],
+            false,
+            &p[self.q_a.weight_range()],
+            false,
+            F::ZERO,
+            &mut ws.dacts_packed[..n * c.act_dim],
+        );
         ws.plan.scatter(&ws.dacts_packed, c.act_dim, &mut ws.dacts);
         &ws.dacts[..t * b * c.act_dim]
     }

@@ -53,11 +53,7 @@ impl<F: Float> PackedB<F> {
                 for (c, d) in dst.iter_mut().enumerate() {
                     let col = j * nr + c;
                     if col < n {
-                        *d = if trans {
-                            b[col * k + kk]
-                        } else {
-                            b[kk * n + col]
-                        };
+                        *d = if trans { b[col * k + kk] } else { b[kk * n + col] };
                     }
                 }
             }
@@ -68,10 +64,7 @@ impl<F: Float> PackedB<F> {
 /// `C[m, n] = A[m, k]·B` (or `C += A·B` with `accumulate`); `A` and `C` row-major contiguous.
 pub fn gemm_packed<F: Float>(m: usize, a: &[F], bp: &PackedB<F>, c: &mut [F], accumulate: bool) {
     let (k, n) = (bp.k, bp.n);
-    assert!(
-        a.len() >= m * k && c.len() >= m * n,
-        "gemm_packed: operands too short"
-    );
+    assert!(a.len() >= m * k && c.len() >= m * n, "gemm_packed: operands too short");
     if m == 0 || n == 0 {
         return;
     }
@@ -105,13 +98,7 @@ unsafe fn run_avx2<F: Float>(m: usize, a: &[F], bp: &PackedB<F>, c: &mut [F], ac
 }
 
 #[inline(always)]
-fn run<F: Float, const MR: usize, const NR: usize>(
-    m: usize,
-    a: &[F],
-    bp: &PackedB<F>,
-    c: &mut [F],
-    accumulate: bool,
-) {
+fn run<F: Float, const MR: usize, const NR: usize>(m: usize, a: &[F], bp: &PackedB<F>, c: &mut [F], accumulate: bool) {
     let (k, n) = (bp.k, bp.n);
     debug_assert_eq!(bp.nr, NR);
     // Row blocks outside, panels inside: a block of A stays in L1 while B (a few panels) streams
@@ -124,27 +111,9 @@ fn run<F: Float, const MR: usize, const NR: usize>(
             let panel = &bp.data[j * k * NR..(j + 1) * k * NR];
             let (c0, cols) = (j * NR, NR.min(n - j * NR));
             if rows == MR {
-                micro::<F, MR, NR>(
-                    k,
-                    &a[r * k..(r + MR) * k],
-                    panel,
-                    &mut c[r * n..],
-                    n,
-                    c0,
-                    cols,
-                    accumulate,
-                );
+                micro::<F, MR, NR>(k, &a[r * k..(r + MR) * k], panel, &mut c[r * n..], n, c0, cols, accumulate);
             } else {
-                micro::<F, 1, NR>(
-                    k,
-                    &a[r * k..(r + 1) * k],
-                    panel,
-                    &mut c[r * n..],
-                    n,
-                    c0,
-                    cols,
-                    accumulate,
-                );
+                micro::<F, 1, NR>(k, &a[r * k..(r + 1) * k], panel, &mut c[r * n..], n, c0, cols, accumulate);
             }
         }
         r += rows;
@@ -154,11 +123,7 @@ fn run<F: Float, const MR: usize, const NR: usize>(
 /// One `MR × NR` tile of `A·B` (the accumulators stay in registers through the `k` loop).
 #[inline(always)]
 #[allow(clippy::needless_range_loop)]
-fn micro_tile<F: Float, const MR: usize, const NR: usize>(
-    k: usize,
-    a: &[F],
-    panel: &[F],
-) -> [[F; NR]; MR] {
+fn micro_tile<F: Float, const MR: usize, const NR: usize>(k: usize, a: &[F], panel: &[F]) -> [[F; NR]; MR] {
     assert!(a.len() >= MR * k && panel.len() >= k * NR);
     let mut acc = [[F::ZERO; NR]; MR];
     for kk in 0..k {
@@ -176,16 +141,7 @@ fn micro_tile<F: Float, const MR: usize, const NR: usize>(
 
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn micro<F: Float, const MR: usize, const NR: usize>(
-    k: usize,
-    a: &[F],
-    panel: &[F],
-    c: &mut [F],
-    ldc: usize,
-    c0: usize,
-    cols: usize,
-    accumulate: bool,
-) {
+fn micro<F: Float, const MR: usize, const NR: usize>(k: usize, a: &[F], panel: &[F], c: &mut [F], ldc: usize, c0: usize, cols: usize, accumulate: bool) {
     let acc = micro_tile::<F, MR, NR>(k, a, panel);
     for (r, acc_r) in acc.iter().enumerate() {
         let dst = &mut c[r * ldc + c0..r * ldc + c0 + cols];
@@ -205,19 +161,9 @@ mod tests {
 
     #[test]
     fn matches_gemm() {
-        for (m, k, n) in [
-            (1, 3, 5),
-            (9, 7, 33),
-            (32, 64, 256),
-            (13, 256, 64),
-            (8, 4, 16),
-        ] {
-            let a: Vec<f64> = (0..m * k)
-                .map(|i| ((i * 7919) % 97) as f64 / 97.0 - 0.5)
-                .collect();
-            let b: Vec<f64> = (0..k * n)
-                .map(|i| ((i * 104729) % 89) as f64 / 89.0 - 0.5)
-                .collect();
+        for (m, k, n) in [(1, 3, 5), (9, 7, 33), (32, 64, 256), (13, 256, 64), (8, 4, 16)] {
+            let a: Vec<f64> = (0..m * k).map(|i| ((i * 7919) % 97) as f64 / 97.0 - 0.5).collect();
+            let b: Vec<f64> = (0..k * n).map(|i| ((i * 104729) % 89) as f64 / 89.0 - 0.5).collect();
             let bt: Vec<f64> = (0..n * k).map(|i| b[(i % k) * n + i / k]).collect();
             let mut want = vec![0.25; m * n];
             crate::float::gemm(m, k, n, 1.0, &a, false, &b, false, 1.0, &mut want);

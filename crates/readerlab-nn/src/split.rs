@@ -120,9 +120,7 @@ impl BatchSplit {
         order.sort_by(|&x, &y| lengths[y].cmp(&lengths[x]).then(x.cmp(&y)));
         let mut groups: Vec<(usize, Vec<usize>)> = vec![(0, Vec::new()); parts];
         for i in order {
-            let g = (0..parts)
-                .min_by_key(|&g| (groups[g].0, groups[g].1.len(), g))
-                .expect("parts > 0");
+            let g = (0..parts).min_by_key(|&g| (groups[g].0, groups[g].1.len(), g)).expect("parts > 0");
             groups[g].0 += lengths[i];
             groups[g].1.push(i);
         }
@@ -175,20 +173,10 @@ impl BatchSplit {
                     assert!(i < b, "split: sequence {i} of a batch of {b}");
                     assert!(!used[i], "split: sequence {i} in two parts");
                     used[i] = true;
-                    assert!(
-                        lengths[i] <= t,
-                        "lengths[{i}] = {} exceeds the {t} steps of the batch",
-                        lengths[i]
-                    );
+                    assert!(lengths[i] <= t, "lengths[{i}] = {} exceeds the {t} steps of the batch", lengths[i]);
                 }
                 let ls: Vec<usize> = seqs.iter().map(|&i| lengths[i]).collect();
-                SubBatch {
-                    t,
-                    b,
-                    steps: ls.iter().copied().max().unwrap_or(0),
-                    seqs,
-                    lengths: ls,
-                }
+                SubBatch { t, b, steps: ls.iter().copied().max().unwrap_or(0), seqs, lengths: ls }
             })
             .collect();
         Self { t, b, parts }
@@ -232,14 +220,7 @@ impl SubBatch {
     /// # Panics
     /// If `src` is not `[T, B, width]`.
     pub fn gather<F: Copy + Default>(&self, src: &[F], width: usize, dst: &mut Vec<F>) {
-        assert_eq!(
-            src.len(),
-            self.t * self.b * width,
-            "sub-batch gather: source has {} values for [{}, {}, {width}]",
-            src.len(),
-            self.t,
-            self.b
-        );
+        assert_eq!(src.len(), self.t * self.b * width, "sub-batch gather: source has {} values for [{}, {}, {width}]", src.len(), self.t, self.b);
         let bs = self.batch();
         dst.clear();
         dst.resize(self.steps * bs * width, F::default());
@@ -260,21 +241,8 @@ impl SubBatch {
     /// On wrong lengths.
     pub fn scatter<F: Copy + Default>(&self, src: &[F], width: usize, dst: &mut [F]) {
         let bs = self.batch();
-        assert_eq!(
-            src.len(),
-            self.steps * bs * width,
-            "sub-batch scatter: source has {} values for [{}, {bs}, {width}]",
-            src.len(),
-            self.steps
-        );
-        assert_eq!(
-            dst.len(),
-            self.t * self.b * width,
-            "sub-batch scatter: destination has {} values for [{}, {}, {width}]",
-            dst.len(),
-            self.t,
-            self.b
-        );
+        assert_eq!(src.len(), self.steps * bs * width, "sub-batch scatter: source has {} values for [{}, {bs}, {width}]", src.len(), self.steps);
+        assert_eq!(dst.len(), self.t * self.b * width, "sub-batch scatter: destination has {} values for [{}, {}, {width}]", dst.len(), self.t, self.b);
         for s in 0..self.t {
             for (j, &i) in self.seqs.iter().enumerate() {
                 let to = (s * self.b + i) * width;

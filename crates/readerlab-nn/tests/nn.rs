@@ -3,12 +3,11 @@
 
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use readerlab_nn::{Network, PackPlan};
 use readerlab_nn::lstm::{Lstm, LstmState};
 use readerlab_nn::{
-    Adam, AdamConfig, Dense, FixedGaussian, NetConfig, NnError, ParamLayout, ParamStore, Policy,
-    QNet, Srdn, Widths, clip_grad_norm, soft_update,
+    Adam, AdamConfig, Dense, FixedGaussian, NetConfig, NnError, ParamLayout, ParamStore, Policy, QNet, Srdn, Widths, clip_grad_norm, soft_update,
 };
+use readerlab_nn::{Network, PackPlan};
 
 const EPS: f64 = 1e-5;
 const TOL: f64 = 1e-6;
@@ -25,11 +24,7 @@ fn randv(r: &mut ChaCha8Rng, n: usize) -> Vec<f64> {
 /// non-negligible size, absolute/1e-2 for tiny ones.
 fn max_rel_err(analytic: &[f64], numeric: &[f64]) -> f64 {
     assert_eq!(analytic.len(), numeric.len());
-    analytic
-        .iter()
-        .zip(numeric)
-        .map(|(&a, &n)| (a - n).abs() / a.abs().max(n.abs()).max(1e-2))
-        .fold(0.0, f64::max)
+    analytic.iter().zip(numeric).map(|(&a, &n)| (a - n).abs() / a.abs().max(n.abs()).max(1e-2)).fold(0.0, f64::max)
 }
 
 /// Central differences of `loss` w.r.t. every element of `x`.
@@ -97,10 +92,7 @@ fn dense_gradients() {
     });
     let (ep, ex) = (max_rel_err(&analytic_p, &num_p), max_rel_err(&dx, &num_x));
     println!("dense: params {ep:.2e}, input {ex:.2e}");
-    assert!(
-        ep < TOL && ex < TOL,
-        "dense gradient check: params {ep:e}, input {ex:e}"
-    );
+    assert!(ep < TOL && ex < TOL, "dense gradient check: params {ep:e}, input {ex:e}");
 }
 
 #[test]
@@ -156,12 +148,7 @@ fn naive_lstm(p: &[f64], l: &Lstm, x: &[f64], t: usize, b: usize) -> Vec<f64> {
                 }
             }
             for j in 0..h_n {
-                let (ig, fg, gg, og) = (
-                    sig(z[j]),
-                    sig(z[h_n + j]),
-                    z[2 * h_n + j].tanh(),
-                    sig(z[3 * h_n + j]),
-                );
+                let (ig, fg, gg, og) = (sig(z[j]), sig(z[h_n + j]), z[2 * h_n + j].tanh(), sig(z[3 * h_n + j]));
                 c[j] = fg * c[j] + ig * gg;
                 h[j] = og * c[j].tanh();
             }
@@ -176,11 +163,7 @@ fn lstm_case(lengths: &[usize], seed: u64) {
     let (t, b, i_n, h_n) = (5, lengths.len(), 3, 4);
     let mut layout = ParamLayout::new();
     let l = Lstm::new(&mut layout, "lstm", i_n, h_n);
-    let names: Vec<_> = layout
-        .tensors()
-        .iter()
-        .map(|t| (t.name.clone(), t.shape.clone()))
-        .collect();
+    let names: Vec<_> = layout.tensors().iter().map(|t| (t.name.clone(), t.shape.clone())).collect();
     assert_eq!(
         names,
         vec![
@@ -213,10 +196,7 @@ fn lstm_case(lengths: &[usize], seed: u64) {
             for j in 0..h_n {
                 let i = (s * b + rr) * h_n + j;
                 if s < len {
-                    assert!(
-                        (ours[i] - naive[i]).abs() < 1e-14,
-                        "lstm forward differs at step {s} row {rr}"
-                    );
+                    assert!((ours[i] - naive[i]).abs() < 1e-14, "lstm forward differs at step {s} row {rr}");
                 } else {
                     assert_eq!(ours[i], 0.0);
                 }
@@ -241,10 +221,7 @@ fn lstm_case(lengths: &[usize], seed: u64) {
     let num_x = numeric_grad(&mut x, |x| loss(&pv, x));
     let (ep, ex) = (max_rel_err(&analytic, &num_p), max_rel_err(&dx, &num_x));
     println!("lstm lengths {lengths:?}: params {ep:.2e}, input {ex:.2e}");
-    assert!(
-        ep < TOL && ex < TOL,
-        "lstm gradient check {lengths:?}: params {ep:e}, input {ex:e}"
-    );
+    assert!(ep < TOL && ex < TOL, "lstm gradient check {lengths:?}: params {ep:e}, input {ex:e}");
 }
 
 #[test]
@@ -311,11 +288,7 @@ fn gaussian_sampling_moments() {
 // Networks
 
 fn tiny() -> NetConfig {
-    NetConfig::new(3, 2).with_widths(Widths {
-        fc: 5,
-        lstm: 4,
-        head: 6,
-    })
+    NetConfig::new(3, 2).with_widths(Widths { fc: 5, lstm: 4, head: 6 })
 }
 
 fn policy_case(lengths: &[usize], seed: u64) -> f64 {
@@ -323,10 +296,7 @@ fn policy_case(lengths: &[usize], seed: u64) -> f64 {
     let cfg = tiny();
     let (t, b) = (5, lengths.len());
     let mut pi = Policy::<f64>::new(cfg, &mut r);
-    pi.params_mut()
-        .values_mut()
-        .iter_mut()
-        .for_each(|v| *v *= 1.5);
+    pi.params_mut().values_mut().iter_mut().for_each(|v| *v *= 1.5);
     let obs = randv(&mut r, t * b * 3);
     let w = randv(&mut r, t * b * 2);
     pi.forward(&obs, t, b, lengths);
@@ -361,10 +331,7 @@ fn srdn_case_with(cfg: NetConfig, lengths: &[usize], k: usize, seed: u64) -> f64
     let ad = cfg.act_dim;
     let (t, b) = (5, lengths.len());
     let mut q = Srdn::<f64>::new(cfg, &mut r);
-    q.params_mut()
-        .values_mut()
-        .iter_mut()
-        .for_each(|v| *v *= 1.5);
+    q.params_mut().values_mut().iter_mut().for_each(|v| *v *= 1.5);
     let obs = randv(&mut r, t * b * cfg.obs_dim);
     let acts = randv(&mut r, t * b * k * ad);
     let wv = randv(&mut r, t * b);
@@ -397,11 +364,7 @@ fn srdn_gradients() {
 #[test]
 fn srdn_gradients_specialised_kernels() {
     for (ad, k, seed) in [(1, 17, 23), (3, 5, 24), (6, 4, 25)] {
-        let cfg = NetConfig::new(2, ad).with_widths(Widths {
-            fc: 4,
-            lstm: 5,
-            head: 16,
-        });
+        let cfg = NetConfig::new(2, ad).with_widths(Widths { fc: 4, lstm: 5, head: 16 });
         let e = srdn_case_with(cfg, &[5, 2, 4], k, seed);
         println!("srdn head 16, act {ad}, k={k}: {e:.2e}");
         assert!(e < TOL, "srdn gradient check (act {ad}): {e:e}");
@@ -423,35 +386,14 @@ fn srdn_f32_matches_f64() {
         let o64 = q64.forward(&obs, &acts, t, b, k, &lengths);
         let (v64, a64) = (o64.v.to_vec(), o64.adv.to_vec());
         let o32 = q32.forward(&f(&obs), &f(&acts), t, b, k, &lengths);
-        let worst = v64
-            .iter()
-            .chain(&a64)
-            .zip(o32.v.iter().chain(o32.adv))
-            .map(|(a, &b)| (a - b as f64).abs())
-            .fold(0.0, f64::max);
-        assert!(
-            worst < 1e-5,
-            "act {ad}: f32 and f64 outputs differ by {worst}"
-        );
+        let worst = v64.iter().chain(&a64).zip(o32.v.iter().chain(o32.adv)).map(|(a, &b)| (a - b as f64).abs()).fold(0.0, f64::max);
+        assert!(worst < 1e-5, "act {ad}: f32 and f64 outputs differ by {worst}");
         let d = randv(&mut r, t * b);
         q64.backward(&d, &d);
         q32.backward(&f(&d), &f(&d));
-        let scale = q64
-            .params()
-            .grads()
-            .iter()
-            .fold(0.0f64, |m, g| m.max(g.abs()));
-        let gworst = q64
-            .params()
-            .grads()
-            .iter()
-            .zip(q32.params().grads())
-            .map(|(a, &b)| (a - b as f64).abs())
-            .fold(0.0, f64::max);
-        assert!(
-            gworst < 1e-4 * scale,
-            "act {ad}: f32 and f64 gradients differ by {gworst} (scale {scale})"
-        );
+        let scale = q64.params().grads().iter().fold(0.0f64, |m, g| m.max(g.abs()));
+        let gworst = q64.params().grads().iter().zip(q32.params().grads()).map(|(a, &b)| (a - b as f64).abs()).fold(0.0, f64::max);
+        assert!(gworst < 1e-4 * scale, "act {ad}: f32 and f64 gradients differ by {gworst} (scale {scale})");
     }
 }
 
@@ -493,9 +435,7 @@ fn padding_is_never_read() {
     let mut pi = Policy::<f32>::new(cfg, &mut r);
     let mut q = Srdn::<f32>::new(cfg, &mut r);
     let obs: Vec<f32> = (0..t * b * 3).map(|_| r.random_range(-1.0..1.0)).collect();
-    let acts: Vec<f32> = (0..t * b * k * 2)
-        .map(|_| r.random_range(-1.0..1.0))
-        .collect();
+    let acts: Vec<f32> = (0..t * b * k * 2).map(|_| r.random_range(-1.0..1.0)).collect();
     let mut obs_pad = obs.clone();
     for s in 0..t {
         for (rr, &len) in lengths.iter().enumerate() {
@@ -535,19 +475,8 @@ fn padding_is_never_read() {
         let qv: Vec<f32> = out.q.to_vec();
         q.params_mut().zero_grad();
         q.backward(&up_valid_v, &up_valid_v);
-        assert!(
-            pi.params()
-                .grads()
-                .iter()
-                .chain(q.params().grads())
-                .all(|g| g.is_finite())
-        );
-        grads.push((
-            mu,
-            qv,
-            pi.params().grads().to_vec(),
-            q.params().grads().to_vec(),
-        ));
+        assert!(pi.params().grads().iter().chain(q.params().grads()).all(|g| g.is_finite()));
+        grads.push((mu, qv, pi.params().grads().to_vec(), q.params().grads().to_vec()));
     }
     let (a, bb) = (&grads[0], &grads[1]);
     for s in 0..t {
@@ -580,31 +509,14 @@ fn f32_matches_f64() {
     let obs32: Vec<f32> = obs.iter().map(|&v| v as f32).collect();
     let m64 = p64.forward(&obs, t, b, &lengths).to_vec();
     let m32 = p32.forward(&obs32, t, b, &lengths).to_vec();
-    let worst = m64
-        .iter()
-        .zip(&m32)
-        .map(|(a, &b)| (a - b as f64).abs())
-        .fold(0.0, f64::max);
+    let worst = m64.iter().zip(&m32).map(|(a, &b)| (a - b as f64).abs()).fold(0.0, f64::max);
     assert!(worst < 1e-5, "f32 and f64 policies differ by {worst}");
     let d = vec![1.0; t * b * 2];
     p64.backward(&d);
     p32.backward(&d.iter().map(|&v| v as f32).collect::<Vec<_>>());
-    let scale = p64
-        .params()
-        .grads()
-        .iter()
-        .fold(0.0f64, |m, g| m.max(g.abs()));
-    let gworst = p64
-        .params()
-        .grads()
-        .iter()
-        .zip(p32.params().grads())
-        .map(|(a, &b)| (a - b as f64).abs())
-        .fold(0.0, f64::max);
-    assert!(
-        gworst < 1e-4 * scale,
-        "f32 and f64 gradients differ by {gworst} (scale {scale})"
-    );
+    let scale = p64.params().grads().iter().fold(0.0f64, |m, g| m.max(g.abs()));
+    let gworst = p64.params().grads().iter().zip(p32.params().grads()).map(|(a, &b)| (a - b as f64).abs()).fold(0.0, f64::max);
+    assert!(gworst < 1e-4 * scale, "f32 and f64 gradients differ by {gworst} (scale {scale})");
 }
 
 #[test]
@@ -619,13 +531,7 @@ fn init_is_pytorch_uniform_and_deterministic() {
     assert!(fc1.iter().any(|v| v.abs() > 0.8 * bound));
     let whh = a.params().tensor("lstm.weight_hh_l0").unwrap();
     assert!(whh.iter().all(|v| v.abs() <= 0.125));
-    let names: Vec<_> = a
-        .params()
-        .layout()
-        .tensors()
-        .iter()
-        .map(|t| t.name.as_str())
-        .collect();
+    let names: Vec<_> = a.params().layout().tensors().iter().map(|t| t.name.as_str()).collect();
     assert_eq!(
         names,
         [
@@ -642,13 +548,7 @@ fn init_is_pytorch_uniform_and_deterministic() {
         ]
     );
     let s = Srdn::<f32>::new(cfg, &mut rng(1));
-    let names: Vec<_> = s
-        .params()
-        .layout()
-        .tensors()
-        .iter()
-        .map(|t| (t.name.as_str(), t.shape.clone()))
-        .collect();
+    let names: Vec<_> = s.params().layout().tensors().iter().map(|t| (t.name.as_str(), t.shape.clone())).collect();
     assert!(names.contains(&("adv_a.weight", vec![64, 1])));
     assert!(names.contains(&("v.weight", vec![1, 64])));
     assert!(!names.iter().any(|(n, _)| *n == "adv_a.bias"));
@@ -667,10 +567,8 @@ fn adam_two_steps_by_hand() {
     assert!((p[1] - (-2.0 + 0.1 / (1.0 + 1e-8))).abs() < 1e-15);
     opt.step_slices(&mut p, &mut [0.1, 0.2]);
     // t = 2: m = (0.055, −0.07), v = (0.00025975, 0.001039), step 0.1/0.19, √(1−0.999²)
-    let want0 =
-        0.900000002 - 0.1 / 0.19 * 0.055 / (0.00025975f64.sqrt() / 0.001999f64.sqrt() + 1e-8);
-    let want1 =
-        -1.900000001 - 0.1 / 0.19 * -0.07 / (0.001039f64.sqrt() / 0.001999f64.sqrt() + 1e-8);
+    let want0 = 0.900000002 - 0.1 / 0.19 * 0.055 / (0.00025975f64.sqrt() / 0.001999f64.sqrt() + 1e-8);
+    let want1 = -1.900000001 - 0.1 / 0.19 * -0.07 / (0.001039f64.sqrt() / 0.001999f64.sqrt() + 1e-8);
     assert!((p[0] - want0).abs() < 1e-9, "{} vs {want0}", p[0]);
     assert!((p[1] - want1).abs() < 1e-9, "{} vs {want1}", p[1]);
     assert!((p[0] - 0.8196959063846517).abs() < 1e-12);
@@ -705,23 +603,14 @@ fn soft_update_mixes() {
     let mut target = Srdn::<f64>::new(cfg, &mut rng(2));
     let before = target.params().values().to_vec();
     target.soft_update_from(&online, 0.99).unwrap();
-    for ((t, b), o) in target
-        .params()
-        .values()
-        .iter()
-        .zip(&before)
-        .zip(online.params().values())
-    {
+    for ((t, b), o) in target.params().values().iter().zip(&before).zip(online.params().values()) {
         assert!((t - (0.99 * b + 0.01 * o)).abs() < 1e-15);
     }
     let mut x = [1.0f32, 2.0];
     soft_update(&mut x, &[3.0, 4.0], 0.5);
     assert_eq!(x, [2.0, 3.0]);
     let other = Srdn::<f64>::new(NetConfig::new(2, 2).with_widths(cfg.widths), &mut rng(3));
-    assert!(matches!(
-        target.soft_update_from(&other, 0.9),
-        Err(NnError::LayoutMismatch(_))
-    ));
+    assert!(matches!(target.soft_update_from(&other, 0.9), Err(NnError::LayoutMismatch(_))));
     // A clone is an independent copy.
     let mut c = online.clone();
     c.params_mut().values_mut()[0] += 1.0;
@@ -738,18 +627,7 @@ fn safetensors_round_trip_and_errors() {
     let bytes = pi.to_safetensors().unwrap();
     let mut back = Policy::<f32>::zeroed(cfg);
     back.load_safetensors(&bytes).unwrap();
-    assert_eq!(
-        pi.params()
-            .values()
-            .iter()
-            .map(|v| v.to_bits())
-            .collect::<Vec<_>>(),
-        back.params()
-            .values()
-            .iter()
-            .map(|v| v.to_bits())
-            .collect::<Vec<_>>()
-    );
+    assert_eq!(pi.params().values().iter().map(|v| v.to_bits()).collect::<Vec<_>>(), back.params().values().iter().map(|v| v.to_bits()).collect::<Vec<_>>());
     // The header has PyTorch names and shapes.
     let st = safetensors::SafeTensors::deserialize(&bytes).unwrap();
     let w = st.tensor("lstm.weight_ih_l0").unwrap();
@@ -762,11 +640,7 @@ fn safetensors_round_trip_and_errors() {
     let before = wrong.params().values().to_vec();
     let err = wrong.load_safetensors(&bytes).unwrap_err();
     match &err {
-        NnError::ShapeMismatch {
-            name,
-            expected,
-            found,
-        } => {
+        NnError::ShapeMismatch { name, expected, found } => {
             assert_eq!(name, "fc1.weight");
             assert_eq!(expected, &vec![64, 4]);
             assert_eq!(found, &vec![64, 3]);
@@ -774,39 +648,23 @@ fn safetensors_round_trip_and_errors() {
         e => panic!("unexpected error {e}"),
     }
     assert!(err.to_string().contains("fc1.weight"), "{err}");
-    assert_eq!(
-        wrong.params().values(),
-        &before[..],
-        "a failed load must change nothing"
-    );
+    assert_eq!(wrong.params().values(), &before[..], "a failed load must change nothing");
 
     // A policy file is not an SRDN file.
     let mut q = Srdn::<f32>::zeroed(cfg);
     let err = q.load_safetensors(&bytes).unwrap_err();
-    assert!(
-        matches!(&err, NnError::MissingTensor { name } if name == "v.weight"),
-        "{err}"
-    );
+    assert!(matches!(&err, NnError::MissingTensor { name } if name == "v.weight"), "{err}");
     let q_bytes = Srdn::<f32>::new(cfg, &mut rng(2)).to_safetensors().unwrap();
     let err = back.load_safetensors(&q_bytes).unwrap_err();
-    assert!(
-        matches!(&err, NnError::MissingTensor { name } if name == "fc2.weight"),
-        "{err}"
-    );
+    assert!(matches!(&err, NnError::MissingTensor { name } if name == "fc2.weight"), "{err}");
 
     // Precision is checked.
     let mut p64 = Policy::<f64>::zeroed(cfg);
     let err = p64.load_safetensors(&bytes).unwrap_err();
-    assert!(
-        matches!(&err, NnError::DtypeMismatch { name, .. } if name == "fc1.weight"),
-        "{err}"
-    );
+    assert!(matches!(&err, NnError::DtypeMismatch { name, .. } if name == "fc1.weight"), "{err}");
 
     // Garbage.
-    assert!(matches!(
-        back.load_safetensors(b"not a file"),
-        Err(NnError::SafeTensors(_))
-    ));
+    assert!(matches!(back.load_safetensors(b"not a file"), Err(NnError::SafeTensors(_))));
 
     // Files.
     let dir = std::env::temp_dir().join(format!("readerlab-nn-test-{}", std::process::id()));
@@ -816,9 +674,7 @@ fn safetensors_round_trip_and_errors() {
     let mut from_file = Policy::<f32>::zeroed(cfg);
     from_file.load_file(&path).unwrap();
     assert_eq!(from_file.params().values(), pi.params().values());
-    let err = from_file
-        .load_file(dir.join("missing.safetensors"))
-        .unwrap_err();
+    let err = from_file.load_file(dir.join("missing.safetensors")).unwrap_err();
     assert!(matches!(err, NnError::Io { .. }));
     std::fs::remove_dir_all(&dir).unwrap();
 }
@@ -834,10 +690,7 @@ fn unexpected_tensor_is_reported() {
     small_layout.push("a", &[2]);
     let mut small = ParamStore::<f32>::zeros(small_layout);
     let err = small.load_safetensors(&bytes).unwrap_err();
-    assert!(
-        matches!(&err, NnError::UnexpectedTensor { name } if name == "b"),
-        "{err}"
-    );
+    assert!(matches!(&err, NnError::UnexpectedTensor { name } if name == "b"), "{err}");
 }
 
 #[test]
@@ -867,27 +720,18 @@ fn adam_state_resumes_bit_exactly() {
     let mut pi2 = Policy::<f32>::zeroed(cfg);
     pi2.load_safetensors(&params).unwrap();
     let mut opt2 = Adam::for_store(AdamConfig::new(1e-2).with_clip_norm(0.5), pi2.params());
-    opt2.load_safetensors(pi2.params().layout(), &state)
-        .unwrap();
+    opt2.load_safetensors(pi2.params().layout(), &state).unwrap();
     assert_eq!(opt2.steps(), 3);
     for _ in 0..2 {
         step(&mut pi2, &mut opt2);
     }
-    let bits = |p: &Policy<f32>| {
-        p.params()
-            .values()
-            .iter()
-            .map(|v| v.to_bits())
-            .collect::<Vec<_>>()
-    };
+    let bits = |p: &Policy<f32>| p.params().values().iter().map(|v| v.to_bits()).collect::<Vec<_>>();
     assert_eq!(bits(&pi), bits(&pi2));
     assert_eq!(opt, opt2);
     // State of another network is refused, naming the tensor.
     let q = Srdn::<f32>::new(cfg, &mut rng(1));
     let mut opt3 = Adam::for_store(AdamConfig::new(1e-2), q.params());
-    let err = opt3
-        .load_safetensors(q.params().layout(), &state)
-        .unwrap_err();
+    let err = opt3.load_safetensors(q.params().layout(), &state).unwrap_err();
     assert!(err.to_string().contains("exp_avg."), "{err}");
 }
 
@@ -930,21 +774,9 @@ fn empty_sequences_are_fine() {
         q.backward(&vec![1.0; t * b], &vec![1.0; t * b]);
         if lengths == [0, 0] {
             assert!(mu.iter().all(|&v| v == 0.0));
-            assert!(
-                pi.params()
-                    .grads()
-                    .iter()
-                    .chain(q.params().grads())
-                    .all(|&g| g == 0.0)
-            );
+            assert!(pi.params().grads().iter().chain(q.params().grads()).all(|&g| g == 0.0));
         }
-        assert!(
-            pi.params()
-                .grads()
-                .iter()
-                .chain(q.params().grads())
-                .all(|g| g.is_finite())
-        );
+        assert!(pi.params().grads().iter().chain(q.params().grads()).all(|g| g.is_finite()));
     }
     // No steps at all.
     assert!(pi.forward(&[], 0, 2, &[0, 0]).is_empty());

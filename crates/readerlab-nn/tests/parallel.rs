@@ -4,39 +4,24 @@
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use readerlab_nn::split::BatchSplit;
-use readerlab_nn::{
-    Float, NetConfig, Policy, PolicyReplica, PolicyState, Srdn, SrdnReplica, Widths,
-};
+use readerlab_nn::{Float, NetConfig, Policy, PolicyReplica, PolicyState, Srdn, SrdnReplica, Widths};
 
 fn rng(seed: u64) -> ChaCha8Rng {
     ChaCha8Rng::seed_from_u64(seed)
 }
 
 fn randv<F: Float>(r: &mut ChaCha8Rng, n: usize) -> Vec<F> {
-    (0..n)
-        .map(|_| F::from_f64(r.random_range(-1.0..1.0)))
-        .collect()
+    (0..n).map(|_| F::from_f64(r.random_range(-1.0..1.0))).collect()
 }
 
 /// Largest `|a − b| / max(1, |b|)`.
 fn max_err<F: Float>(a: &[F], b: &[F]) -> f64 {
     assert_eq!(a.len(), b.len());
-    a.iter()
-        .zip(b)
-        .map(|(&x, &y)| (x.to_f64() - y.to_f64()).abs() / y.to_f64().abs().max(1.0))
-        .fold(0.0, f64::max)
+    a.iter().zip(b).map(|(&x, &y)| (x.to_f64() - y.to_f64()).abs() / y.to_f64().abs().max(1.0)).fold(0.0, f64::max)
 }
 
 fn configs() -> [NetConfig; 3] {
-    [
-        NetConfig::new(3, 2).with_widths(Widths {
-            fc: 5,
-            lstm: 7,
-            head: 6,
-        }),
-        NetConfig::new(1, 1),
-        NetConfig::new(24, 6),
-    ]
+    [NetConfig::new(3, 2).with_widths(Widths { fc: 5, lstm: 7, head: 6 }), NetConfig::new(1, 1), NetConfig::new(24, 6)]
 }
 
 // ------------------------------------------------------------------------------------------
@@ -48,10 +33,7 @@ fn configs() -> [NetConfig; 3] {
 fn stepping_case<F: Float>(cfg: NetConfig, n: usize, ticks: usize, seed: u64) -> f64 {
     let mut r = rng(seed);
     let mut pi = Policy::<F>::new(cfg, &mut r);
-    pi.params_mut()
-        .values_mut()
-        .iter_mut()
-        .for_each(|v| *v *= F::from_f64(1.5));
+    pi.params_mut().values_mut().iter_mut().for_each(|v| *v *= F::from_f64(1.5));
     let (od, ad) = (cfg.obs_dim, cfg.act_dim);
     let mut state: PolicyState<F> = pi.new_state(n);
     assert_eq!(state.envs(), n);
@@ -93,10 +75,7 @@ fn stepping_case<F: Float>(cfg: NetConfig, n: usize, ticks: usize, seed: u64) ->
     let mut err: f64 = 0.0;
     for (j, e) in episodes.iter().enumerate() {
         for s in 0..lengths[j] {
-            err = err.max(max_err(
-                &e.1[s * ad..(s + 1) * ad],
-                &full[(s * b + j) * ad..(s * b + j + 1) * ad],
-            ));
+            err = err.max(max_err(&e.1[s * ad..(s + 1) * ad], &full[(s * b + j) * ad..(s * b + j + 1) * ad]));
         }
     }
     err
@@ -126,10 +105,7 @@ fn stepping_uses_the_current_parameters() {
     let mut before = vec![0.0; 2 * cfg.act_dim];
     pi.step(&mut state, &obs, &mut before);
     // New weights (as after an optimiser step): the next step from a reset uses them.
-    pi.params_mut()
-        .values_mut()
-        .iter_mut()
-        .for_each(|v| *v *= -0.7);
+    pi.params_mut().values_mut().iter_mut().for_each(|v| *v *= -0.7);
     state.reset_all();
     let mut after = vec![0.0; 2 * cfg.act_dim];
     pi.step(&mut state, &obs, &mut after);
@@ -203,17 +179,7 @@ fn unsplit<F: Float>(pi: &Policy<F>, q: &Srdn<F>, tq: &Srdn<F>, c: &Case<F>) -> 
     pi.backward(&c.d_mu);
     q.params_mut().zero_grad();
     q.backward(&c.d_v, &c.d_q);
-    [
-        mu,
-        v,
-        qq,
-        adv,
-        tv,
-        tqq,
-        tadv,
-        pi.params().grads().to_vec(),
-        q.params().grads().to_vec(),
-    ]
+    [mu, v, qq, adv, tv, tqq, tadv, pi.params().grads().to_vec(), q.params().grads().to_vec()]
 }
 
 struct Part<F> {
@@ -223,14 +189,7 @@ struct Part<F> {
 }
 
 /// One part's forward and backward passes on its sub-batch.
-fn run_part<F: Float>(
-    pi: &Policy<F>,
-    q: &Srdn<F>,
-    tq: &Srdn<F>,
-    p: &mut Part<F>,
-    sub: &readerlab_nn::split::SubBatch,
-    c: &Case<F>,
-) {
+fn run_part<F: Float>(pi: &Policy<F>, q: &Srdn<F>, tq: &Srdn<F>, p: &mut Part<F>, sub: &readerlab_nn::split::SubBatch, c: &Case<F>) {
     let (cfg, k) = (*pi.config(), c.k);
     let (t, b, l) = (sub.steps(), sub.batch(), sub.lengths());
     let g = |x: &[F], w: usize| {
@@ -251,33 +210,16 @@ fn run_part<F: Float>(
 
 /// The same passes split into `threads` parts, on that many threads (or, with `threads_off`,
 /// one part after the other on this one).
-fn split<F: Float>(
-    pi: &Policy<F>,
-    q: &Srdn<F>,
-    tq: &Srdn<F>,
-    c: &Case<F>,
-    threads: usize,
-    threads_off: bool,
-) -> Results<F> {
+fn split<F: Float>(pi: &Policy<F>, q: &Srdn<F>, tq: &Srdn<F>, c: &Case<F>, threads: usize, threads_off: bool) -> Results<F> {
     let s = BatchSplit::balanced(&c.lengths, c.t, threads);
-    let mut parts: Vec<Part<F>> = (0..threads)
-        .map(|_| Part {
-            pi: pi.replica(),
-            q: q.replica(),
-            tq: tq.replica(),
-        })
-        .collect();
+    let mut parts: Vec<Part<F>> = (0..threads).map(|_| Part { pi: pi.replica(), q: q.replica(), tq: tq.replica() }).collect();
     if threads_off {
         for (p, sub) in parts.iter_mut().zip(s.parts()) {
             run_part(pi, q, tq, p, sub, c);
         }
     } else {
         std::thread::scope(|sc| {
-            let hs: Vec<_> = parts
-                .iter_mut()
-                .zip(s.parts())
-                .map(|(p, sub)| sc.spawn(move || run_part(pi, q, tq, p, sub, c)))
-                .collect();
+            let hs: Vec<_> = parts.iter_mut().zip(s.parts()).map(|(p, sub)| sc.spawn(move || run_part(pi, q, tq, p, sub, c))).collect();
             hs.into_iter().for_each(|h| h.join().unwrap());
         });
     }
@@ -319,10 +261,7 @@ fn split_case<F: Float>(cfg: NetConfig, seed: u64, tol_out: f64, tol_grad: f64) 
     let pi = Policy::<F>::new(cfg, &mut r);
     let q = Srdn::<F>::new(cfg, &mut r);
     let mut tq = q.clone();
-    tq.params_mut()
-        .values_mut()
-        .iter_mut()
-        .for_each(|v| *v *= F::from_f64(0.9));
+    tq.params_mut().values_mut().iter_mut().for_each(|v| *v *= F::from_f64(0.9));
     let c = Case::<F>::new(cfg, seed + 1);
     let want = unsplit(&pi, &q, &tq, &c);
     let names = ["mu", "v", "q", "adv", "target v", "target q", "target adv"];
@@ -337,16 +276,8 @@ fn split_case<F: Float>(cfg: NetConfig, seed: u64, tol_out: f64, tol_grad: f64) 
         for (i, name) in [(7, "policy"), (8, "srdn")] {
             // Relative to the largest gradient: the sums are only reordered.
             let scale = want[i].iter().map(|g| g.to_f64().abs()).fold(0.0, f64::max);
-            let e = got[i]
-                .iter()
-                .zip(&want[i])
-                .map(|(a, b)| (a.to_f64() - b.to_f64()).abs())
-                .fold(0.0, f64::max)
-                / scale;
-            println!(
-                "{} {cfg:?}, {threads} parts: outputs {out_err:.1e}, {name} gradient {e:.1e}",
-                std::any::type_name::<F>()
-            );
+            let e = got[i].iter().zip(&want[i]).map(|(a, b)| (a.to_f64() - b.to_f64()).abs()).fold(0.0, f64::max) / scale;
+            println!("{} {cfg:?}, {threads} parts: outputs {out_err:.1e}, {name} gradient {e:.1e}", std::any::type_name::<F>());
             assert!(e <= tol_grad, "{name} gradient, {threads} parts: {e:e}");
         }
         // Deterministic: again, and one part after the other on one thread, bit for bit.

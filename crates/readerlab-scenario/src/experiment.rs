@@ -236,7 +236,10 @@ fn setting_named(name: &str, settings: &[Setting]) -> Result<usize, String> {
     let prefixed: Vec<usize> = settings.iter().enumerate().filter(|(_, s)| s.label.starts_with(&format!("{name}, "))).map(|(i, _)| i).collect();
     match prefixed[..] {
         [i] => Ok(i),
-        _ => Err(format!("no single setting is named `{name}`; the settings are: {}", settings.iter().map(|s| format!("`{}`", s.label)).collect::<Vec<_>>().join(", "))),
+        _ => Err(format!(
+            "no single setting is named `{name}`; the settings are: {}",
+            settings.iter().map(|s| format!("`{}`", s.label)).collect::<Vec<_>>().join(", ")
+        )),
     }
 }
 
@@ -244,7 +247,10 @@ fn finding(f: &FindingTable, settings: &[Setting]) -> Result<Finding, (&'static 
     let named = |key: &'static str, name: &str| setting_named(name, settings).map_err(|m| (key, m));
     let tests = [f.better.is_some() || f.worse.is_some(), f.alike.is_some(), f.setting.is_some(), f.priority.is_some()];
     if tests.iter().filter(|&&t| t).count() != 1 {
-        return Err(("claim", "expected exactly one test: `better` and `worse`, `alike`, `setting` (with `at_least`/`at_most`), or `priority` (with `by_episode`)".into()));
+        return Err((
+            "claim",
+            "expected exactly one test: `better` and `worse`, `alike`, `setting` (with `at_least`/`at_most`), or `priority` (with `by_episode`)".into(),
+        ));
     }
     let test = if let Some(better) = &f.better {
         let worse = f.worse.as_deref().ok_or(("worse", "`better` needs `worse`".to_string()))?;
@@ -260,7 +266,13 @@ fn finding(f: &FindingTable, settings: &[Setting]) -> Result<Finding, (&'static 
         if f.at_least.is_none() && f.at_most.is_none() && !f.above_demonstration {
             return Err(("setting", "expected `at_least`, `at_most` and/or `above_demonstration = true`".into()));
         }
-        FindingTest::Level { setting: named("setting", setting)?, at_least: f.at_least, at_most: f.at_most, every_run: f.every_run, above_demonstration: f.above_demonstration }
+        FindingTest::Level {
+            setting: named("setting", setting)?,
+            at_least: f.at_least,
+            at_most: f.at_most,
+            every_run: f.every_run,
+            above_demonstration: f.above_demonstration,
+        }
     } else {
         let priority = f.priority.as_deref().unwrap_or_default();
         let by_episode = f.by_episode.ok_or(("by_episode", "`priority` needs `by_episode`".to_string()))?;
@@ -275,8 +287,10 @@ impl Experiment {
         let file = path.to_path_buf();
         let text = std::fs::read_to_string(path).map_err(|e| ScenarioError::Io { what: "experiment file", file: file.clone(), source: e })?;
         let key_error = |key: &str, message: String| ScenarioError::Key { file: file.clone(), key: key.to_string(), message };
-        let deserializer = toml::Deserializer::parse(&text).map_err(|e| ScenarioError::Syntax { file: file.clone(), message: e.to_string().trim_end().to_string() })?;
-        let parsed: ExperimentFile = serde_path_to_error::deserialize(deserializer).map_err(|e| key_error(&e.path().to_string(), e.inner().message().to_string()))?;
+        let deserializer =
+            toml::Deserializer::parse(&text).map_err(|e| ScenarioError::Syntax { file: file.clone(), message: e.to_string().trim_end().to_string() })?;
+        let parsed: ExperimentFile =
+            serde_path_to_error::deserialize(deserializer).map_err(|e| key_error(&e.path().to_string(), e.inner().message().to_string()))?;
         let table = parsed.experiment;
         if table.seeds.is_empty() {
             return Err(key_error("experiment.seeds", "expected at least one seed".into()));
@@ -347,7 +361,12 @@ impl Experiment {
                 settings.push(Setting { label, slug, overrides: all });
             }
         }
-        let findings = parsed.finding.iter().enumerate().map(|(i, f)| finding(f, &settings).map_err(|(key, message)| key_error(&format!("finding[{i}].{key}"), message))).collect::<Result<Vec<_>, _>>()?;
+        let findings = parsed
+            .finding
+            .iter()
+            .enumerate()
+            .map(|(i, f)| finding(f, &settings).map_err(|(key, message)| key_error(&format!("finding[{i}].{key}"), message)))
+            .collect::<Result<Vec<_>, _>>()?;
         Ok(Experiment {
             findings,
             file,
@@ -419,7 +438,12 @@ episodes = 4
     #[test]
     fn findings_name_settings_by_label() {
         let head = "[experiment]\nname = \"t\"\nscenario = \"base.toml\"\nseeds = [0]\n[grid]\n\"demos.count\" = [64]\n[[setting]]\nlabel = \"READER\"\n[[setting]]\nlabel = \"RDPGfD\"\nset = { \"learner.algorithm\" = \"rdpgfd\" }\n";
-        let path = write("findings", &format!("{head}[[finding]]\nclaim = \"READER beats RDPGfD\"\nbetter = \"READER\"\nworse = \"RDPGfD, demos.count=64\"\n[[finding]]\nclaim = \"c\"\nmeasure = \"final-return\"\nsetting = \"READER\"\nat_least = 90\nevery_run = true\n"));
+        let path = write(
+            "findings",
+            &format!(
+                "{head}[[finding]]\nclaim = \"READER beats RDPGfD\"\nbetter = \"READER\"\nworse = \"RDPGfD, demos.count=64\"\n[[finding]]\nclaim = \"c\"\nmeasure = \"final-return\"\nsetting = \"READER\"\nat_least = 90\nevery_run = true\n"
+            ),
+        );
         let e = Experiment::load(&path, false).unwrap();
         assert_eq!(e.findings[0].test, FindingTest::Better { better: 0, worse: 1 });
         assert_eq!(e.findings[0].measure, Measure::Auc);
@@ -427,7 +451,8 @@ episodes = 4
         let path = write("findings-bad", &format!("{head}[[finding]]\nclaim = \"c\"\nbetter = \"DDPG\"\nworse = \"READER\"\n"));
         let message = Experiment::load(&path, false).unwrap_err().to_string();
         assert!(message.contains("finding[0].better") && message.contains("DDPG") && message.contains("`READER, demos.count=64`"), "{message}");
-        let path = write("findings-two", &format!("{head}[[finding]]\nclaim = \"c\"\nsetting = \"READER\"\nat_most = 1\npriority = \"READER\"\nby_episode = 9\n"));
+        let path =
+            write("findings-two", &format!("{head}[[finding]]\nclaim = \"c\"\nsetting = \"READER\"\nat_most = 1\npriority = \"READER\"\nby_episode = 9\n"));
         let message = Experiment::load(&path, false).unwrap_err().to_string();
         assert!(message.contains("finding[0].claim") && message.contains("exactly one test"), "{message}");
     }

@@ -198,7 +198,12 @@ impl LearnerConfig {
     }
 
     pub(crate) fn validate(&self) -> Result<(), (String, String)> {
-        let unit = [("gamma", self.gamma), ("target_update_ratio", self.target_update_ratio), ("priority_eta", self.priority_eta), ("retrace_lambda", self.retrace_lambda)];
+        let unit = [
+            ("gamma", self.gamma),
+            ("target_update_ratio", self.target_update_ratio),
+            ("priority_eta", self.priority_eta),
+            ("retrace_lambda", self.retrace_lambda),
+        ];
         for (key, v) in unit {
             check((0.0..=1.0).contains(&v), key, format!("expected a number in [0, 1], found {v}"))?;
         }

@@ -18,9 +18,9 @@ mod task;
 use std::path::{Path, PathBuf};
 
 pub use error::ScenarioError;
+pub use learn::{Algorithm, DemoSource, DemoWeight, DemosConfig, LearnerConfig, MeanBound, ObservationNormMode, TraceRatio, TrainConfig};
 pub use overrides::Override;
-pub use learn::{Algorithm, DemoSource, DemosConfig, DemoWeight, LearnerConfig, MeanBound, ObservationNormMode, TraceRatio, TrainConfig};
-pub use task::{ActionMode, BALL_NAMES, MountainCarConfig, TOUCH_LAYOUT_CENTRE, Placement, SequentialReachConfig, SequentialTouchConfig, TaskConfig};
+pub use task::{ActionMode, BALL_NAMES, MountainCarConfig, Placement, SequentialReachConfig, SequentialTouchConfig, TOUCH_LAYOUT_CENTRE, TaskConfig};
 
 use serde::{Deserialize, Serialize};
 
@@ -58,10 +58,8 @@ impl Scenario {
     /// Parse scenario text; `origin` names it in errors.
     pub fn parse(text: &str, origin: &Path, overrides: &[Override]) -> Result<Scenario, ScenarioError> {
         let file = origin.to_path_buf();
-        let mut document: toml::Table = text.parse().map_err(|e: toml::de::Error| ScenarioError::Syntax {
-            file: file.clone(),
-            message: e.to_string().trim_end().to_string(),
-        })?;
+        let mut document: toml::Table =
+            text.parse().map_err(|e: toml::de::Error| ScenarioError::Syntax { file: file.clone(), message: e.to_string().trim_end().to_string() })?;
         for o in overrides {
             o.apply(&mut document).map_err(|message| ScenarioError::Key { file: file.clone(), key: o.key.clone(), message })?;
         }

@@ -40,7 +40,11 @@ impl Override {
             table = match entry {
                 toml::Value::Table(t) => t,
                 other => {
-                    return Err(format!("cannot set a key inside `{}`, which is {}, not a table", parts[..=depth].join("."), crate::with_article(other.type_str())));
+                    return Err(format!(
+                        "cannot set a key inside `{}`, which is {}, not a table",
+                        parts[..=depth].join("."),
+                        crate::with_article(other.type_str())
+                    ));
                 }
             };
         }

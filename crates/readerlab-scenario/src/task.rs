@@ -220,7 +220,10 @@ impl SequentialReachConfig {
                 check(
                     self.target_min_radius <= self.target_max_radius && self.target_max_radius <= half,
                     "target_max_radius",
-                    format!("expected target_min_radius ({}) <= target_max_radius <= half the field ({half}), found {}", self.target_min_radius, self.target_max_radius),
+                    format!(
+                        "expected target_min_radius ({}) <= target_max_radius <= half the field ({half}), found {}",
+                        self.target_min_radius, self.target_max_radius
+                    ),
                 )?;
             }
             Placement::Original => {
@@ -415,7 +418,9 @@ impl SequentialTouchConfig {
         check((1..=100).contains(&self.solver_iterations), "solver_iterations", format!("expected 1 to 100, found {}", self.solver_iterations))?;
         check(self.initial_angles.iter().all(|v| v.is_finite()), "initial_angles", "expected six finite angles".into())?;
         check_rewards(&self.rewards)?;
-        for (key, points) in [("ball_region_min", &[self.ball_region_min][..]), ("ball_region_max", &[self.ball_region_max]), ("layout_centre", &self.layout_centre)] {
+        for (key, points) in
+            [("ball_region_min", &[self.ball_region_min][..]), ("ball_region_max", &[self.ball_region_max]), ("layout_centre", &self.layout_centre)]
+        {
             check(
                 points.iter().flatten().all(|v| v.is_finite() && v.abs() <= LARGEST_COORDINATE),
                 key,
@@ -439,7 +444,10 @@ impl SequentialTouchConfig {
                 check(
                     (0..3).all(|i| self.ball_region_min[i] <= c[i] && c[i] <= self.ball_region_max[i]),
                     "layout_centre",
-                    format!("the {} centre {c:?} is outside the ball region {:?}..{:?} (layout_scale < 1 draws around it)", BALL_NAMES[k], self.ball_region_min, self.ball_region_max),
+                    format!(
+                        "the {} centre {c:?} is outside the ball region {:?}..{:?} (layout_scale < 1 draws around it)",
+                        BALL_NAMES[k], self.ball_region_min, self.ball_region_max
+                    ),
                 )?;
             }
             check_separation(&self.layout_centre, self.min_ball_separation, "layout_centre")?;
@@ -479,7 +487,11 @@ fn check_separation(balls: &[[f64; 3]], separation: f64, key: &str) -> Result<()
     for i in 0..balls.len() {
         for j in i + 1..balls.len() {
             let d = distance(balls[i], balls[j]);
-            check(d >= separation, key, format!("balls {} and {} are {d:.4} m apart, closer than min_ball_separation ({separation})", BALL_NAMES[i], BALL_NAMES[j]))?;
+            check(
+                d >= separation,
+                key,
+                format!("balls {} and {} are {d:.4} m apart, closer than min_ball_separation ({separation})", BALL_NAMES[i], BALL_NAMES[j]),
+            )?;
         }
     }
     Ok(())

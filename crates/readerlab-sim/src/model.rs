@@ -40,10 +40,17 @@ pub struct JointModel {
 /// A primitive collision shape.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum ShapeKind {
-    Box { half_extents: [f64; 3] },
+    Box {
+        half_extents: [f64; 3],
+    },
     /// Along the shape frame's z axis, centred on its origin.
-    Capsule { half_height: f64, radius: f64 },
-    Ball { radius: f64 },
+    Capsule {
+        half_height: f64,
+        radius: f64,
+    },
+    Ball {
+        radius: f64,
+    },
 }
 
 /// One collision shape of a link, placed in the link frame.
@@ -87,7 +94,13 @@ impl ArmModel {
         let fail = |message: String| SimError::Urdf { origin: origin.to_string(), message };
         let robot = urdf_rs::read_from_string(text).map_err(|e| fail(format!("not a valid URDF: {}", readerlab_io::one_line(&e.to_string()))))?;
 
-        let find_joint = |name: &str| robot.joints.iter().find(|j| j.name == name).ok_or_else(|| fail(format!("joint `{name}` not found (expected the joints {})", JOINT_NAMES.join(", "))));
+        let find_joint = |name: &str| {
+            robot
+                .joints
+                .iter()
+                .find(|j| j.name == name)
+                .ok_or_else(|| fail(format!("joint `{name}` not found (expected the joints {})", JOINT_NAMES.join(", "))))
+        };
         let mut joints = Vec::with_capacity(6);
         for (i, name) in JOINT_NAMES.iter().enumerate() {
             let j = find_joint(name)?;
@@ -98,7 +111,10 @@ impl ArmModel {
             if i % 3 != 0 {
                 let previous: &JointModel = &joints[i - 1];
                 if j.parent.link != previous.child {
-                    return Err(fail(format!("joint `{name}` must have parent link `{}` (the child of `{}`), found `{}`", previous.child, previous.name, j.parent.link)));
+                    return Err(fail(format!(
+                        "joint `{name}` must have parent link `{}` (the child of `{}`), found `{}`",
+                        previous.child, previous.name, j.parent.link
+                    )));
                 }
             }
             let axis = Vector3::from(j.axis.xyz.0);
@@ -135,7 +151,10 @@ impl ArmModel {
         }
         let root = joints[0].parent.clone();
         if joints[3].parent != root {
-            return Err(fail(format!("joints `l_sho_pitch` and `r_sho_pitch` must share the torso link as parent, found `{}` and `{}`", root, joints[3].parent)));
+            return Err(fail(format!(
+                "joints `l_sho_pitch` and `r_sho_pitch` must share the torso link as parent, found `{}` and `{}`",
+                root, joints[3].parent
+            )));
         }
         if robot.joints.iter().any(|j| j.child.link == root) {
             return Err(fail(format!("the torso link `{root}` must be the URDF's root (no joint may have it as child)")));
@@ -164,13 +183,17 @@ impl ArmModel {
                     // in `_capsule` is a capsule of that radius and full tip-to-tip length.
                     urdf_rs::Geometry::Cylinder { radius, length } if name.ends_with("_capsule") => {
                         if *length < 2.0 * radius {
-                            return Err(fail(format!("collision `{name}` on link `{link_name}`: a capsule's length ({length}) must be at least twice its radius ({radius})")));
+                            return Err(fail(format!(
+                                "collision `{name}` on link `{link_name}`: a capsule's length ({length}) must be at least twice its radius ({radius})"
+                            )));
                         }
                         ShapeKind::Capsule { half_height: length / 2.0 - radius, radius: *radius }
                     }
                     urdf_rs::Geometry::Capsule { radius, length } => ShapeKind::Capsule { half_height: length / 2.0, radius: *radius },
                     urdf_rs::Geometry::Sphere { radius } => ShapeKind::Ball { radius: *radius },
-                    other => return Err(fail(format!("collision `{name}` on link `{link_name}`: only boxes, spheres and capsules are supported, found {other:?}"))),
+                    other => {
+                        return Err(fail(format!("collision `{name}` on link `{link_name}`: only boxes, spheres and capsules are supported, found {other:?}")));
+                    }
                 };
                 let positive = match kind {
                     ShapeKind::Box { half_extents } => half_extents.iter().all(|v| *v > 0.0),
@@ -186,7 +209,10 @@ impl ArmModel {
         for (side, arm) in ["left", "right"].iter().enumerate() {
             let forearm = &shapes[1 + 3 * side + 2];
             if !forearm.iter().any(|s| matches!(s.kind, ShapeKind::Capsule { .. } | ShapeKind::Ball { .. } | ShapeKind::Box { .. })) {
-                return Err(fail(format!("the {arm} lower-arm link `{}` has no collision shape: it is the hand collider that touches the balls", joints[3 * side + 2].child)));
+                return Err(fail(format!(
+                    "the {arm} lower-arm link `{}` has no collision shape: it is the hand collider that touches the balls",
+                    joints[3 * side + 2].child
+                )));
             }
         }
         let joints: [JointModel; 6] = joints.try_into().unwrap_or_else(|_| unreachable!("six joints were pushed"));
@@ -205,5 +231,3 @@ fn pose(p: &urdf_rs::Pose) -> Isometry3<f64> {
     let [roll, pitch, yaw] = p.rpy.0;
     Isometry3::from_parts(Translation3::new(x, y, z), UnitQuaternion::from_euler_angles(roll, pitch, yaw))
 }
-
-

@@ -36,9 +36,9 @@ use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion, Vector3};
 use rapier3d::prelude::*;
 use rapier3d_urdf::{UrdfLoaderOptions, UrdfRobot};
 
+use crate::SimError;
 use crate::kinematics::Side;
 use crate::model::{ArmModel, ShapeKind};
-use crate::SimError;
 
 /// Constants of the simulation.
 #[derive(Clone, Debug, PartialEq)]
@@ -395,7 +395,13 @@ impl ArmWorld {
             self.setpoints[k] += delta;
             let (multibody, link_id) = s.multibody_joints.get_mut(self.joints[k]).expect("the arm multibody");
             let data = &mut multibody.link_mut(link_id).expect("link").joint.data;
-            data.set_motor(JointAxis::AngX, self.setpoints[k] as Real, (delta / dt) as Real, self.config.servo_stiffness as Real, self.config.servo_damping as Real);
+            data.set_motor(
+                JointAxis::AngX,
+                self.setpoints[k] as Real,
+                (delta / dt) as Real,
+                self.config.servo_stiffness as Real,
+                self.config.servo_damping as Real,
+            );
         }
         s.pipeline.step(
             Vector::new(0.0, 0.0, -self.config.gravity as Real),

@@ -139,13 +139,7 @@ pub trait Task: Send {
     fn step(&mut self, action: &[f32]) -> Result<Step, StepError> {
         let mut observation = vec![0.0; self.spec().observation.size()];
         let outcome = self.step_into(action, &mut observation)?;
-        Ok(Step {
-            observation,
-            reward: outcome.reward,
-            terminated: outcome.terminated,
-            truncated: outcome.truncated,
-            info: outcome.info,
-        })
+        Ok(Step { observation, reward: outcome.reward, terminated: outcome.terminated, truncated: outcome.truncated, info: outcome.info })
     }
 }
 

@@ -123,10 +123,9 @@ impl MountainCar {
         let action = BoxSpec::new(&[("force", config.min_action as f32, config.max_action as f32)]);
         let position = ("position", config.min_position as f32, config.max_position as f32);
         let (name, observation) = match observe {
-            Observe::PositionAndVelocity => (
-                "mountain-car-continuous",
-                BoxSpec::new(&[position, ("velocity", (-config.max_speed) as f32, config.max_speed as f32)]),
-            ),
+            Observe::PositionAndVelocity => {
+                ("mountain-car-continuous", BoxSpec::new(&[position, ("velocity", (-config.max_speed) as f32, config.max_speed as f32)]))
+            }
             Observe::PositionOnly => ("po-mountain-car-continuous", BoxSpec::new(&[position])),
         };
         let spec = TaskSpec { name, observation, action, time_limit: config.time_limit, control_period: config.control_period };
@@ -371,9 +370,7 @@ impl Gravity {
         let y = f64::from(y);
         if let Some((g, e)) = self.approx(y) {
             let rounded = (force_power - g) as f32;
-            if ((force_power - (g + e)) as f32).to_bits() == rounded.to_bits()
-                && ((force_power - (g - e)) as f32).to_bits() == rounded.to_bits()
-            {
+            if ((force_power - (g + e)) as f32).to_bits() == rounded.to_bits() && ((force_power - (g - e)) as f32).to_bits() == rounded.to_bits() {
                 return rounded;
             }
         }
@@ -474,7 +471,6 @@ impl Task for MountainCar {
 #[cfg(test)]
 mod tests {
     use super::*;
-
 
     fn full() -> MountainCar {
         MountainCar::new(MountainCarConfig::gymnasium(999), Observe::PositionAndVelocity)
@@ -656,10 +652,7 @@ mod tests {
         car.step(&[0.5]).unwrap();
         let before = (car.position(), car.velocity(), car.elapsed_steps());
         let mut obs = [7.0f32; 2];
-        assert_eq!(
-            car.step_into(&[], &mut obs),
-            Err(StepError::WrongLength { task: "mountain-car-continuous", expected: 1, got: 0 })
-        );
+        assert_eq!(car.step_into(&[], &mut obs), Err(StepError::WrongLength { task: "mountain-car-continuous", expected: 1, got: 0 }));
         assert!(matches!(car.step(&[0.1, 0.2]), Err(StepError::WrongLength { expected: 1, got: 2, .. })));
         assert!(matches!(car.step(&[f32::NAN]), Err(StepError::NotFinite { index: 0, .. })));
         assert!(matches!(car.step(&[f32::INFINITY]), Err(StepError::NotFinite { index: 0, .. })));
@@ -733,7 +726,13 @@ mod tests {
         car.reset(Some(0));
         let mut hits = 0;
         for t in 0..999 {
-            let push = if t >= 60 { -1.0 } else if car.velocity() >= 0.0 { 1.0 } else { -1.0 };
+            let push = if t >= 60 {
+                -1.0
+            } else if car.velocity() >= 0.0 {
+                1.0
+            } else {
+                -1.0
+            };
             let s = car.step(&[push]).unwrap();
             assert!(s.observation[0] >= -1.2f32);
             if s.observation[0] == -1.2f32 {

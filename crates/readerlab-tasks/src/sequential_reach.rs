@@ -94,7 +94,6 @@ pub const OBSERVATION_NAMES: [&str; OBSERVATION_SIZE] = [
     "previous_reward",
 ];
 
-
 /// Attempts at placing one target before the whole layout is redrawn, and redraws of the
 /// layout before reset gives up on an unattainable separation.
 const PLACEMENT_ATTEMPTS: usize = 10_000;
@@ -204,10 +203,7 @@ impl SequentialReach {
     /// `[0, 2π)`. Panics when a value is not finite or the robot is outside the field.
     pub fn set_layout(&mut self, robot: [f64; 2], heading: f64, targets: [[f64; 2]; 3]) {
         let size = self.config.field_size;
-        assert!(
-            robot.iter().all(|v| v.is_finite() && (0.0..=size).contains(v)),
-            "set_layout: the robot {robot:?} must be inside the field [0, {size}]²"
-        );
+        assert!(robot.iter().all(|v| v.is_finite() && (0.0..=size).contains(v)), "set_layout: the robot {robot:?} must be inside the field [0, {size}]²");
         assert!(heading.is_finite(), "set_layout: the heading must be finite, found {heading}");
         assert!(targets.iter().flatten().all(|v| v.is_finite()), "set_layout: target positions must be finite");
         self.position = robot;
@@ -219,9 +215,8 @@ impl SequentialReach {
     /// Write the current observation.
     pub fn observe_into(&self, observation: &mut [f32]) {
         let len = observation.len();
-        let obs: &mut [f32; OBSERVATION_SIZE] = observation
-            .try_into()
-            .unwrap_or_else(|_| panic!("sequential-reach writes {OBSERVATION_SIZE} observation values, the buffer holds {len}"));
+        let obs: &mut [f32; OBSERVATION_SIZE] =
+            observation.try_into().unwrap_or_else(|_| panic!("sequential-reach writes {OBSERVATION_SIZE} observation values, the buffer holds {len}"));
         let lambda = self.config.sensor_scale;
         let [x, y] = self.position;
         let (s, c) = self.heading.sin_cos();
@@ -416,12 +411,7 @@ impl Task for SequentialReach {
     }
 
     fn extras(&self) -> Vec<(&'static str, f64)> {
-        vec![
-            ("x", self.position[0]),
-            ("y", self.position[1]),
-            ("heading", self.heading),
-            ("wall_hit", if self.wall_hit { 1.0 } else { 0.0 }),
-        ]
+        vec![("x", self.position[0]), ("y", self.position[1]), ("heading", self.heading), ("wall_hit", if self.wall_hit { 1.0 } else { 0.0 })]
     }
 
     fn as_any(&self) -> &dyn Any {

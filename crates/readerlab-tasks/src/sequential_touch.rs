@@ -105,10 +105,17 @@ fn draw_in_box(rng: &mut Rng, lo: [f64; 3], hi: [f64; 3]) -> [f64; 3] {
 /// A shape in the scene snapshot.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum SceneShapeKind {
-    Box { half_extents: [f32; 3] },
+    Box {
+        half_extents: [f32; 3],
+    },
     /// Along the shape's local z axis.
-    Capsule { half_height: f32, radius: f32 },
-    Ball { radius: f32 },
+    Capsule {
+        half_height: f32,
+        radius: f32,
+    },
+    Ball {
+        radius: f32,
+    },
 }
 
 /// One collision shape of one link, posed in the torso frame.
@@ -153,7 +160,9 @@ pub enum TouchError {
     TouchingAtStart { key: &'static str, ball: &'static str, position: [f64; 3], side: &'static str },
     #[error("task.initial_angles: {0}")]
     InitialAngles(String),
-    #[error("task.ball_region_min/max: under 2% of {attempts} points drawn in a ball's box can be reached by a hand (within task.reach_tolerance, not touching the start pose): widen the region or move it towards the hands")]
+    #[error(
+        "task.ball_region_min/max: under 2% of {attempts} points drawn in a ball's box can be reached by a hand (within task.reach_tolerance, not touching the start pose): widen the region or move it towards the hands"
+    )]
     Placement { attempts: usize },
     #[error(
         "task.min_ball_separation: only {good} of {layouts} random layouts of reachable balls are {separation} m apart (placement needs at least 1 in 200): lower task.min_ball_separation or widen the ball region"
@@ -362,10 +371,7 @@ impl SequentialTouch {
         // Reset cannot return an error (Gymnasium's reset does not fail): `check_region` refuses
         // (when the task is built from a scenario) regions where good layouts are rarer than 1
         // in 200, and with more than that, 50 restarts of 2,000 draws per ball do not all fail.
-        panic!(
-            "sequential-touch: no layout found after {} draws in a region that check_region accepted",
-            PLACEMENT_ATTEMPTS * LAYOUT_RESTARTS
-        );
+        panic!("sequential-touch: no layout found after {} draws in a region that check_region accepted", PLACEMENT_ATTEMPTS * LAYOUT_RESTARTS);
     }
 
     /// Whether a ball at `p` would touch an arm link in the initial pose (FK, no rapier: the
@@ -493,9 +499,8 @@ impl SequentialTouch {
     /// Write the current observation.
     pub fn observe_into(&self, observation: &mut [f32]) {
         let len = observation.len();
-        let obs: &mut [f32; OBSERVATION_SIZE] = observation
-            .try_into()
-            .unwrap_or_else(|_| panic!("sequential-touch writes {OBSERVATION_SIZE} observation values, the buffer holds {len}"));
+        let obs: &mut [f32; OBSERVATION_SIZE] =
+            observation.try_into().unwrap_or_else(|_| panic!("sequential-touch writes {OBSERVATION_SIZE} observation values, the buffer holds {len}"));
         let angles = self.world.joint_angles();
         for i in 0..6 {
             obs[i] = angles[i] as f32;
@@ -648,12 +653,14 @@ impl Task for SequentialTouch {
             for (k, shape) in shapes.iter().enumerate() {
                 let pose = self.world.shape_pose(link, k);
                 let solid = match shape.kind {
-                    ShapeKind::Box { half_extents: h } => Solid::Points(
-                        (0..8).map(|c| pose.transform_point(&Point3::new(h[0] * sign(c & 1), h[1] * sign(c & 2), h[2] * sign(c & 4)))).collect(),
-                    ),
-                    ShapeKind::Capsule { half_height, radius } => {
-                        Solid::Stroke(pose.transform_point(&Point3::new(0.0, 0.0, -half_height)), pose.transform_point(&Point3::new(0.0, 0.0, half_height)), radius)
+                    ShapeKind::Box { half_extents: h } => {
+                        Solid::Points((0..8).map(|c| pose.transform_point(&Point3::new(h[0] * sign(c & 1), h[1] * sign(c & 2), h[2] * sign(c & 4)))).collect())
                     }
+                    ShapeKind::Capsule { half_height, radius } => Solid::Stroke(
+                        pose.transform_point(&Point3::new(0.0, 0.0, -half_height)),
+                        pose.transform_point(&Point3::new(0.0, 0.0, half_height)),
+                        radius,
+                    ),
                     ShapeKind::Ball { radius } => Solid::Ball(pose.transform_point(&Point3::origin()), radius),
                 };
                 solids.push((solid, colour));
@@ -674,10 +681,7 @@ impl Task for SequentialTouch {
         let mut sketch = Sketch::new([-hi[1], lo[2], side_offset + hi[0] - lo[0] - hi[1], hi[2]], PAPER);
         // (depth along the view, where a torso point lands in the picture) for each view.
         type View = (fn(&Point3<f64>) -> f64, Box<dyn Fn(&Point3<f64>) -> [f64; 2]>);
-        let views: [View; 2] = [
-            (|p| p.x, Box::new(|p| [-p.y, p.z])),
-            (|p| -p.y, Box::new(move |p| [side_offset - hi[1] + p.x - lo[0], p.z])),
-        ];
+        let views: [View; 2] = [(|p| p.x, Box::new(|p| [-p.y, p.z])), (|p| -p.y, Box::new(move |p| [side_offset - hi[1] + p.x - lo[0], p.z]))];
         for (depth, place) in &views {
             let centre = |solid: &Solid| match solid {
                 Solid::Points(points) => depth(&Point3::from(points.iter().map(|p| p.coords).sum::<Vector3<f64>>() / points.len() as f64)),

@@ -15,7 +15,9 @@ use crate::scene::{Scene, StepView};
 /// Why an episode could not be replayed faithfully.
 #[derive(Debug, thiserror::Error)]
 pub enum ReplayError {
-    #[error("episode {episode}: replaying it from reset seed {seed} gives a different observation at step {step}: the seed or the task configuration is not the episode's")]
+    #[error(
+        "episode {episode}: replaying it from reset seed {seed} gives a different observation at step {step}: the seed or the task configuration is not the episode's"
+    )]
     Diverged { episode: u32, seed: u64, step: usize },
     #[error("episode {episode}: action {step} is refused by the task: {message}")]
     Action { episode: u32, step: usize, message: String },
@@ -46,7 +48,16 @@ impl Clock {
 // Each argument is a separate fact of the replay (where to log, what to replay, where it sits
 // on the timelines); bundling them would only move the list into a struct literal.
 #[allow(clippy::too_many_arguments)]
-pub fn log_episode(rec: &RecordingStream, scene: &mut Scene, task: &mut dyn Task, clock: Clock, episode: u32, first_frame: u64, seed: u64, trajectory: &Trajectory) -> Result<u64, ReplayError> {
+pub fn log_episode(
+    rec: &RecordingStream,
+    scene: &mut Scene,
+    task: &mut dyn Task,
+    clock: Clock,
+    episode: u32,
+    first_frame: u64,
+    seed: u64,
+    trajectory: &Trajectory,
+) -> Result<u64, ReplayError> {
     let size = task.spec().observation.size();
     if trajectory.observation_size != size {
         return Err(ReplayError::Shape { episode, got: trajectory.observation_size, expected: size });

@@ -5,7 +5,10 @@
 
 use rerun::RecordingStream;
 use rerun::blueprint::components::PanelState;
-use rerun::blueprint::{Blueprint, BlueprintActivation, BlueprintPanel, SelectionPanel, ContainerLike, Grid, Horizontal, Spatial2DView, Spatial3DView, TextDocumentView, TimePanel, TimeSeriesView, Vertical};
+use rerun::blueprint::{
+    Blueprint, BlueprintActivation, BlueprintPanel, ContainerLike, Grid, Horizontal, SelectionPanel, Spatial2DView, Spatial3DView, TextDocumentView, TimePanel,
+    TimeSeriesView, Vertical,
+};
 
 use crate::paths::{RUN_INFO, episodes, signals, timeline, train};
 
@@ -69,7 +72,12 @@ pub fn send(rec: &RecordingStream, kind: Kind, scene: ContainerLike) -> Result<(
     Blueprint::new(root)
         // Opened on the end of the recording: the last episodes, the whole curves. (The
         // per-learning-step series under /learn live on the `learning_step` timeline.)
-        .with_time_panel(TimePanel::new().with_timeline(timeline::STEP).with_play_state(rerun::blueprint::components::PlayState::Following).with_state(PanelState::Collapsed))
+        .with_time_panel(
+            TimePanel::new()
+                .with_timeline(timeline::STEP)
+                .with_play_state(rerun::blueprint::components::PlayState::Following)
+                .with_state(PanelState::Collapsed),
+        )
         // The views are the point: the side panels (entity tree, selection) and the time
         // panel's stream list start folded away, a click from open.
         .with_blueprint_panel(BlueprintPanel::new().with_state(PanelState::Collapsed))

@@ -13,7 +13,10 @@ use readerlab_tasks::sequential_reach::SequentialReach;
 use readerlab_tasks::sequential_touch::{SceneShapeKind, SequentialTouch, TouchScene};
 use readerlab_tasks::{Task, TaskSpec};
 use rerun::components::FillMode;
-use rerun::{Arrows2D, Boxes3D, Capsules3D, Color, Ellipsoids3D, LineStrips2D, LineStrips3D, Points2D, Points3D, Quaternion, RecordingStream, Scalars, SeriesLines, ViewCoordinates};
+use rerun::{
+    Arrows2D, Boxes3D, Capsules3D, Color, Ellipsoids3D, LineStrips2D, LineStrips3D, Points2D, Points3D, Quaternion, RecordingStream, Scalars, SeriesLines,
+    ViewCoordinates,
+};
 
 use crate::paths::{scene, signals};
 
@@ -47,10 +50,19 @@ pub struct Scene {
 }
 
 enum Kind {
-    MountainCar { path: Vec<[f32; 2]> },
-    SequentialReach { path: Vec<[f32; 2]>, stage: Option<usize> },
+    MountainCar {
+        path: Vec<[f32; 2]>,
+    },
+    SequentialReach {
+        path: Vec<[f32; 2]>,
+        stage: Option<usize>,
+    },
     /// The snapshot is reused frame to frame; a trail per hand tip (left, right).
-    SequentialTouch { snapshot: Box<TouchScene>, trails: [Vec<[f32; 3]>; 2], stage: Option<usize> },
+    SequentialTouch {
+        snapshot: Box<TouchScene>,
+        trails: [Vec<[f32; 3]>; 2],
+        stage: Option<usize>,
+    },
     /// A task without a drawing: signals only.
     Signals,
 }
@@ -101,17 +113,26 @@ impl Scene {
                         screen(x, height(x))
                     })
                     .collect();
-                rec.log_static(scene::HILL, &LineStrips2D::new([strip]).with_colors([Color::from_rgb(110, 110, 110)]).with_radii([0.006]).with_draw_order(1.0))?;
+                rec.log_static(
+                    scene::HILL,
+                    &LineStrips2D::new([strip]).with_colors([Color::from_rgb(110, 110, 110)]).with_radii([0.006]).with_draw_order(1.0),
+                )?;
                 let (g, h) = (c.goal_position, height(c.goal_position));
                 let pole = vec![screen(g, h), screen(g, h + 0.16)];
                 let flag = vec![screen(g, h + 0.16), screen(g + 0.08, h + 0.13), screen(g, h + 0.10)];
-                rec.log_static(scene::GOAL, &LineStrips2D::new([pole, flag]).with_colors([Color::from_rgb(200, 160, 0)]).with_radii([0.005]).with_draw_order(2.0))?;
+                rec.log_static(
+                    scene::GOAL,
+                    &LineStrips2D::new([pole, flag]).with_colors([Color::from_rgb(200, 160, 0)]).with_radii([0.005]).with_draw_order(2.0),
+                )?;
             }
             Kind::SequentialReach { .. } => {
                 let reach = task.as_any().downcast_ref::<SequentialReach>().expect("checked in for_task");
                 let f = reach.config().field_size;
                 let square = vec![screen(0.0, 0.0), screen(f, 0.0), screen(f, f), screen(0.0, f), screen(0.0, 0.0)];
-                rec.log_static(scene::FIELD, &LineStrips2D::new([square]).with_colors([Color::from_rgb(120, 120, 120)]).with_radii([0.05]).with_draw_order(1.0))?;
+                rec.log_static(
+                    scene::FIELD,
+                    &LineStrips2D::new([square]).with_colors([Color::from_rgb(120, 120, 120)]).with_radii([0.05]).with_draw_order(1.0),
+                )?;
             }
             Kind::SequentialTouch { .. } => {
                 rec.log_static(scene::ROOT, &ViewCoordinates::FLU())?;
@@ -144,11 +165,18 @@ impl Scene {
                     path.clear();
                 }
                 path.push(screen(x, height(x)));
-                rec.log(scene::CAR_PATH, &LineStrips2D::new([path.clone()]).with_colors([Color::from_rgb(60, 130, 220)]).with_radii([0.008]).with_draw_order(3.0))?;
+                rec.log(
+                    scene::CAR_PATH,
+                    &LineStrips2D::new([path.clone()]).with_colors([Color::from_rgb(60, 130, 220)]).with_radii([0.008]).with_draw_order(3.0),
+                )?;
                 let label = format!("x {:.3}, v {:+.4}", x, car.velocity());
                 rec.log(
                     scene::CAR,
-                    &Points2D::new([screen(x, height(x) + 0.035)]).with_radii([0.035]).with_colors([Color::from_rgb(30, 30, 30)]).with_labels([label]).with_draw_order(4.0),
+                    &Points2D::new([screen(x, height(x) + 0.035)])
+                        .with_radii([0.035])
+                        .with_colors([Color::from_rgb(30, 30, 30)])
+                        .with_labels([label])
+                        .with_draw_order(4.0),
                 )?;
             }
             Kind::SequentialReach { path, stage: logged_stage } => {
@@ -164,17 +192,31 @@ impl Scene {
                     *logged_stage = Some(robot.stage());
                     log_targets(rec, robot)?;
                 }
-                rec.log(scene::ROBOT_PATH, &LineStrips2D::new([path.clone()]).with_colors([Color::from_rgb(90, 90, 90)]).with_radii([0.04]).with_draw_order(3.0))?;
+                rec.log(
+                    scene::ROBOT_PATH,
+                    &LineStrips2D::new([path.clone()]).with_colors([Color::from_rgb(90, 90, 90)]).with_radii([0.04]).with_draw_order(3.0),
+                )?;
                 let radius = robot.config().half_wheelbase;
                 let label = if robot.wall_hit() { "robot (hit the wall)" } else { "robot" };
-                rec.log(scene::ROBOT, &Points2D::new([screen(x, y)]).with_radii([radius as f32]).with_colors([Color::from_rgb(40, 40, 40)]).with_labels([label]).with_draw_order(4.0))?;
+                rec.log(
+                    scene::ROBOT,
+                    &Points2D::new([screen(x, y)])
+                        .with_radii([radius as f32])
+                        .with_colors([Color::from_rgb(40, 40, 40)])
+                        .with_labels([label])
+                        .with_draw_order(4.0),
+                )?;
                 let h = robot.heading();
                 // A unit arrow: long enough to read at the field's scale, and its length says
                 // nothing the reader has to decode.
                 let length = 1.0;
                 rec.log(
                     scene::HEADING,
-                    &Arrows2D::from_vectors([screen(length * h.cos(), length * h.sin())]).with_origins([screen(x, y)]).with_colors([Color::from_rgb(250, 170, 0)]).with_radii([0.08]).with_draw_order(5.0),
+                    &Arrows2D::from_vectors([screen(length * h.cos(), length * h.sin())])
+                        .with_origins([screen(x, y)])
+                        .with_colors([Color::from_rgb(250, 170, 0)])
+                        .with_radii([0.08])
+                        .with_draw_order(5.0),
                 )?;
             }
             Kind::SequentialTouch { snapshot, trails, stage: logged_stage } => {
@@ -188,11 +230,11 @@ impl Scene {
                 for (trail, tip) in trails.iter_mut().zip(snapshot.hand_tips) {
                     trail.push(tip);
                 }
-                rec.log(scene::HAND_TRAILS, &LineStrips3D::new(trails.iter().map(Vec::as_slice)).with_colors([LEFT_ARM, RIGHT_ARM].map(|c| rgba(c, 255))).with_radii([0.0015]))?;
                 rec.log(
-                    scene::HAND_TIPS,
-                    &Points3D::new(snapshot.hand_tips).with_radii([0.004]).with_colors([LEFT_ARM, RIGHT_ARM].map(|c| rgba(c, 255))),
+                    scene::HAND_TRAILS,
+                    &LineStrips3D::new(trails.iter().map(Vec::as_slice)).with_colors([LEFT_ARM, RIGHT_ARM].map(|c| rgba(c, 255))).with_radii([0.0015]),
                 )?;
+                rec.log(scene::HAND_TIPS, &Points3D::new(snapshot.hand_tips).with_radii([0.004]).with_colors([LEFT_ARM, RIGHT_ARM].map(|c| rgba(c, 255))))?;
                 // Balls change only at a reset and when one is touched in order.
                 if *logged_stage != Some(touch.stage()) {
                     *logged_stage = Some(touch.stage());
@@ -204,7 +246,6 @@ impl Scene {
         Ok(())
     }
 }
-
 
 /// The colour of a link: the left arm blue, the right arm orange, the torso a see-through grey
 /// (it would hide whichever arm is behind it from the viewer's camera).
@@ -264,11 +305,17 @@ fn log_arms(rec: &RecordingStream, snapshot: &TouchScene) -> Result {
     if !box_centres.is_empty() {
         rec.log(
             scene::ARM_BOXES,
-            &Boxes3D::from_centers_and_half_sizes(box_centres, box_halves).with_quaternions(box_rotations).with_colors(box_colours).with_fill_mode(FillMode::Solid),
+            &Boxes3D::from_centers_and_half_sizes(box_centres, box_halves)
+                .with_quaternions(box_rotations)
+                .with_colors(box_colours)
+                .with_fill_mode(FillMode::Solid),
         )?;
     }
     if !starts.is_empty() {
-        rec.log(scene::ARM_CAPSULES, &Capsules3D::from_endpoints_and_radii(starts, ends, capsule_radii).with_colors(capsule_colours).with_fill_mode(FillMode::Solid))?;
+        rec.log(
+            scene::ARM_CAPSULES,
+            &Capsules3D::from_endpoints_and_radii(starts, ends, capsule_radii).with_colors(capsule_colours).with_fill_mode(FillMode::Solid),
+        )?;
     }
     if !sphere_centres.is_empty() {
         rec.log(

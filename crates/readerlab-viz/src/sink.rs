@@ -67,7 +67,9 @@ impl Recording {
         }
         if outputs.spawn {
             if !on_path("rerun") {
-                return Err(VizError::Spawn("no `rerun` executable on PATH (install the viewer with `pip install rerun-sdk==0.36.3`, or use --record FILE.rrd)".into()));
+                return Err(VizError::Spawn(
+                    "no `rerun` executable on PATH (install the viewer with `pip install rerun-sdk==0.36.3`, or use --record FILE.rrd)".into(),
+                ));
             }
             let spawned = rerun::spawn(&rerun::SpawnOptions::default()).map_err(|e| VizError::Spawn(e.to_string()))?;
             sinks.push(grpc_sink(&format!("rerun+http://127.0.0.1:{}/proxy", spawned.port)).map_err(VizError::Spawn)?);
@@ -95,7 +97,9 @@ impl Recording {
         // and is joined.
         drop(std::mem::replace(&mut self.stream, RecordingStream::disabled()));
         match (self.file.take(), flushed) {
-            (Some((temp, path)), Ok(())) => std::fs::rename(&temp, &path).map_err(|e| VizError::File { path, message: format!("cannot rename {} to it: {e}", temp.display()) }),
+            (Some((temp, path)), Ok(())) => {
+                std::fs::rename(&temp, &path).map_err(|e| VizError::File { path, message: format!("cannot rename {} to it: {e}", temp.display()) })
+            }
             (Some((temp, path)), Err(e)) => {
                 let _ = std::fs::remove_file(temp);
                 Err(VizError::File { path, message: format!("could not write the recording: {e}") })

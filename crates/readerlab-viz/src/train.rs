@@ -59,7 +59,8 @@ impl LearningColumns {
             return Ok(());
         }
         let taken = std::mem::take(self);
-        let indexes = [rerun::TimeColumn::new_sequence(timeline::LEARNING_STEP, taken.steps), rerun::TimeColumn::new_sequence(timeline::EPISODE, taken.episodes)];
+        let indexes =
+            [rerun::TimeColumn::new_sequence(timeline::LEARNING_STEP, taken.steps), rerun::TimeColumn::new_sequence(timeline::EPISODE, taken.episodes)];
         for (path, values) in [
             (learn::CRITIC_LOSS, taken.critic_loss),
             (learn::POLICY_LOSS, taken.policy_loss),

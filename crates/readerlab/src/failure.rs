@@ -29,11 +29,7 @@ impl Failure {
 
     /// Writing to standard output failed.
     pub fn output(error: std::io::Error) -> Failure {
-        if error.kind() == std::io::ErrorKind::BrokenPipe {
-            Failure::OutputClosed
-        } else {
-            Failure::Internal(format!("cannot write the output: {error}"))
-        }
+        if error.kind() == std::io::ErrorKind::BrokenPipe { Failure::OutputClosed } else { Failure::Internal(format!("cannot write the output: {error}")) }
     }
 
     /// Print the message and return the exit code.
@@ -66,7 +62,8 @@ pub const BUG_EXIT_CODE: i32 = 70;
 pub fn install_panic_policy() {
     std::panic::set_hook(Box::new(|info| {
         let payload = info.payload();
-        let message = payload.downcast_ref::<&str>().map(|s| s.to_string()).or_else(|| payload.downcast_ref::<String>().cloned()).unwrap_or_else(|| "a panic".into());
+        let message =
+            payload.downcast_ref::<&str>().map(|s| s.to_string()).or_else(|| payload.downcast_ref::<String>().cloned()).unwrap_or_else(|| "a panic".into());
         if message.starts_with("failed printing to stdout") && message.contains("Broken pipe") {
             std::process::exit(0);
         }
@@ -90,5 +87,3 @@ macro_rules! out {
         writeln!(std::io::stdout().lock(), $($arg)*).map_err($crate::failure::Failure::output)?
     }};
 }
-
-

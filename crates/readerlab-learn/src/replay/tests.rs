@@ -10,9 +10,7 @@ fn episode(tag: f64, steps: usize, is_demo: bool) -> Episode {
         act_dim: 1,
         observations: vec![0.0; steps + 1],
         actions: vec![0.0; steps],
-        rewards: std::iter::once(tag)
-            .chain(std::iter::repeat_n(0.0, steps - 1))
-            .collect(),
+        rewards: std::iter::once(tag).chain(std::iter::repeat_n(0.0, steps - 1)).collect(),
         behaviour_log_probs: (!is_demo).then(|| vec![-1.0; steps]),
         terminated: false,
         truncated: true,
@@ -42,10 +40,7 @@ fn ln_gamma(x: f64) -> f64 {
     ];
     let x = x - 1.0;
     let t = x + 7.5;
-    let sum = C[1..]
-        .iter()
-        .enumerate()
-        .fold(C[0], |s, (i, c)| s + c / (x + i as f64 + 1.0));
+    let sum = C[1..].iter().enumerate().fold(C[0], |s, (i, c)| s + c / (x + i as f64 + 1.0));
     0.5 * (2.0 * std::f64::consts::PI).ln() + (x + 0.5) * t.ln() - t + sum.ln()
 }
 
@@ -124,10 +119,7 @@ fn spread_replay(config: ReplayConfig) -> (JointReplay, Vec<f64>) {
         updates.push((pushed.handle, 0.01 * 2.3f64.powi(i as i32)));
     }
     replay.update_priorities(&updates).unwrap();
-    let powered: Vec<f64> = updates
-        .iter()
-        .map(|(_, p)| (p + config.epsilon).powf(config.alpha))
-        .collect();
+    let powered: Vec<f64> = updates.iter().map(|(_, p)| (p + config.epsilon).powf(config.alpha)).collect();
     let total: f64 = powered.iter().sum();
     (replay, powered.iter().map(|p| p / total).collect())
 }
@@ -158,10 +150,7 @@ fn prioritized_sampling_frequencies_match_p_by_chi_square() {
     let p = chi_square_p_value(&counts, &expected);
     assert!(p > 1e-3, "χ² p-value {p}, counts {counts:?}");
 
-    let uniform_config = ReplayConfig {
-        prioritized: false,
-        ..ReplayConfig::default()
-    };
+    let uniform_config = ReplayConfig { prioritized: false, ..ReplayConfig::default() };
     let (uniform, _) = spread_replay(uniform_config);
     let counts = draw_counts(&uniform, 2024, 64_000);
     assert!(chi_square_p_value(&counts, &expected) < 1e-12);
@@ -182,18 +171,10 @@ fn importance_weights_follow_the_weight_equation() {
         assert!((s.weight - w).abs() < 1e-12 * w, "{} vs {w}", s.weight);
     }
     // β = 1 makes the expected weighted per-step update uniform: Σ_i P(i)·w_i·L(i) = 1.
-    let unbiased: f64 = replay
-        .iter()
-        .map(|(h, e, _)| {
-            replay.probability(h).unwrap() * replay.weight(h).unwrap() * e.len() as f64
-        })
-        .sum();
+    let unbiased: f64 = replay.iter().map(|(h, e, _)| replay.probability(h).unwrap() * replay.weight(h).unwrap() * e.len() as f64).sum();
     assert!((unbiased - 1.0).abs() < 1e-12);
 
-    let half = ReplayConfig {
-        is_exponent: 0.5,
-        ..ReplayConfig::default()
-    };
+    let half = ReplayConfig { is_exponent: 0.5, ..ReplayConfig::default() };
     let (replay, expected) = spread_replay(half);
     for (h, _, _) in replay.iter() {
         let w = (1.0 / (n_steps as f64 * expected[h.slot()])).sqrt();
@@ -201,10 +182,7 @@ fn importance_weights_follow_the_weight_equation() {
     }
 
     // Uniform: P = 1/n, w = n/N, 1/mean episode length.
-    let (replay, _) = spread_replay(ReplayConfig {
-        prioritized: false,
-        ..ReplayConfig::default()
-    });
+    let (replay, _) = spread_replay(ReplayConfig { prioritized: false, ..ReplayConfig::default() });
     for s in replay.sample(&mut rng, 50).unwrap() {
         assert_eq!(s.probability, 1.0 / 12.0);
         assert!((s.weight - 12.0 / n_steps as f64).abs() < 1e-15);
@@ -213,10 +191,7 @@ fn importance_weights_follow_the_weight_equation() {
 
 #[test]
 fn fifo_evicts_oldest_experience_and_never_demonstrations() {
-    let config = ReplayConfig {
-        experience_capacity: 3,
-        ..ReplayConfig::default()
-    };
+    let config = ReplayConfig { experience_capacity: 3, ..ReplayConfig::default() };
     let mut replay = JointReplay::new(config).unwrap();
     let d0 = replay.push(episode(100.0, 4, true)).unwrap();
     let mut handles = Vec::new();
@@ -225,13 +200,7 @@ fn fifo_evicts_oldest_experience_and_never_demonstrations() {
         let pushed = replay.push(episode(i as f64, 2 + i, false)).unwrap();
         if i == 2 {
             // A demonstration arriving while E is full is added, nothing is evicted.
-            assert!(
-                replay
-                    .push(episode(101.0, 3, true))
-                    .unwrap()
-                    .evicted
-                    .is_none()
-            );
+            assert!(replay.push(episode(101.0, 3, true)).unwrap().evicted.is_none());
         }
         handles.push(pushed.handle);
         if let Some((h, e)) = pushed.evicted {
@@ -239,10 +208,7 @@ fn fifo_evicts_oldest_experience_and_never_demonstrations() {
         }
     }
     // Pushes 3, 4, 5 evict 0, 1, 2, in that order, with their original handles.
-    assert_eq!(
-        evicted,
-        vec![(handles[0], 0.0), (handles[1], 1.0), (handles[2], 2.0)]
-    );
+    assert_eq!(evicted, vec![(handles[0], 0.0), (handles[1], 1.0), (handles[2], 2.0)]);
     assert_eq!(replay.num_experience(), 3);
     assert_eq!(replay.num_demonstrations(), 2);
     assert_eq!(replay.len(), 5);
@@ -289,10 +255,7 @@ fn new_episodes_enter_at_the_running_maximum_priority() {
 
 #[test]
 fn stale_and_invalid_updates() {
-    let config = ReplayConfig {
-        experience_capacity: 1,
-        ..ReplayConfig::default()
-    };
+    let config = ReplayConfig { experience_capacity: 1, ..ReplayConfig::default() };
     let mut replay = JointReplay::new(config).unwrap();
     let old = replay.push(episode(0.0, 2, false)).unwrap().handle;
     let mut rng = ChaCha8Rng::seed_from_u64(0);
@@ -305,37 +268,24 @@ fn stale_and_invalid_updates() {
     assert_eq!(replay.max_priority(), 1.0);
     // Invalid values are refused before anything is applied.
     for bad in [f64::NAN, -1.0, f64::INFINITY] {
-        let err = replay
-            .update_priorities(&[(new, 3.0), (new, bad)])
-            .unwrap_err();
+        let err = replay.update_priorities(&[(new, 3.0), (new, bad)]).unwrap_err();
         assert!(matches!(err, ReplayError::InvalidPriority { index: 1, .. }));
         assert_eq!(replay.priority(new), Some(1.0));
     }
     // Duplicates: the last value wins.
     replay.update_priorities(&[(new, 3.0), (new, 2.0)]).unwrap();
     assert_eq!(replay.priority(new), Some(2.0 + config.epsilon));
-    assert!(matches!(
-        JointReplay::new(ReplayConfig::default())
-            .unwrap()
-            .sample(&mut rng, 4),
-        Err(ReplayError::Empty)
-    ));
+    assert!(matches!(JointReplay::new(ReplayConfig::default()).unwrap().sample(&mut rng, 4), Err(ReplayError::Empty)));
 }
 
 #[test]
 fn priority_statistics_average_each_buffer() {
-    let mut replay = JointReplay::new(ReplayConfig {
-        epsilon: 0.5,
-        ..ReplayConfig::default()
-    })
-    .unwrap();
+    let mut replay = JointReplay::new(ReplayConfig { epsilon: 0.5, ..ReplayConfig::default() }).unwrap();
     assert_eq!(replay.stats().mean_demonstration_priority, None);
     let d = replay.push(episode(0.0, 2, true)).unwrap().handle;
     let e1 = replay.push(episode(1.0, 3, false)).unwrap().handle;
     let e2 = replay.push(episode(2.0, 4, false)).unwrap().handle;
-    replay
-        .update_priorities(&[(d, 89.5), (e1, 0.5), (e2, 1.5)])
-        .unwrap();
+    replay.update_priorities(&[(d, 89.5), (e1, 0.5), (e2, 1.5)]).unwrap();
     let stats = replay.stats();
     assert_eq!(stats.demonstrations, 1);
     assert_eq!(stats.experience, 2);
@@ -348,50 +298,23 @@ fn priority_statistics_average_each_buffer() {
 #[test]
 fn invalid_configurations_are_refused() {
     for config in [
-        ReplayConfig {
-            experience_capacity: 0,
-            ..ReplayConfig::default()
-        },
-        ReplayConfig {
-            alpha: -0.1,
-            ..ReplayConfig::default()
-        },
-        ReplayConfig {
-            is_exponent: f64::NAN,
-            ..ReplayConfig::default()
-        },
-        ReplayConfig {
-            epsilon: 0.0,
-            ..ReplayConfig::default()
-        },
-        ReplayConfig {
-            initial_max_priority: 0.0,
-            ..ReplayConfig::default()
-        },
+        ReplayConfig { experience_capacity: 0, ..ReplayConfig::default() },
+        ReplayConfig { alpha: -0.1, ..ReplayConfig::default() },
+        ReplayConfig { is_exponent: f64::NAN, ..ReplayConfig::default() },
+        ReplayConfig { epsilon: 0.0, ..ReplayConfig::default() },
+        ReplayConfig { initial_max_priority: 0.0, ..ReplayConfig::default() },
     ] {
-        assert!(
-            matches!(JointReplay::new(config), Err(ReplayError::Config(_))),
-            "{config:?}"
-        );
+        assert!(matches!(JointReplay::new(config), Err(ReplayError::Config(_))), "{config:?}");
     }
     let parsed: ReplayConfig = serde_json::from_str(r#"{"prioritized": false}"#).unwrap();
-    assert_eq!(
-        parsed,
-        ReplayConfig {
-            prioritized: false,
-            ..ReplayConfig::default()
-        }
-    );
+    assert_eq!(parsed, ReplayConfig { prioritized: false, ..ReplayConfig::default() });
 }
 
 /// Serialise, deserialise, and the copy behaves bit for bit as the original: same draws, same
 /// evictions, same bytes after the same further operations.
 #[test]
 fn checkpoint_round_trip_is_bit_exact() {
-    let config = ReplayConfig {
-        experience_capacity: 5,
-        ..ReplayConfig::default()
-    };
+    let config = ReplayConfig { experience_capacity: 5, ..ReplayConfig::default() };
     let mut replay = JointReplay::new(config).unwrap();
     let mut rng = ChaCha8Rng::seed_from_u64(9);
     for i in 0..2 {
@@ -401,10 +324,7 @@ fn checkpoint_round_trip_is_bit_exact() {
     for i in 0..8 {
         replay.push(episode(i as f64, 2 + i % 3, false)).unwrap();
         replay.sample_into(&mut rng, 4, &mut batch).unwrap();
-        let updates: Vec<_> = batch
-            .iter()
-            .map(|s| (s.handle, 0.1 + 1.7 * s.probability + i as f64 / 3.0))
-            .collect();
+        let updates: Vec<_> = batch.iter().map(|s| (s.handle, 0.1 + 1.7 * s.probability + i as f64 / 3.0)).collect();
         replay.update_priorities(&updates).unwrap();
     }
     let bytes = replay.to_bytes();
@@ -423,10 +343,7 @@ fn checkpoint_round_trip_is_bit_exact() {
         let pa = replay.push(episode(50.0 + i as f64, 3, false)).unwrap();
         let pb = copy.push(episode(50.0 + i as f64, 3, false)).unwrap();
         assert_eq!(pa.handle, pb.handle);
-        assert_eq!(
-            pa.evicted.map(|(h, e)| (h, tag(&e))),
-            pb.evicted.map(|(h, e)| (h, tag(&e)))
-        );
+        assert_eq!(pa.evicted.map(|(h, e)| (h, tag(&e))), pb.evicted.map(|(h, e)| (h, tag(&e))));
         replay.sample_into(&mut rng_a, 8, &mut batch_a).unwrap();
         copy.sample_into(&mut rng_b, 8, &mut batch_b).unwrap();
         for (a, b) in batch_a.iter().zip(&batch_b) {
@@ -443,47 +360,26 @@ fn checkpoint_round_trip_is_bit_exact() {
 
 #[test]
 fn corrupt_checkpoints_are_refused() {
-    let mut replay = JointReplay::new(ReplayConfig {
-        experience_capacity: 2,
-        ..ReplayConfig::default()
-    })
-    .unwrap();
+    let mut replay = JointReplay::new(ReplayConfig { experience_capacity: 2, ..ReplayConfig::default() }).unwrap();
     replay.push(episode(0.0, 2, true)).unwrap();
     replay.push(episode(1.0, 2, false)).unwrap();
     let bytes = replay.to_bytes();
-    assert!(matches!(
-        JointReplay::from_bytes(b"not a replay at all"),
-        Err(ReplayError::BadMagic)
-    ));
+    assert!(matches!(JointReplay::from_bytes(b"not a replay at all"), Err(ReplayError::BadMagic)));
     let mut wrong_version = bytes.clone();
     wrong_version[16] = 9;
-    assert!(matches!(
-        JointReplay::from_bytes(&wrong_version),
-        Err(ReplayError::UnsupportedVersion(9))
-    ));
-    assert!(matches!(
-        JointReplay::from_bytes(&bytes[..bytes.len() - 3]),
-        Err(ReplayError::Decode(_))
-    ));
+    assert!(matches!(JointReplay::from_bytes(&wrong_version), Err(ReplayError::UnsupportedVersion(9))));
+    assert!(matches!(JointReplay::from_bytes(&bytes[..bytes.len() - 3]), Err(ReplayError::Decode(_))));
     let mut trailing = bytes.clone();
     trailing.push(0);
-    assert!(matches!(
-        JointReplay::from_bytes(&trailing),
-        Err(ReplayError::Decode(_))
-    ));
+    assert!(matches!(JointReplay::from_bytes(&trailing), Err(ReplayError::Decode(_))));
 
     // Structural tampering, through serde_json's value tree (no float text parsing involved).
     let value = serde_json::to_value(&replay).unwrap();
-    assert_eq!(
-        serde_json::from_value::<JointReplay>(value.clone()).unwrap(),
-        replay
-    );
+    assert_eq!(serde_json::from_value::<JointReplay>(value.clone()).unwrap(), replay);
     let tamper = |edit: &dyn Fn(&mut serde_json::Value)| {
         let mut v = value.clone();
         edit(&mut v);
-        serde_json::from_value::<JointReplay>(v)
-            .unwrap_err()
-            .to_string()
+        serde_json::from_value::<JointReplay>(v).unwrap_err().to_string()
     };
     assert!(tamper(&|v| v["fifo"] = serde_json::json!([0])).contains("FIFO"));
     assert!(tamper(&|v| v["fifo"] = serde_json::json!([])).contains("FIFO"));
@@ -491,8 +387,5 @@ fn corrupt_checkpoints_are_refused() {
     assert!(tamper(&|v| v["slots"][1]["id"] = serde_json::json!(0)).contains("share an id"));
     assert!(tamper(&|v| v["next_id"] = serde_json::json!(1)).contains("next id"));
     assert!(tamper(&|v| v["slots"][0]["priority"] = serde_json::json!(5.0)).contains("priority"));
-    assert!(
-        tamper(&|v| v["slots"][0]["episode"]["rewards"] = serde_json::json!([1.0]))
-            .contains("expected")
-    );
+    assert!(tamper(&|v| v["slots"][0]["episode"]["rewards"] = serde_json::json!([1.0])).contains("expected"));
 }

@@ -116,18 +116,7 @@ fn adv_backward_any<F: Float>(
 /// the action size: [`adv_forward_fast`] (one action at a time, partial sums in registers) or
 /// [`adv_forward_part`] (one column block at a time for all actions).
 #[allow(clippy::too_many_arguments)]
-pub(super) fn adv_forward<F: Float>(
-    hd: usize,
-    ad: usize,
-    k: usize,
-    ah: &[F],
-    acts: &[F],
-    wa_t: &[F],
-    wo: &[F],
-    bo: F,
-    pre: &mut [F],
-    adv: &mut [F],
-) {
+pub(super) fn adv_forward<F: Float>(hd: usize, ad: usize, k: usize, ah: &[F], acts: &[F], wa_t: &[F], wo: &[F], bo: F, pre: &mut [F], adv: &mut [F]) {
     macro_rules! go {
         ($($n:literal)*) => {
             match ad {
@@ -190,25 +179,11 @@ fn tree_sum<F: Float>(mut acc: [F; L]) -> F {
 
 /// See [`adv_forward`]: the actions outside, the column blocks inside.
 #[allow(clippy::too_many_arguments)]
-fn adv_forward_fast<F: Float, const AD: usize>(
-    hd: usize,
-    k: usize,
-    ah: &[F],
-    acts: &[F],
-    wa_t: &[F],
-    wo: &[F],
-    bo: F,
-    _scratch: &mut [F],
-    adv: &mut [F],
-) {
+fn adv_forward_fast<F: Float, const AD: usize>(hd: usize, k: usize, ah: &[F], acts: &[F], wa_t: &[F], wo: &[F], bo: F, _scratch: &mut [F], adv: &mut [F]) {
     crate::float::dispatch(
         #[inline(always)]
         || {
-            for ((ahr, u), out) in ah
-                .chunks_exact(hd)
-                .zip(acts.chunks_exact(k * AD))
-                .zip(adv.chunks_exact_mut(k))
-            {
+            for ((ahr, u), out) in ah.chunks_exact(hd).zip(acts.chunks_exact(k * AD)).zip(adv.chunks_exact_mut(k)) {
                 for (o, uk) in out.iter_mut().zip(u.chunks_exact(AD)) {
                     let uk: [F; AD] = std::array::from_fn(|a| uk[a]);
                     // The chunk loop carries `acc`, so the compiler vectorises along the lanes.
@@ -251,12 +226,7 @@ fn adv_backward_fast<F: Float, const AD: usize>(
     crate::float::dispatch(
         #[inline(always)]
         || {
-            for (((ahr, u), dahr), &dqr) in ah
-                .chunks_exact(hd)
-                .zip(acts.chunks_exact(k * AD))
-                .zip(dah.chunks_exact_mut(hd))
-                .zip(dq)
-            {
+            for (((ahr, u), dahr), &dqr) in ah.chunks_exact(hd).zip(acts.chunks_exact(k * AD)).zip(dah.chunks_exact_mut(hd)).zip(dq) {
                 if dqr == F::ZERO {
                     dahr.fill(F::ZERO);
                     continue;
@@ -304,26 +274,12 @@ fn adv_backward_fast<F: Float, const AD: usize>(
 /// See [`adv_forward`]: column blocks outside, the actions inside, partial sums in `part`
 /// (`[k, L]` scratch).
 #[allow(clippy::too_many_arguments)]
-fn adv_forward_part<F: Float, const AD: usize>(
-    hd: usize,
-    k: usize,
-    ah: &[F],
-    acts: &[F],
-    wa_t: &[F],
-    wo: &[F],
-    bo: F,
-    part: &mut [F],
-    adv: &mut [F],
-) {
+fn adv_forward_part<F: Float, const AD: usize>(hd: usize, k: usize, ah: &[F], acts: &[F], wa_t: &[F], wo: &[F], bo: F, part: &mut [F], adv: &mut [F]) {
     crate::float::dispatch(
         #[inline(always)]
         || {
             let part = &mut part[..k * L];
-            for ((ahr, u), out) in ah
-                .chunks_exact(hd)
-                .zip(acts.chunks_exact(k * AD))
-                .zip(adv.chunks_exact_mut(k))
-            {
+            for ((ahr, u), out) in ah.chunks_exact(hd).zip(acts.chunks_exact(k * AD)).zip(adv.chunks_exact_mut(k)) {
                 part.fill(F::ZERO);
                 for base in (0..hd).step_by(L) {
                     let a0 = lanes(ahr, base);
@@ -348,4 +304,3 @@ fn adv_forward_part<F: Float, const AD: usize>(
         },
     )
 }
-

@@ -58,22 +58,14 @@ pub struct Widths {
 
 impl Default for Widths {
     fn default() -> Self {
-        Self {
-            fc: 64,
-            lstm: 64,
-            head: 64,
-        }
+        Self { fc: 64, lstm: 64, head: 64 }
     }
 }
 
 impl Widths {
     /// All three widths equal to `w`.
     pub fn uniform(w: usize) -> Self {
-        Self {
-            fc: w,
-            lstm: w,
-            head: w,
-        }
+        Self { fc: w, lstm: w, head: w }
     }
 }
 
@@ -91,11 +83,7 @@ pub struct NetConfig {
 impl NetConfig {
     /// The paper's widths (64) for the given observation and action sizes.
     pub fn new(obs_dim: usize, act_dim: usize) -> Self {
-        Self {
-            obs_dim,
-            act_dim,
-            widths: Widths::default(),
-        }
+        Self { obs_dim, act_dim, widths: Widths::default() }
     }
     /// The same sizes with other widths.
     pub fn with_widths(self, widths: Widths) -> Self {

@@ -46,30 +46,11 @@ struct PolicyLayers {
 }
 
 impl PolicyLayers {
-    fn forward<F: Float>(
-        &self,
-        p: &[F],
-        ws: &mut PolicyWs<F>,
-        obs: &[F],
-        t: usize,
-        b: usize,
-        lengths: &[usize],
-    ) {
+    fn forward<F: Float>(&self, p: &[F], ws: &mut PolicyWs<F>, obs: &[F], t: usize, b: usize, lengths: &[usize]) {
         let c = self.config;
         let w = c.widths;
-        assert_eq!(
-            obs.len(),
-            t * b * c.obs_dim,
-            "policy: obs has {} values for [{t}, {b}, {}]",
-            obs.len(),
-            c.obs_dim
-        );
-        assert_eq!(
-            lengths.len(),
-            b,
-            "policy: {} lengths for a batch of {b}",
-            lengths.len()
-        );
+        assert_eq!(obs.len(), t * b * c.obs_dim, "policy: obs has {} values for [{t}, {b}, {}]", obs.len(), c.obs_dim);
+        assert_eq!(lengths.len(), b, "policy: {} lengths for a batch of {b}", lengths.len());
         ws.t = t;
         ws.b = b;
         ws.plan.plan(lengths, t);
@@ -93,34 +74,17 @@ impl PolicyLayers {
         let w = c.widths;
         assert!(ws.ready, "policy: backward without forward");
         let (t, b) = (ws.t, ws.b);
-        assert_eq!(
-            d_mu.len(),
-            t * b * c.act_dim,
-            "policy: d_mu has {} values for [{t}, {b}, {}]",
-            d_mu.len(),
-            c.act_dim
-        );
+        assert_eq!(d_mu.len(), t * b * c.act_dim, "policy: d_mu has {} values for [{t}, {b}, {}]", d_mu.len(), c.act_dim);
         let n = ws.plan.rows();
         ensure(&mut ws.dmu, n * c.act_dim);
         ensure(&mut ws.da2, n * w.head);
         ensure(&mut ws.dh, n * w.lstm);
         ensure(&mut ws.da1, n * w.fc);
         ws.plan.gather(d_mu, c.act_dim, &mut ws.dmu);
-        self.out
-            .backward(p, g, &ws.a2, &ws.dmu, n, Some(&mut ws.da2), false);
+        self.out.backward(p, g, &ws.a2, &ws.dmu, n, Some(&mut ws.da2), false);
         relu_backward_inplace(&mut ws.da2[..n * w.head], &ws.a2[..n * w.head]);
-        self.fc2
-            .backward(p, g, ws.lstm.output(), &ws.da2, n, Some(&mut ws.dh), false);
-        self.lstm.backward(
-            p,
-            g,
-            &ws.a1,
-            &ws.dh,
-            &ws.plan,
-            &mut ws.lstm,
-            Some(&mut ws.da1),
-            false,
-        );
+        self.fc2.backward(p, g, ws.lstm.output(), &ws.da2, n, Some(&mut ws.dh), false);
+        self.lstm.backward(p, g, &ws.a1, &ws.dh, &ws.plan, &mut ws.lstm, Some(&mut ws.da1), false);
         relu_backward_inplace(&mut ws.da1[..n * w.fc], &ws.a1[..n * w.fc]);
         self.fc1.backward(p, g, &ws.obs, &ws.da1, n, None, false);
     }
@@ -154,17 +118,7 @@ impl<F: Float> Policy<F> {
         let lstm = Lstm::new(&mut l, "lstm", w.fc, w.lstm);
         let fc2 = Dense::new(&mut l, "fc2", w.lstm, w.head, true);
         let out = Dense::new(&mut l, "out", w.head, config.act_dim, true);
-        Self {
-            store: ParamStore::zeros(l),
-            net: PolicyLayers {
-                config,
-                fc1,
-                lstm,
-                fc2,
-                out,
-            },
-            ws: PolicyWs::default(),
-        }
+        Self { store: ParamStore::zeros(l), net: PolicyLayers { config, fc1, lstm, fc2, out }, ws: PolicyWs::default() }
     }
 
     /// The sizes.
@@ -184,8 +138,7 @@ impl<F: Float> Policy<F> {
     /// sequence `i` (≤ t). Returns μ `[t, b, act_dim]` (zero at padded steps), also available
     /// later as [`Policy::mu`].
     pub fn forward(&mut self, obs: &[F], t: usize, b: usize, lengths: &[usize]) -> &[F] {
-        self.net
-            .forward(self.store.values(), &mut self.ws, obs, t, b, lengths);
+        self.net.forward(self.store.values(), &mut self.ws, obs, t, b, lengths);
         self.ws.mu(self.net.config.act_dim)
     }
 
@@ -207,11 +160,7 @@ impl<F: Float> Policy<F> {
     /// A [`PolicyReplica`] of this policy: its own workspace and gradient buffer, for a share
     /// of the batch on another thread (see [`crate::split`]).
     pub fn replica(&self) -> PolicyReplica<F> {
-        PolicyReplica {
-            config: self.net.config,
-            ws: PolicyWs::default(),
-            grads: vec![F::ZERO; self.store.len()],
-        }
+        PolicyReplica { config: self.net.config, ws: PolicyWs::default(), grads: vec![F::ZERO; self.store.len()] }
     }
 
     /// Adds a replica's gradients into this policy's ([`ParamStore::grads`]).
@@ -219,10 +168,7 @@ impl<F: Float> Policy<F> {
     /// # Panics
     /// If the replica was made for a policy of other sizes.
     pub fn add_grads_from(&mut self, replica: &PolicyReplica<F>) {
-        assert_eq!(
-            replica.config, self.net.config,
-            "policy: replica of a policy of other sizes"
-        );
+        assert_eq!(replica.config, self.net.config, "policy: replica of a policy of other sizes");
         self.store.add_grads(&replica.grads);
     }
 
@@ -243,39 +189,16 @@ impl<F: Float> Policy<F> {
     pub fn step(&self, state: &mut PolicyState<F>, obs: &[F], mu: &mut [F]) {
         let c = self.net.config;
         let w = c.widths;
-        assert_eq!(
-            state.config, c,
-            "policy step: state made for a policy of other sizes"
-        );
+        assert_eq!(state.config, c, "policy step: state made for a policy of other sizes");
         let n = state.n;
-        assert_eq!(
-            obs.len(),
-            n * c.obs_dim,
-            "policy step: obs has {} values for [{n}, {}]",
-            obs.len(),
-            c.obs_dim
-        );
-        assert_eq!(
-            mu.len(),
-            n * c.act_dim,
-            "policy step: mu has {} values for [{n}, {}]",
-            mu.len(),
-            c.act_dim
-        );
+        assert_eq!(obs.len(), n * c.obs_dim, "policy step: obs has {} values for [{n}, {}]", obs.len(), c.obs_dim);
+        assert_eq!(mu.len(), n * c.act_dim, "policy step: mu has {} values for [{n}, {}]", mu.len(), c.act_dim);
         let p = self.store.values();
         let st = state;
-        self.net
-            .fc1
-            .forward_packed(p, obs, n, &mut st.a1, true, &mut st.packed);
-        self.net
-            .lstm
-            .step(p, &st.a1[..n * w.fc], &mut st.carry, &mut st.packed);
-        self.net
-            .fc2
-            .forward_packed(p, st.carry.h(), n, &mut st.a2, true, &mut st.packed);
-        self.net
-            .out
-            .forward_packed(p, &st.a2, n, mu, false, &mut st.packed);
+        self.net.fc1.forward_packed(p, obs, n, &mut st.a1, true, &mut st.packed);
+        self.net.lstm.step(p, &st.a1[..n * w.fc], &mut st.carry, &mut st.packed);
+        self.net.fc2.forward_packed(p, st.carry.h(), n, &mut st.a2, true, &mut st.packed);
+        self.net.out.forward_packed(p, &st.a2, n, mu, false, &mut st.packed);
     }
 }
 
@@ -297,25 +220,13 @@ pub struct PolicyReplica<F> {
 
 impl<F: Float> PolicyReplica<F> {
     fn check(&self, policy: &Policy<F>) {
-        assert_eq!(
-            self.config, policy.net.config,
-            "policy replica used with a policy of other sizes"
-        );
+        assert_eq!(self.config, policy.net.config, "policy replica used with a policy of other sizes");
     }
 
     /// [`Policy::forward`] with `policy`'s parameters, into this replica's workspace.
-    pub fn forward(
-        &mut self,
-        policy: &Policy<F>,
-        obs: &[F],
-        t: usize,
-        b: usize,
-        lengths: &[usize],
-    ) -> &[F] {
+    pub fn forward(&mut self, policy: &Policy<F>, obs: &[F], t: usize, b: usize, lengths: &[usize]) -> &[F] {
         self.check(policy);
-        policy
-            .net
-            .forward(policy.store.values(), &mut self.ws, obs, t, b, lengths);
+        policy.net.forward(policy.store.values(), &mut self.ws, obs, t, b, lengths);
         self.ws.mu(self.config.act_dim)
     }
 
@@ -331,9 +242,7 @@ impl<F: Float> PolicyReplica<F> {
     /// Without a preceding [`PolicyReplica::forward`], or if `d_mu` has the wrong length.
     pub fn backward(&mut self, policy: &Policy<F>, d_mu: &[F]) {
         self.check(policy);
-        policy
-            .net
-            .backward(policy.store.values(), &mut self.grads, &mut self.ws, d_mu);
+        policy.net.backward(policy.store.values(), &mut self.grads, &mut self.ws, d_mu);
     }
 
     /// Gradients accumulated by [`PolicyReplica::backward`], flat in the policy's layout.
@@ -364,23 +273,10 @@ impl<F: Float> PolicyState<F> {
     pub fn new(config: NetConfig, n: usize) -> Self {
         let w = config.widths;
         let mut packed = PackedB::default();
-        for (k, m) in [
-            (config.obs_dim, w.fc),
-            (w.fc, 4 * w.lstm),
-            (w.lstm, 4 * w.lstm),
-            (w.lstm, w.head),
-            (w.head, config.act_dim),
-        ] {
+        for (k, m) in [(config.obs_dim, w.fc), (w.fc, 4 * w.lstm), (w.lstm, 4 * w.lstm), (w.lstm, w.head), (w.head, config.act_dim)] {
             packed.reserve(k, m);
         }
-        Self {
-            config,
-            n,
-            carry: LstmCarry::new(n, w.lstm),
-            a1: vec![F::ZERO; n * w.fc],
-            a2: vec![F::ZERO; n * w.head],
-            packed,
-        }
+        Self { config, n, carry: LstmCarry::new(n, w.lstm), a1: vec![F::ZERO; n * w.fc], a2: vec![F::ZERO; n * w.head], packed }
     }
 
     /// Number of environments.

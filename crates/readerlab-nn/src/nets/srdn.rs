@@ -7,8 +7,8 @@ use crate::lstm::{Lstm, LstmState, ensure};
 use crate::pack::PackPlan;
 use crate::params::{ParamLayout, ParamStore};
 
-use super::{NetConfig, Network};
 use super::advantage::{adv_backward, adv_forward};
+use super::{NetConfig, Network};
 
 #[derive(Clone, Debug, Default)]
 struct SrdnWs<F> {
@@ -41,11 +41,7 @@ struct SrdnWs<F> {
 impl<F: Float> SrdnWs<F> {
     fn output(&self) -> SrdnOutput<'_, F> {
         let n = self.t * self.b;
-        SrdnOutput {
-            v: &self.v[..n],
-            q: &self.q[..n],
-            adv: &self.adv[..n * self.k],
-        }
+        SrdnOutput { v: &self.v[..n], q: &self.q[..n], adv: &self.adv[..n * self.k] }
     }
 }
 
@@ -75,43 +71,14 @@ struct SrdnLayers {
 
 impl SrdnLayers {
     #[allow(clippy::too_many_arguments)]
-    fn run<F: Float>(
-        &self,
-        p: &[F],
-        ws: &mut SrdnWs<F>,
-        obs: &[F],
-        acts: &[F],
-        t: usize,
-        b: usize,
-        k: usize,
-        lengths: &[usize],
-    ) {
+    fn run<F: Float>(&self, p: &[F], ws: &mut SrdnWs<F>, obs: &[F], acts: &[F], t: usize, b: usize, k: usize, lengths: &[usize]) {
         let c = self.config;
         let w = c.widths;
         let (ad, hd) = (c.act_dim, w.head);
-        assert!(
-            k >= 2,
-            "srdn: k = {k} actions per step, needs the taken one and at least one sample"
-        );
-        assert_eq!(
-            obs.len(),
-            t * b * c.obs_dim,
-            "srdn: obs has {} values for [{t}, {b}, {}]",
-            obs.len(),
-            c.obs_dim
-        );
-        assert_eq!(
-            acts.len(),
-            t * b * k * ad,
-            "srdn: acts has {} values for [{t}, {b}, {k}, {ad}]",
-            acts.len()
-        );
-        assert_eq!(
-            lengths.len(),
-            b,
-            "srdn: {} lengths for a batch of {b}",
-            lengths.len()
-        );
+        assert!(k >= 2, "srdn: k = {k} actions per step, needs the taken one and at least one sample");
+        assert_eq!(obs.len(), t * b * c.obs_dim, "srdn: obs has {} values for [{t}, {b}, {}]", obs.len(), c.obs_dim);
+        assert_eq!(acts.len(), t * b * k * ad, "srdn: acts has {} values for [{t}, {b}, {k}, {ad}]", acts.len());
+        assert_eq!(lengths.len(), b, "srdn: {} lengths for a batch of {b}", lengths.len());
         ws.t = t;
         ws.b = b;
         ws.k = k;
@@ -146,24 +113,9 @@ impl SrdnLayers {
         }
         let wo = &p[self.adv_o.weight_range()];
         let bo = p[self.adv_o.bias_range().expect("adv_o has a bias").start];
-        adv_forward(
-            hd,
-            ad,
-            k,
-            &ws.ah[..n * hd],
-            &ws.acts[..n * k * ad],
-            &ws.wa_t[..ad * hd],
-            wo,
-            bo,
-            &mut ws.pre[..k * hd],
-            &mut ws.advp[..n * k],
-        );
+        adv_forward(hd, ad, k, &ws.ah[..n * hd], &ws.acts[..n * k * ad], &ws.wa_t[..ad * hd], wo, bo, &mut ws.pre[..k * hd], &mut ws.advp[..n * k]);
         let inv = F::ONE / F::from_f64((k - 1) as f64);
-        for ((q, &v), a) in ws.qp[..n]
-            .iter_mut()
-            .zip(&ws.vp[..n])
-            .zip(ws.advp[..n * k].chunks_exact(k))
-        {
+        for ((q, &v), a) in ws.qp[..n].iter_mut().zip(&ws.vp[..n]).zip(ws.advp[..n * k].chunks_exact(k)) {
             let mut s = F::ZERO;
             for &x in &a[1..] {
                 s += x;
@@ -178,24 +130,11 @@ impl SrdnLayers {
     fn backward<F: Float>(&self, p: &[F], g: &mut [F], ws: &mut SrdnWs<F>, d_v: &[F], d_q: &[F]) {
         let c = self.config;
         let w = c.widths;
-        assert!(
-            ws.ready,
-            "srdn: backward without forward (forward_no_grad keeps nothing)"
-        );
+        assert!(ws.ready, "srdn: backward without forward (forward_no_grad keeps nothing)");
         let (t, b, k) = (ws.t, ws.b, ws.k);
         let (ad, hd) = (c.act_dim, w.head);
-        assert_eq!(
-            d_v.len(),
-            t * b,
-            "srdn: d_v has {} values for [{t}, {b}]",
-            d_v.len()
-        );
-        assert_eq!(
-            d_q.len(),
-            t * b,
-            "srdn: d_q has {} values for [{t}, {b}]",
-            d_q.len()
-        );
+        assert_eq!(d_v.len(), t * b, "srdn: d_v has {} values for [{t}, {b}]", d_v.len());
+        assert_eq!(d_q.len(), t * b, "srdn: d_q has {} values for [{t}, {b}]", d_q.len());
         let n = ws.plan.rows();
         ensure(&mut ws.dv, n);
         ensure(&mut ws.dq, n);
@@ -240,18 +179,8 @@ impl SrdnLayers {
 
         let h = ws.lstm.output();
         self.v.backward(p, g, h, &ws.dv, n, Some(&mut ws.dh), false);
-        self.adv_h
-            .backward(p, g, h, &ws.dah, n, Some(&mut ws.dh), true);
-        self.lstm.backward(
-            p,
-            g,
-            &ws.a1,
-            &ws.dh,
-            &ws.plan,
-            &mut ws.lstm,
-            Some(&mut ws.da1),
-            false,
-        );
+        self.adv_h.backward(p, g, h, &ws.dah, n, Some(&mut ws.dh), true);
+        self.lstm.backward(p, g, &ws.a1, &ws.dh, &ws.plan, &mut ws.lstm, Some(&mut ws.da1), false);
         relu_backward_inplace(&mut ws.da1[..n * w.fc], &ws.a1[..n * w.fc]);
         self.fc1.backward(p, g, &ws.obs, &ws.da1, n, None, false);
     }
@@ -290,19 +219,7 @@ impl<F: Float> Srdn<F> {
         let adv_h = Dense::new(&mut l, "adv_h", w.lstm, w.head, true);
         let adv_a = Dense::new(&mut l, "adv_a", config.act_dim, w.head, false);
         let adv_o = Dense::new(&mut l, "adv_o", w.head, 1, true);
-        Self {
-            store: ParamStore::zeros(l),
-            net: SrdnLayers {
-                config,
-                fc1,
-                lstm,
-                v,
-                adv_h,
-                adv_a,
-                adv_o,
-            },
-            ws: SrdnWs::default(),
-        }
+        Self { store: ParamStore::zeros(l), net: SrdnLayers { config, fc1, lstm, v, adv_h, adv_a, adv_o }, ws: SrdnWs::default() }
     }
 
     /// The sizes.
@@ -321,50 +238,16 @@ impl<F: Float> Srdn<F> {
     /// Forward pass. `obs` `[t, b, obs_dim]`; `acts` `[t, b, k, act_dim]`: for every step, the
     /// taken action first, then the `k − 1 ≥ 1` sampled ones; `lengths[i]` valid steps of
     /// sequence `i`. Outputs are zero at padded steps. Keeps what [`Srdn::backward`] needs.
-    pub fn forward(
-        &mut self,
-        obs: &[F],
-        acts: &[F],
-        t: usize,
-        b: usize,
-        k: usize,
-        lengths: &[usize],
-    ) -> SrdnOutput<'_, F> {
-        self.net.run(
-            self.store.values(),
-            &mut self.ws,
-            obs,
-            acts,
-            t,
-            b,
-            k,
-            lengths,
-        );
+    pub fn forward(&mut self, obs: &[F], acts: &[F], t: usize, b: usize, k: usize, lengths: &[usize]) -> SrdnOutput<'_, F> {
+        self.net.run(self.store.values(), &mut self.ws, obs, acts, t, b, k, lengths);
         self.ws.ready = true;
         self.ws.output()
     }
 
     /// The same outputs as [`Srdn::forward`], for a network that will not be differentiated
     /// (the target network): a later `backward` panics.
-    pub fn forward_no_grad(
-        &mut self,
-        obs: &[F],
-        acts: &[F],
-        t: usize,
-        b: usize,
-        k: usize,
-        lengths: &[usize],
-    ) -> SrdnOutput<'_, F> {
-        self.net.run(
-            self.store.values(),
-            &mut self.ws,
-            obs,
-            acts,
-            t,
-            b,
-            k,
-            lengths,
-        );
+    pub fn forward_no_grad(&mut self, obs: &[F], acts: &[F], t: usize, b: usize, k: usize, lengths: &[usize]) -> SrdnOutput<'_, F> {
+        self.net.run(self.store.values(), &mut self.ws, obs, acts, t, b, k, lengths);
         self.ws.output()
     }
 
@@ -389,11 +272,7 @@ impl<F: Float> Srdn<F> {
     /// network): its own workspace and gradient buffer, for a share of the batch on another
     /// thread (see [`crate::split`]).
     pub fn replica(&self) -> SrdnReplica<F> {
-        SrdnReplica {
-            config: self.net.config,
-            ws: SrdnWs::default(),
-            grads: vec![F::ZERO; self.store.len()],
-        }
+        SrdnReplica { config: self.net.config, ws: SrdnWs::default(), grads: vec![F::ZERO; self.store.len()] }
     }
 
     /// Adds a replica's gradients into this network's ([`ParamStore::grads`]).
@@ -401,10 +280,7 @@ impl<F: Float> Srdn<F> {
     /// # Panics
     /// If the replica was made for a network of other sizes.
     pub fn add_grads_from(&mut self, replica: &SrdnReplica<F>) {
-        assert_eq!(
-            replica.config, self.net.config,
-            "srdn: replica of a network of other sizes"
-        );
+        assert_eq!(replica.config, self.net.config, "srdn: replica of a network of other sizes");
         self.store.add_grads(&replica.grads);
     }
 }
@@ -425,62 +301,23 @@ pub struct SrdnReplica<F> {
 
 impl<F: Float> SrdnReplica<F> {
     fn check(&self, net: &Srdn<F>) {
-        assert_eq!(
-            self.config, net.net.config,
-            "srdn replica used with a network of other sizes"
-        );
+        assert_eq!(self.config, net.net.config, "srdn replica used with a network of other sizes");
     }
 
     /// [`Srdn::forward`] with `net`'s parameters, into this replica's workspace.
     #[allow(clippy::too_many_arguments)]
-    pub fn forward(
-        &mut self,
-        net: &Srdn<F>,
-        obs: &[F],
-        acts: &[F],
-        t: usize,
-        b: usize,
-        k: usize,
-        lengths: &[usize],
-    ) -> SrdnOutput<'_, F> {
+    pub fn forward(&mut self, net: &Srdn<F>, obs: &[F], acts: &[F], t: usize, b: usize, k: usize, lengths: &[usize]) -> SrdnOutput<'_, F> {
         self.check(net);
-        net.net.run(
-            net.store.values(),
-            &mut self.ws,
-            obs,
-            acts,
-            t,
-            b,
-            k,
-            lengths,
-        );
+        net.net.run(net.store.values(), &mut self.ws, obs, acts, t, b, k, lengths);
         self.ws.ready = true;
         self.ws.output()
     }
 
     /// [`Srdn::forward_no_grad`] with `net`'s parameters (a later backward panics).
     #[allow(clippy::too_many_arguments)]
-    pub fn forward_no_grad(
-        &mut self,
-        net: &Srdn<F>,
-        obs: &[F],
-        acts: &[F],
-        t: usize,
-        b: usize,
-        k: usize,
-        lengths: &[usize],
-    ) -> SrdnOutput<'_, F> {
+    pub fn forward_no_grad(&mut self, net: &Srdn<F>, obs: &[F], acts: &[F], t: usize, b: usize, k: usize, lengths: &[usize]) -> SrdnOutput<'_, F> {
         self.check(net);
-        net.net.run(
-            net.store.values(),
-            &mut self.ws,
-            obs,
-            acts,
-            t,
-            b,
-            k,
-            lengths,
-        );
+        net.net.run(net.store.values(), &mut self.ws, obs, acts, t, b, k, lengths);
         self.ws.output()
     }
 
@@ -496,8 +333,7 @@ impl<F: Float> SrdnReplica<F> {
     /// Without a preceding [`SrdnReplica::forward`], or on wrong lengths.
     pub fn backward(&mut self, net: &Srdn<F>, d_v: &[F], d_q: &[F]) {
         self.check(net);
-        net.net
-            .backward(net.store.values(), &mut self.grads, &mut self.ws, d_v, d_q);
+        net.net.backward(net.store.values(), &mut self.grads, &mut self.ws, d_v, d_q);
     }
 
     /// Gradients accumulated by [`SrdnReplica::backward`], flat in the network's layout.
@@ -509,7 +345,6 @@ impl<F: Float> SrdnReplica<F> {
         self.grads.fill(F::ZERO);
     }
 }
-
 
 impl<F: Float> Network<F> for Srdn<F> {
     const KIND: &'static str = "srdn";

@@ -59,9 +59,15 @@ pub fn run(args: Args) -> CommandResult {
             for (t, obs, act) in sizes {
                 let (median, min) = readerlab_learn::bench::bench_learning_step(t, obs, act, args.threads.max(1), args.steps.max(1));
                 if args.json {
-                    crate::out!("{}", serde_json::json!({"bench": "learner", "T": t, "obs": obs, "act": act, "threads": args.threads, "median_ms": median, "min_ms": min}));
+                    crate::out!(
+                        "{}",
+                        serde_json::json!({"bench": "learner", "T": t, "obs": obs, "act": act, "threads": args.threads, "median_ms": median, "min_ms": min})
+                    );
                 } else {
-                    crate::out!("readerlab T={t} obs={obs} act={act} batch=32 threads={}: median {median:.1} ms per learning step (min {min:.1})", args.threads);
+                    crate::out!(
+                        "readerlab T={t} obs={obs} act={act} batch=32 threads={}: median {median:.1} ms per learning step (min {min:.1})",
+                        args.threads
+                    );
                 }
             }
         }
@@ -73,7 +79,10 @@ pub fn run(args: Args) -> CommandResult {
                     continue;
                 };
                 if args.json {
-                    crate::out!("{}", serde_json::json!({"bench": "demos", "task": kind, "episodes": 64, "steps": timing.steps, "bytes": timing.bytes, "write_median_ms": timing.write.0, "write_min_ms": timing.write.1, "read_median_ms": timing.read.0, "read_min_ms": timing.read.1}));
+                    crate::out!(
+                        "{}",
+                        serde_json::json!({"bench": "demos", "task": kind, "episodes": 64, "steps": timing.steps, "bytes": timing.bytes, "write_median_ms": timing.write.0, "write_min_ms": timing.write.1, "read_median_ms": timing.read.0, "read_min_ms": timing.read.1})
+                    );
                 } else {
                     crate::out!(
                         "{kind:<28} 64 episodes ({} steps, {} KiB): write median {:.1} ms (min {:.1}), read median {:.1} ms (min {:.1})",
@@ -95,7 +104,10 @@ pub fn run(args: Args) -> CommandResult {
                 // One episode of `time_limit` steps, in milliseconds, at this rate (resets included).
                 let episode_ms = limit as f64 / rate * 1e3;
                 if args.json {
-                    crate::out!("{}", serde_json::json!({"bench": "tasks", "task": kind, "steps_per_second": rate, "episode_ms": episode_ms, "time_limit": limit}));
+                    crate::out!(
+                        "{}",
+                        serde_json::json!({"bench": "tasks", "task": kind, "steps_per_second": rate, "episode_ms": episode_ms, "time_limit": limit})
+                    );
                 } else if rate >= 1e5 {
                     crate::out!("{kind:<28} {:>8.2} M steps/s", rate / 1e6);
                 } else {
@@ -191,10 +203,15 @@ fn demos_write_read(config: &TaskConfig, episodes: u32, seconds: f64) -> Result<
 }
 
 fn folder_size(dir: &std::path::Path) -> u64 {
-    std::fs::read_dir(dir).into_iter().flatten().flatten().map(|e| match e.file_type() {
-        Ok(t) if t.is_dir() => folder_size(&e.path()),
-        _ => e.metadata().map(|m| m.len()).unwrap_or(0),
-    }).sum()
+    std::fs::read_dir(dir)
+        .into_iter()
+        .flatten()
+        .flatten()
+        .map(|e| match e.file_type() {
+            Ok(t) if t.is_dir() => folder_size(&e.path()),
+            _ => e.metadata().map(|m| m.len()).unwrap_or(0),
+        })
+        .sum()
 }
 
 fn config_time_limit(config: &TaskConfig) -> Result<u32, Failure> {

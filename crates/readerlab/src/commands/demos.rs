@@ -177,12 +177,14 @@ fn replay(args: Replay) -> CommandResult {
     let set = Dataset::open(&args.dir).map_err(Failure::input)?;
     // The set's own scenario: the configuration its episodes were recorded under.
     let origin = args.dir.join("meta/info.json");
-    let scenario = Scenario::parse(&set.info.readerlab.scenario, &origin, &[]).map_err(|e| Failure::input(format!("{}: readerlab.scenario: {e}", origin.display())))?;
+    let scenario =
+        Scenario::parse(&set.info.readerlab.scenario, &origin, &[]).map_err(|e| Failure::input(format!("{}: readerlab.scenario: {e}", origin.display())))?;
     let mut task = build(&scenario.task)?;
     set.check_features(task.spec()).map_err(Failure::input)?;
     let mut recorder = match recording {
         Some(recording) => Some(
-            readerlab_viz::EpisodeRecorder::new(recording, &scenario.task, &crate::commands::record::run_text(&scenario, set.info.readerlab.seed)).map_err(Failure::internal)?,
+            readerlab_viz::EpisodeRecorder::new(recording, &scenario.task, &crate::commands::record::run_text(&scenario, set.info.readerlab.seed))
+                .map_err(Failure::internal)?,
         ),
         None => None,
     };
@@ -190,7 +192,8 @@ fn replay(args: Replay) -> CommandResult {
     let mut out = std::io::stdout().lock();
     for i in 0..n {
         let trajectory = set.episode(i).map_err(Failure::input)?;
-        let seed = set.episodes[i].seed.ok_or_else(|| Failure::input(format!("{}: episode {i} has no reset seed, so it cannot be replayed", args.dir.display())))?;
+        let seed =
+            set.episodes[i].seed.ok_or_else(|| Failure::input(format!("{}: episode {i} has no reset seed, so it cannot be replayed", args.dir.display())))?;
         let replayed = match recorder.as_mut() {
             Some(recorder) => recorder.episode(i as u32, seed, &trajectory),
             None => readerlab_viz::episode::check_replay(task.as_mut(), i as u32, seed, &trajectory),
@@ -234,12 +237,14 @@ fn record(args: Record) -> CommandResult {
     } else {
         DatasetWriter::create(&args.out, &header(&scenario, args.source.name(), seed)?).map_err(Failure::input)?
     };
-    // A human's episodes cannot be remade: flush each to the disk before it counts.
-    writer.sync = human;
     let save_error = |e: dataset::DatasetError| Failure::internal(e);
     match args.source {
         Source::Scripted | Source::Suboptimal => {
-            let demos = DemosConfig { source: if args.source == Source::Scripted { DemoSource::Scripted } else { DemoSource::Suboptimal }, count: args.episodes, ..scenario.demos.clone() };
+            let demos = DemosConfig {
+                source: if args.source == Source::Scripted { DemoSource::Scripted } else { DemoSource::Suboptimal },
+                count: args.episodes,
+                ..scenario.demos.clone()
+            };
             let period = build(&scenario.task)?.spec().control_period;
             let pace = args.realtime.then(|| Duration::from_secs_f64(period));
             let mut recorder = args.recording.episode_recorder("readerlab demos record", &scenario, seed)?;
@@ -248,7 +253,13 @@ fn record(args: Record) -> CommandResult {
                 if let Some(recorder) = recorder.as_mut() {
                     recorder.episode((writer.len() - 1) as u32, seed, &trajectory).map_err(Failure::internal)?;
                 }
-                eprintln!("episode {}: {} steps, return {:.3}, {}", writer.len() - 1, trajectory.len(), trajectory.episode_return(), if trajectory.success() { "success" } else { "no success" });
+                eprintln!(
+                    "episode {}: {} steps, return {:.3}, {}",
+                    writer.len() - 1,
+                    trajectory.len(),
+                    trajectory.episode_return(),
+                    if trajectory.success() { "success" } else { "no success" }
+                );
                 Ok::<(), Failure>(())
             })?;
             if let Some(recorder) = recorder {
@@ -260,16 +271,21 @@ fn record(args: Record) -> CommandResult {
             let spec = task.spec().clone();
             let mode = if args.mode == Mode::Tank { ReachMode::Tank } else { ReachMode::Arcade };
             let mapping = Mapping::for_spec(&spec, mode).map_err(Failure::input)?;
-            let options = Options { episodes: args.episodes as usize, seed, first_index: writer.len(), period: Some(Duration::from_secs_f64(spec.control_period)) };
+            let options =
+                Options { episodes: args.episodes as usize, seed, first_index: writer.len(), period: Some(Duration::from_secs_f64(spec.control_period)) };
             let terminal = std::io::stdin().is_terminal() && std::io::stdout().is_terminal();
             let mut device: Box<dyn InputDevice> = match args.source {
                 Source::Keyboard if terminal => Box::new(readerlab_demos::terminal::Keyboard::open().map_err(Failure::input)?),
                 Source::Keyboard => Box::new(LineDevice::new(std::io::BufReader::new(std::io::stdin()))),
                 _ => gamepad()?,
             };
-            let inner: Box<dyn Display> = if terminal { Box::new(readerlab_demos::terminal::TerminalDisplay::new()) } else { Box::new(readerlab_demos::terminal::LogDisplay) };
+            let inner: Box<dyn Display> =
+                if terminal { Box::new(readerlab_demos::terminal::TerminalDisplay::new()) } else { Box::new(readerlab_demos::terminal::LogDisplay) };
             let live = match args.recording.open("readerlab demos record")? {
-                Some(recording) => Some(readerlab_viz::LiveRecorder::new(recording, task.as_ref(), &crate::commands::record::run_text(&scenario, seed)).map_err(Failure::internal)?),
+                Some(recording) => Some(
+                    readerlab_viz::LiveRecorder::new(recording, task.as_ref(), &crate::commands::record::run_text(&scenario, seed))
+                        .map_err(Failure::internal)?,
+                ),
                 None => None,
             };
             let live = std::cell::RefCell::new(live);
@@ -339,7 +355,9 @@ fn gamepad() -> Result<Box<dyn InputDevice>, Failure> {
 
 #[cfg(not(feature = "gamepad"))]
 fn gamepad() -> Result<Box<dyn InputDevice>, Failure> {
-    Err(Failure::input("this readerlab was built without gamepad support: rebuild with `cargo build --release --features gamepad` (needs libudev-dev and pkg-config)"))
+    Err(Failure::input(
+        "this readerlab was built without gamepad support: rebuild with `cargo build --release --features gamepad` (needs libudev-dev and pkg-config)",
+    ))
 }
 
 fn info(args: Info) -> CommandResult {
@@ -372,16 +390,29 @@ fn info(args: Info) -> CommandResult {
         successes += usize::from(t.success());
         let seed = meta.seed.map(|s| s.to_string()).unwrap_or_else(|| "-".into());
         if args.json {
-            out += &format!("{}\n", json!({"episode": i, "steps": t.len(), "return": ret, "success": t.success(), "stage": t.final_info.stage, "terminated": t.terminated, "truncated": t.truncated, "seed": meta.seed}));
+            out += &format!(
+                "{}\n",
+                json!({"episode": i, "steps": t.len(), "return": ret, "success": t.success(), "stage": t.final_info.stage, "terminated": t.terminated, "truncated": t.truncated, "seed": meta.seed})
+            );
         } else {
             out += &format!("{i:>7} {:>6} {ret:>10.3} {:>8} {:>5} {seed:>10}\n", t.len(), if t.success() { "yes" } else { "no" }, t.final_info.stage);
         }
     }
     let n = set.len().max(1) as f64;
     if args.json {
-        out += &format!("{}\n", json!({"task": r.task, "source": r.source, "layout": set.layout(), "episodes": set.len(), "steps": steps, "mean_return": total_return / n, "success_rate": successes as f64 / n}));
+        out += &format!(
+            "{}\n",
+            json!({"task": r.task, "source": r.source, "layout": set.layout(), "episodes": set.len(), "steps": steps, "mean_return": total_return / n, "success_rate": successes as f64 / n})
+        );
     } else {
-        out += &format!("overall: {} episodes, {steps} steps, mean return {:.3}, success {}/{} ({:.0}%)\n", set.len(), total_return / n, successes, set.len(), 100.0 * successes as f64 / n);
+        out += &format!(
+            "overall: {} episodes, {steps} steps, mean return {:.3}, success {}/{} ({:.0}%)\n",
+            set.len(),
+            total_return / n,
+            successes,
+            set.len(),
+            100.0 * successes as f64 / n
+        );
     }
     use std::io::Write;
     std::io::stdout().lock().write_all(out.as_bytes()).map_err(Failure::output)
@@ -393,7 +424,13 @@ pub const BUNDLED_SIZES: [usize; 4] = [1, 8, 16, 64];
 /// A default scenario for a task kind, as `to_toml` writes it.
 fn default_scenario(task: TaskConfig, demos: DemosConfig) -> Scenario {
     let kind = task.kind();
-    Scenario { meta: Meta { name: format!("{kind}-bundled"), description: "readerlab demos bundle".into() }, task, demos, learner: LearnerConfig::paper_for(kind), train: TrainConfig::paper_for(kind) }
+    Scenario {
+        meta: Meta { name: format!("{kind}-bundled"), description: "readerlab demos bundle".into() },
+        task,
+        demos,
+        learner: LearnerConfig::paper_for(kind),
+        train: TrainConfig::paper_for(kind),
+    }
 }
 
 fn bundle(args: Bundle) -> CommandResult {

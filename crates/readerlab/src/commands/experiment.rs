@@ -139,18 +139,29 @@ fn carry_out(binary: &Path, experiment: &Experiment, run: &Run, root: &Path) -> 
         && let Ok(scenario) = experiment.scenario_for(setting)
         && let Some(same) = find_same_run(experiments, &scenario, run.seed, experiment.episodes, &run.dir)
     {
-        return adopt(&same, &run.dir).map(|()| Carried::Done).map_err(|e| format!("cannot copy the finished run {} into {}: {e}", same.display(), run.dir.display()));
+        return adopt(&same, &run.dir)
+            .map(|()| Carried::Done)
+            .map_err(|e| format!("cannot copy the finished run {} into {}: {e}", same.display(), run.dir.display()));
     }
     let logs = root.join("logs");
     std::fs::create_dir_all(&logs).map_err(|e| format!("{}: {e}", logs.display()))?;
     let log_path = logs.join(format!("{}-seed-{}.log", setting.slug, run.seed));
     let log = std::fs::OpenOptions::new().create(true).append(true).open(&log_path).map_err(|e| format!("{}: {e}", log_path.display()))?;
     let err = log.try_clone().map_err(|e| format!("{}: {e}", log_path.display()))?;
-    let mut child = Command::new(binary).args(train_args(experiment, setting, run, state)).stdin(Stdio::null()).stdout(log).stderr(err).spawn().map_err(|e| format!("cannot start {}: {e}", binary.display()))?;
+    let mut child = Command::new(binary)
+        .args(train_args(experiment, setting, run, state))
+        .stdin(Stdio::null())
+        .stdout(log)
+        .stderr(err)
+        .spawn()
+        .map_err(|e| format!("cannot start {}: {e}", binary.display()))?;
     held.add_process(child.id()).map_err(|e| format!("{}: cannot write the run's lock: {e}", run.dir.display()))?;
     let outcome = child.wait().map_err(|e| format!("waiting for {}: {e}", binary.display()))?;
     if outcome.code() == Some(130) {
-        return Err(format!("run `{}` seed {} was stopped (Ctrl-C) after writing a checkpoint; run the experiment again to resume it", setting.label, run.seed));
+        return Err(format!(
+            "run `{}` seed {} was stopped (Ctrl-C) after writing a checkpoint; run the experiment again to resume it",
+            setting.label, run.seed
+        ));
     }
     if !outcome.success() {
         return Err(format!("run `{}` seed {} failed ({outcome}); see {}", setting.label, run.seed, log_path.display()));
@@ -160,7 +171,14 @@ fn carry_out(binary: &Path, experiment: &Experiment, run: &Run, root: &Path) -> 
 
 fn run_all(binary: &Path, experiment: &Experiment, runs: &[Run], root: &Path, jobs: usize) -> CommandResult {
     let pending: Vec<&Run> = runs.iter().filter(|r| status(r, experiment.episodes) != Status::Finished).collect();
-    eprintln!("experiment {}: {} runs, {} finished, {} to do on {jobs} workers ({})", experiment.name, runs.len(), runs.len() - pending.len(), pending.len(), root.display());
+    eprintln!(
+        "experiment {}: {} runs, {} finished, {} to do on {jobs} workers ({})",
+        experiment.name,
+        runs.len(),
+        runs.len() - pending.len(),
+        pending.len(),
+        root.display()
+    );
     let bar = ProgressBar::new(runs.len() as u64);
     bar.set_style(ProgressStyle::with_template("{elapsed_precise} [{bar:40}] {pos}/{len} runs {msg}").expect("a valid template").progress_chars("=> "));
     bar.set_position((runs.len() - pending.len()) as u64);
@@ -232,7 +250,11 @@ fn slurm(experiment: &Experiment, binary: &Path, args: &Args, root: &Path, count
     readerlab_io::write_atomic(&path, script.as_bytes()).map_err(Failure::output)?;
     crate::out!("{}", path.display());
     if args.submit {
-        let output = Command::new("sbatch").arg("--parsable").arg(&path).output().map_err(|e| Failure::input(format!("cannot run sbatch (is Slurm installed here?): {e}")))?;
+        let output = Command::new("sbatch")
+            .arg("--parsable")
+            .arg(&path)
+            .output()
+            .map_err(|e| Failure::input(format!("cannot run sbatch (is Slurm installed here?): {e}")))?;
         if !output.status.success() {
             return Err(Failure::input(format!("sbatch refused {}: {}", path.display(), String::from_utf8_lossy(&output.stderr).trim())));
         }

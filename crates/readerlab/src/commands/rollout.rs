@@ -41,8 +41,7 @@ pub fn run(args: Args) -> CommandResult {
     let (reader, source): (Box<dyn BufRead>, String) = if args.actions.as_os_str() == "-" {
         (Box::new(std::io::stdin().lock()), "standard input".into())
     } else {
-        let file = std::fs::File::open(&args.actions)
-            .map_err(|e| Failure::input(format!("cannot open the actions file {}: {e}", args.actions.display())))?;
+        let file = std::fs::File::open(&args.actions).map_err(|e| Failure::input(format!("cannot open the actions file {}: {e}", args.actions.display())))?;
         (Box::new(BufReader::new(file)), args.actions.display().to_string())
     };
 
@@ -62,9 +61,7 @@ pub fn run(args: Args) -> CommandResult {
             continue;
         }
         let action = parse_action(&line).map_err(|message| Failure::input(format!("{source} line {line_number}: {message}")))?;
-        let outcome = task
-            .step_into(&action, &mut observation)
-            .map_err(|e| Failure::input(format!("{source} line {line_number}: {e}")))?;
+        let outcome = task.step_into(&action, &mut observation).map_err(|e| Failure::input(format!("{source} line {line_number}: {e}")))?;
         t += 1;
         if let Some(trajectory) = trajectory.as_mut() {
             trajectory.actions.extend_from_slice(&action);

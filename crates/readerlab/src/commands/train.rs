@@ -66,8 +66,13 @@ pub fn run(args: Args) -> CommandResult {
     };
     let mut recorder = match recording {
         Some(recording) => Some(
-            TrainingRecorder::new(recording, &trainer.scenario.task, args.record_every.unwrap_or(DEFAULT_RECORD_EVERY), &run_text(&trainer.scenario, trainer.seed))
-                .map_err(Failure::internal)?,
+            TrainingRecorder::new(
+                recording,
+                &trainer.scenario.task,
+                args.record_every.unwrap_or(DEFAULT_RECORD_EVERY),
+                &run_text(&trainer.scenario, trainer.seed),
+            )
+            .map_err(Failure::internal)?,
         ),
         None => None,
     };
@@ -124,8 +129,12 @@ fn resume(dir: &std::path::Path) -> Result<Trainer, Failure> {
     }
     let path = dir.join("scenario.toml");
     let text = std::fs::read_to_string(&path).map_err(|e| Failure::input(format!("cannot read {}: {e}", path.display())))?;
-    let seed = readerlab_learn::train::recorded_seed(&text)
-        .ok_or_else(|| Failure::input(format!("{} has no checkpoint, and its scenario.toml does not record the run's seed: start it again with `readerlab train`", dir.display())))?;
+    let seed = readerlab_learn::train::recorded_seed(&text).ok_or_else(|| {
+        Failure::input(format!(
+            "{} has no checkpoint, and its scenario.toml does not record the run's seed: start it again with `readerlab train`",
+            dir.display()
+        ))
+    })?;
     let scenario = load_scenario(&path, &[])?;
     let demos: Vec<Trajectory> = readerlab_demos::demonstrations(&scenario.task, &scenario.demos, std::path::Path::new("")).map_err(Failure::input)?;
     eprintln!("note: {} stopped before its first checkpoint; starting it afresh (scenario.toml, seed {seed})", dir.display());
@@ -140,7 +149,11 @@ fn create(args: &Args) -> Result<Trainer, Failure> {
         scenario.demos.count = n;
     }
     if scenario.demos.count > 0 && scenario.demos.source == DemoSource::None && scenario.demos.path.is_none() {
-        return Err(Failure::input(format!("{}: demos.count is {} but demos.source is \"none\"; set demos.source = \"scripted\" or use --demos 0", path.display(), scenario.demos.count)));
+        return Err(Failure::input(format!(
+            "{}: demos.count is {} but demos.source is \"none\"; set demos.source = \"scripted\" or use --demos 0",
+            path.display(),
+            scenario.demos.count
+        )));
     }
     // A recorded set is named relative to the scenario file; the run records where it was read.
     let base = path.parent().unwrap_or(std::path::Path::new(""));
@@ -148,7 +161,11 @@ fn create(args: &Args) -> Result<Trainer, Failure> {
         scenario.demos.path = Some(base.join(set).display().to_string());
     }
     let demos: Vec<Trajectory> = readerlab_demos::demonstrations(&scenario.task, &scenario.demos, std::path::Path::new("")).map_err(Failure::input)?;
-    let name = if scenario.meta.name.is_empty() { path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "run".into()) } else { scenario.meta.name.clone() };
+    let name = if scenario.meta.name.is_empty() {
+        path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "run".into())
+    } else {
+        scenario.meta.name.clone()
+    };
     let dir = args.out.clone().unwrap_or_else(|| PathBuf::from("runs").join(format!("{name}-{}-{}", args.seed, timestamp())));
     Trainer::create(scenario, args.seed, &dir, &demos).map_err(Failure::input)
 }
