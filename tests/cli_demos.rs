@@ -115,6 +115,10 @@ fn bad_input_is_one_line_naming_the_file() {
     std::fs::write(&file, b"PAR1 not really").unwrap();
     let out = readerlab(&["demos", "info", dir.to_str().unwrap()]);
     assert_input_error(&out, &["meta/episodes/chunk-000/file-000.parquet", "corrupt or truncated"]);
+    // A damaged file the parquet reader itself panics on (an input error all the same, not a bug).
+    std::fs::copy(root().join("tests/fixtures/fuzz/episodes-parquet/dictionary_decoder_missing.parquet"), &file).unwrap();
+    let out = readerlab(&["demos", "info", dir.to_str().unwrap()]);
+    assert_input_error(&out, &["meta/episodes/chunk-000/file-000.parquet", "corrupt or truncated", "gave up"]);
     let out = readerlab(&["demos", "record", "--scenario", "scenarios/sequential_reach.toml", "--source", "gamepad", "--episodes", "1", "--out", temp("pad").to_str().unwrap()]);
     assert_eq!(out.status.code(), Some(2), "{}", stderr(&out));
     let _ = std::fs::remove_dir_all(dir);

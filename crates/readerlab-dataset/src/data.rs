@@ -9,7 +9,8 @@ use std::sync::Arc;
 use arrow_array::{Array, ArrayRef, BooleanArray, FixedSizeListArray, Float32Array, Float64Array, Int64Array, RecordBatch};
 use arrow_schema::{DataType, Field, Schema};
 use parquet::arrow::ArrowWriter;
-use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
+use arrow_array::cast::AsArray;
+use parquet::arrow::arrow_reader::{ArrowReaderOptions, ParquetRecordBatchReaderBuilder};
 use parquet::basic::Compression;
 use parquet::column::writer::ColumnCloseResult;
 use parquet::file::metadata::{PageIndexPolicy, ParquetMetaData, ParquetMetaDataReader};
@@ -192,12 +193,48 @@ struct Columns {
     index: Vec<i64>,
 }
 
-const UNREADABLE: &str = "not a readable parquet file (corrupt or truncated?)";
+pub(crate) const UNREADABLE: &str = "not a readable parquet file (corrupt or truncated?)";
+
+/// A parquet file to read, its column types taken from the parquet schema alone. The arrow
+/// schema a writer embeds (`ARROW:schema`) is not decoded: arrow's decoder panics on some
+/// damaged ones (found by tests/fuzz.rs), and the parquet schema says all the reader checks,
+/// except that a fixed-size list reads as a list (checked row by row instead).
+pub(crate) fn open_parquet(path: &Path) -> Result<ParquetRecordBatchReaderBuilder<File>, String> {
+    let file = File::open(path).map_err(|e| format!("cannot open: {e}"))?;
+    ParquetRecordBatchReaderBuilder::try_new_with_options(file, ArrowReaderOptions::new().with_skip_arrow_metadata(true)).map_err(|e| format!("{UNREADABLE}: {e}"))
+}
+
+thread_local! {
+    static GUARDED: std::cell::Cell<u32> = const { std::cell::Cell::new(0) };
+}
+
+/// Whether this thread is reading a parquet file under [`guarded`]: a panic hook that ends the
+/// process (the binary's) lets such a panic unwind instead, to be reported as a damaged file.
+pub fn in_guarded_read() -> bool {
+    GUARDED.with(|g| g.get() > 0)
+}
+
+/// Run `read` on a file of a set, turning a panic of the parquet reader into an error: it
+/// still asserts things about its input on some damaged files (a negative column offset, a
+/// dictionary page missing; found by tests/fuzz.rs), and a damaged file is the user's to fix,
+/// not a bug to report.
+pub(crate) fn guarded<T>(read: impl FnOnce() -> Result<T, String>) -> Result<T, String> {
+    GUARDED.with(|g| g.set(g.get() + 1));
+    let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(read));
+    GUARDED.with(|g| g.set(g.get() - 1));
+    result.unwrap_or_else(|payload| {
+        let message = payload.downcast_ref::<&str>().map(|s| s.to_string()).or_else(|| payload.downcast_ref::<String>().cloned()).unwrap_or_default();
+        Err(format!("{UNREADABLE}: the parquet reader gave up on it ({})", message.lines().next().unwrap_or("no reason given")))
+    })
+}
 
 /// Read an episode's rows from `path` and check every column against the metadata.
 pub(crate) fn read_episode(path: &Path, place: &Place, meta: &EpisodeMeta, obs: usize, act: usize) -> Result<Trajectory, String> {
-    let file = File::open(path).map_err(|e| format!("cannot open: {e}"))?;
-    let builder = ParquetRecordBatchReaderBuilder::try_new(file).map_err(|e| format!("{UNREADABLE}: {e}"))?;
+    guarded(|| read_episode_unguarded(path, place, meta, obs, act))
+}
+
+fn read_episode_unguarded(path: &Path, place: &Place, meta: &EpisodeMeta, obs: usize, act: usize) -> Result<Trajectory, String> {
+    let builder = open_parquet(path)?;
     let total = usize::try_from(builder.metadata().file_metadata().num_rows()).map_err(|_| format!("{UNREADABLE}: a negative row count"))?;
     if place.whole_file && total != meta.length {
         return Err(format!("has {total} rows, but {} says the episode has {} steps", place.meta_name, meta.length));
@@ -302,26 +339,37 @@ pub(crate) fn column<'a, T: Array + 'static>(batch: &'a RecordBatch, name: &str,
 }
 
 fn read_list(batch: &RecordBatch, name: &str, width: usize, out: &mut Vec<f32>) -> Result<(), String> {
-    let expected = if width == 1 { "float32 (or fixed_size_list<float32>[1], as v2.1 sets have it)".to_string() } else { format!("fixed_size_list<float32>[{width}]") };
+    let expected = if width == 1 { "float32 (or a list of one float32, as v2.1 sets have it)".to_string() } else { format!("a list of {width} float32") };
     let array = batch.column_by_name(name).ok_or_else(|| format!("missing column `{name}`"))?;
     if width == 1 && array.data_type() == &DataType::Float32 {
         out.extend(column::<Float32Array>(batch, name, &expected)?.values().iter());
         return Ok(());
     }
-    let list = column::<FixedSizeListArray>(batch, name, &expected)?;
-    if list.value_length() as usize != width {
-        return Err(format!("column `{name}` has {} elements per row, expected {width} (meta/info.json)", list.value_length()));
+    if array.null_count() > 0 {
+        return Err(format!("column `{name}` has missing values"));
     }
-    let values = list.values().as_any().downcast_ref::<Float32Array>().ok_or_else(|| format!("column `{name}` is {}, expected {expected}", list.data_type()))?;
+    // A fixed-size list, as written, or a list (as the parquet schema alone describes one).
+    let (values, start) = match array.data_type() {
+        DataType::FixedSizeList(_, n) if *n as usize == width => (array.as_fixed_size_list().values(), 0),
+        DataType::FixedSizeList(_, n) => return Err(format!("column `{name}` has {n} elements per row, expected {width} (meta/info.json)")),
+        DataType::List(_) => {
+            let list = array.as_list::<i32>();
+            if let Some(row) = (0..list.len()).find(|&i| list.value_length(i) as usize != width) {
+                return Err(format!("column `{name}` has {} elements in row {row}, expected {width} (meta/info.json)", list.value_length(row)));
+            }
+            (list.values(), list.value_offsets().first().map_or(0, |&o| o as usize))
+        }
+        other => return Err(format!("column `{name}` is {other}, expected {expected}")),
+    };
+    let values = values.as_any().downcast_ref::<Float32Array>().ok_or_else(|| format!("column `{name}` is {}, expected {expected}", array.data_type()))?;
+    let n = array.len() * width;
+    if values.len() < start + n {
+        return Err(format!("column `{name}` has fewer values than its rows need"));
+    }
+    let values = values.slice(start, n);
     if values.null_count() > 0 {
         return Err(format!("column `{name}` has missing values"));
     }
-    // A slice of a fixed-size list slices its values: they start at the first row.
-    let values = values.values();
-    let n = list.len() * width;
-    if values.len() < n {
-        return Err(format!("column `{name}` has fewer values than its rows need"));
-    }
-    out.extend_from_slice(&values[..n]);
+    out.extend_from_slice(values.values());
     Ok(())
 }

@@ -41,6 +41,7 @@ use std::path::{Path, PathBuf};
 use readerlab_tasks::TaskSpec;
 use serde::{Deserialize, Serialize};
 
+pub use data::in_guarded_read;
 pub use reader::Dataset;
 pub use writer::{DatasetWriter, FileLimits, convert, merge, write_set};
 

@@ -1,7 +1,6 @@
 //! The v3.0 metadata files: `meta/episodes/chunk-*/file-*.parquet` (one row per episode) and
 //! `meta/tasks.parquet` (docs/notes/lerobot-v3.0-format.md, sections 3 and 4).
 
-use std::fs::File;
 use std::path::Path;
 use std::sync::Arc;
 
@@ -9,14 +8,13 @@ use arrow_array::builder::{BooleanBuilder, Float64Builder, Int64Builder, ListBui
 use arrow_array::cast::AsArray;
 use arrow_array::{Array, ArrayRef, BooleanArray, Float64Array, Int64Array, ListArray, RecordBatch, StringArray, UInt64Array};
 use arrow_schema::{DataType, Field, Schema};
-use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
 use parquet::arrow::{ArrowWriter, ProjectionMask};
 use parquet::basic::Compression;
 use parquet::file::properties::WriterProperties;
 use serde_json::json;
 
 use crate::EpisodeMeta;
-use crate::data::{FEATURES, column};
+use crate::data::{FEATURES, UNREADABLE, column, guarded, open_parquet};
 use crate::stats::{FeatureStats, Kind, STATS, kind};
 
 /// One episode's row of the episode metadata.
@@ -141,7 +139,6 @@ fn list(rows: impl Iterator<Item = Vec<f64>>, kind: Kind) -> ArrayRef {
     }
 }
 
-const UNREADABLE: &str = "not a readable parquet file (corrupt or truncated?)";
 
 /// Columns the reader needs of a metadata file (the statistics are not read).
 const NEEDED: [&str; 13] = [
@@ -163,8 +160,11 @@ const NEEDED: [&str; 13] = [
 /// The rows of one metadata file, checked for types and ranges (the order of the episodes is
 /// checked by the caller, which sees every file).
 pub(crate) fn read_episodes(path: &Path) -> Result<Vec<ReadRow>, String> {
-    let file = File::open(path).map_err(|e| format!("cannot open: {e}"))?;
-    let builder = ParquetRecordBatchReaderBuilder::try_new(file).map_err(|e| format!("{UNREADABLE}: {e}"))?;
+    guarded(|| read_episodes_unguarded(path))
+}
+
+fn read_episodes_unguarded(path: &Path) -> Result<Vec<ReadRow>, String> {
+    let builder = open_parquet(path)?;
     let mut roots = Vec::new();
     for name in NEEDED {
         roots.push(builder.schema().index_of(name).map_err(|_| format!("missing column `{name}`"))?);
@@ -235,9 +235,13 @@ pub(crate) fn encode_tasks(tasks: &[String]) -> Result<Vec<u8>, String> {
 /// The tasks by `task_index`: the column the pandas metadata names as the index (pandas itself
 /// writes `__index_level_0__`), else `task`.
 pub(crate) fn read_tasks(path: &Path) -> Result<Vec<String>, String> {
-    let file = File::open(path).map_err(|e| format!("cannot open: {e}"))?;
-    let builder = ParquetRecordBatchReaderBuilder::try_new(file).map_err(|e| format!("{UNREADABLE}: {e}"))?;
-    let index = builder.schema().metadata().get("pandas").and_then(|m| serde_json::from_str::<serde_json::Value>(m).ok());
+    guarded(|| read_tasks_unguarded(path))
+}
+
+fn read_tasks_unguarded(path: &Path) -> Result<Vec<String>, String> {
+    let builder = open_parquet(path)?;
+    let pandas = builder.metadata().file_metadata().key_value_metadata().and_then(|kv| kv.iter().find(|kv| kv.key == "pandas")).and_then(|kv| kv.value.clone());
+    let index = pandas.and_then(|m| serde_json::from_str::<serde_json::Value>(&m).ok());
     let index = index.as_ref().and_then(|m| m["index_columns"][0].as_str()).unwrap_or("task").to_string();
     let reader = builder.build().map_err(|e| format!("{UNREADABLE}: {e}"))?;
     let mut tasks = Vec::new();

@@ -65,6 +65,11 @@ pub const BUG_EXIT_CODE: i32 = 70;
 /// commands' own writes do.
 pub fn install_panic_policy() {
     std::panic::set_hook(Box::new(|info| {
+        // The parquet reader panics on some damaged set files; readerlab-dataset catches it and
+        // names the file (exit code 2), so let it unwind there.
+        if readerlab_dataset::in_guarded_read() {
+            return;
+        }
         let payload = info.payload();
         let message = payload.downcast_ref::<&str>().map(|s| s.to_string()).or_else(|| payload.downcast_ref::<String>().cloned()).unwrap_or_else(|| "a panic".into());
         if message.starts_with("failed printing to stdout") && message.contains("Broken pipe") {
