@@ -6,10 +6,10 @@ use std::ops::Range;
 use std::path::Path;
 use std::sync::Arc;
 
+use arrow_array::cast::AsArray;
 use arrow_array::{Array, ArrayRef, BooleanArray, FixedSizeListArray, Float32Array, Float64Array, Int64Array, RecordBatch};
 use arrow_schema::{DataType, Field, Schema};
 use parquet::arrow::ArrowWriter;
-use arrow_array::cast::AsArray;
 use parquet::arrow::arrow_reader::{ArrowReaderOptions, ParquetRecordBatchReaderBuilder};
 use parquet::basic::Compression;
 use parquet::column::writer::ColumnCloseResult;
@@ -121,7 +121,8 @@ pub(crate) struct Encoded {
 }
 
 pub(crate) fn encode_episode(batch: &RecordBatch) -> Result<Encoded, String> {
-    let properties = WriterProperties::builder().set_compression(Compression::SNAPPY).set_created_by(format!("readerlab {}", env!("CARGO_PKG_VERSION"))).build();
+    let properties =
+        WriterProperties::builder().set_compression(Compression::SNAPPY).set_created_by(format!("readerlab {}", env!("CARGO_PKG_VERSION"))).build();
     let mut bytes = Vec::new();
     let mut writer = ArrowWriter::try_new(&mut bytes, batch.schema(), Some(properties)).map_err(|e| e.to_string())?;
     writer.write(batch).map_err(|e| e.to_string())?;
@@ -201,7 +202,8 @@ pub(crate) const UNREADABLE: &str = "not a readable parquet file (corrupt or tru
 /// except that a fixed-size list reads as a list (checked row by row instead).
 pub(crate) fn open_parquet(path: &Path) -> Result<ParquetRecordBatchReaderBuilder<File>, String> {
     let file = File::open(path).map_err(|e| format!("cannot open: {e}"))?;
-    ParquetRecordBatchReaderBuilder::try_new_with_options(file, ArrowReaderOptions::new().with_skip_arrow_metadata(true)).map_err(|e| format!("{UNREADABLE}: {e}"))
+    ParquetRecordBatchReaderBuilder::try_new_with_options(file, ArrowReaderOptions::new().with_skip_arrow_metadata(true))
+        .map_err(|e| format!("{UNREADABLE}: {e}"))
 }
 
 thread_local! {
@@ -240,7 +242,10 @@ fn read_episode_unguarded(path: &Path, place: &Place, meta: &EpisodeMeta, obs: u
         return Err(format!("has {total} rows, but {} says the episode has {} steps", place.meta_name, meta.length));
     }
     if total < place.rows.end {
-        return Err(format!("has {total} rows, but {} places episode {} at rows {}..{}", place.meta_name, meta.episode_index, place.rows.start, place.rows.end));
+        return Err(format!(
+            "has {total} rows, but {} places episode {} at rows {}..{}",
+            place.meta_name, meta.episode_index, place.rows.start, place.rows.end
+        ));
     }
     // Only the row groups that hold the episode (ours hold one episode each).
     let (mut groups, mut start, mut first_row) = (Vec::new(), 0usize, None);
@@ -253,7 +258,17 @@ fn read_episode_unguarded(path: &Path, place: &Place, meta: &EpisodeMeta, obs: u
         start += n;
     }
     let reader = builder.with_row_groups(groups).with_batch_size(8192).build().map_err(|e| format!("{UNREADABLE}: {e}"))?;
-    let mut c = Columns { obs: vec![], next_obs: vec![], actions: vec![], rewards: vec![], done: vec![], truncated: vec![], frame_index: vec![], episode_index: vec![], index: vec![] };
+    let mut c = Columns {
+        obs: vec![],
+        next_obs: vec![],
+        actions: vec![],
+        rewards: vec![],
+        done: vec![],
+        truncated: vec![],
+        frame_index: vec![],
+        episode_index: vec![],
+        index: vec![],
+    };
     let mut at = first_row.unwrap_or(0);
     for batch in reader {
         let batch = batch.map_err(|e| format!("{UNREADABLE}: {e}"))?;

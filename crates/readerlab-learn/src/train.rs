@@ -27,16 +27,18 @@ use readerlab_tasks::seeding::{Purpose, stream};
 use readerlab_tasks::{Task, Trajectory};
 
 use crate::actor::Actor;
-use crate::episode::{Episode, EpisodeParts};
+use crate::episode::Episode;
 use crate::learner::Learner;
 use crate::normalize::ObservationNorm;
-use crate::reader::{LearnError, StepStats};
 use crate::replay::{JointReplay, ReplayConfig};
+use crate::shared::{LearnError, StepStats};
 
 /// Everything that can stop a run, with what the user can do about it.
 #[derive(Debug, thiserror::Error)]
 pub enum TrainError {
-    #[error("demonstration {index} has observations of size {got} and actions of size {got_action}, but task {task} has observations of size {expected} and actions of size {expected_action}")]
+    #[error(
+        "demonstration {index} has observations of size {got} and actions of size {got_action}, but task {task} has observations of size {expected} and actions of size {expected_action}"
+    )]
     DemoShape { index: usize, task: &'static str, got: usize, expected: usize, got_action: usize, expected_action: usize },
     #[error("demonstration {index} is not a valid episode: {message}")]
     BadDemo { index: usize, message: String },
@@ -170,22 +172,6 @@ impl Streams {
     }
 }
 
-/// A demonstration trajectory as a replay episode (behaviour policy unknown).
-pub fn demo_episode(trajectory: &Trajectory) -> Result<Episode, String> {
-    Episode::new(EpisodeParts {
-        obs_dim: trajectory.observation_size,
-        act_dim: trajectory.action_size,
-        observations: trajectory.observations.clone(),
-        actions: trajectory.actions.clone(),
-        rewards: trajectory.rewards.clone(),
-        behaviour_log_probs: None,
-        terminated: trajectory.terminated,
-        truncated: !trajectory.terminated,
-        is_demo: true,
-    })
-    .map_err(|e| e.to_string())
-}
-
 /// Check that demonstrations fit the task, naming both sizes when they do not.
 pub fn check_demonstrations(task: &dyn Task, demos: &[Trajectory]) -> Result<(), TrainError> {
     let spec = task.spec();
@@ -246,13 +232,13 @@ impl Trainer {
         }
         let mut replay = JointReplay::new(replay_config(&scenario)).map_err(|e| TrainError::Config(format!("learner: {e}")))?;
         for (index, d) in demos.iter().enumerate() {
-            let mut episode = demo_episode(d).map_err(|message| TrainError::BadDemo { index, message })?;
+            let mut episode = Episode::from_demonstration(d).map_err(|message| TrainError::BadDemo { index, message })?;
             episode.scale_rewards(scenario.learner.reward_scale);
             replay.push(episode).map_err(|e| TrainError::BadDemo { index, message: e.to_string() })?;
         }
         let header = format!("# readerlab {VERSION}; seed {seed}; {SCENARIO_HEADER_END}\n{}", scenario.to_toml());
-        crate::io::write_atomic(&dir.join("scenario.toml"), header.as_bytes()).map_err(|e| io_error(&dir.join("scenario.toml"), e))?;
-        crate::io::write_atomic(&dir.join("metrics.csv"), format!("{METRICS_HEADER}\n").as_bytes()).map_err(|e| io_error(&dir.join("metrics.csv"), e))?;
+        readerlab_io::write_atomic(&dir.join("scenario.toml"), header.as_bytes()).map_err(|e| io_error(&dir.join("scenario.toml"), e))?;
+        readerlab_io::write_atomic(&dir.join("metrics.csv"), format!("{METRICS_HEADER}\n").as_bytes()).map_err(|e| io_error(&dir.join("metrics.csv"), e))?;
         let actor = Actor::new(learner.behaviour());
         let eval_task = readerlab_tasks::build(&scenario.task).map_err(|e| TrainError::Config(e.to_string()))?;
         Ok(Trainer {
@@ -343,7 +329,7 @@ impl Trainer {
         }
         // The cloning curve, beside metrics.csv: whether pre-training fitted the demonstrations.
         let path = self.dir.join("pretraining.csv");
-        crate::io::write_atomic(&path, losses.as_bytes()).map_err(|e| io_error(&path, e))
+        readerlab_io::write_atomic(&path, losses.as_bytes()).map_err(|e| io_error(&path, e))
     }
 
     /// Train until the episode budget is spent or `stop` is raised (then a checkpoint is
@@ -359,7 +345,8 @@ impl Trainer {
             demonstrations: self.demo_count,
         });
         self.pretrain(observer)?;
-        let mut metrics = std::fs::OpenOptions::new().append(true).open(self.dir.join("metrics.csv")).map_err(|e| io_error(&self.dir.join("metrics.csv"), e))?;
+        let mut metrics =
+            std::fs::OpenOptions::new().append(true).open(self.dir.join("metrics.csv")).map_err(|e| io_error(&self.dir.join("metrics.csv"), e))?;
         while self.episode < budget {
             if stop.load(Ordering::SeqCst) {
                 break;
@@ -454,7 +441,10 @@ impl Trainer {
         let (mut total, mut successes) = (0.0, 0u32);
         for _ in 0..episodes {
             let seed = rand::Rng::next_u64(&mut self.streams.evaluation);
-            let t = self.actor.greedy(self.learner.behaviour(), self.eval_task.as_mut(), seed).map_err(|source| TrainError::Task { episode: self.episode, source })?;
+            let t = self
+                .actor
+                .greedy(self.learner.behaviour(), self.eval_task.as_mut(), seed)
+                .map_err(|source| TrainError::Task { episode: self.episode, source })?;
             total += t.episode_return();
             successes += u32::from(t.success());
         }
@@ -516,7 +506,10 @@ fn check_resumed_state(state: &crate::checkpoint::State, spec: &readerlab_tasks:
     }
     let most_learning = episodes.saturating_mul(u64::from(scenario.learner.learning_steps));
     if state.learning_steps > most_learning {
-        return Err(format!("learning_steps is {}, more than {episodes} episodes of {} learning steps make", state.learning_steps, scenario.learner.learning_steps));
+        return Err(format!(
+            "learning_steps is {}, more than {episodes} episodes of {} learning steps make",
+            state.learning_steps, scenario.learner.learning_steps
+        ));
     }
     if !(state.wall_time.is_finite() && state.wall_time >= 0.0) {
         return Err(format!("wall_time is {}, expected seconds >= 0", state.wall_time));
@@ -592,28 +585,15 @@ fn scale(s: StepStats, n: f64) -> StepStats {
 /// recomputed by the resumed run).
 fn truncate_metrics(path: &Path, rows: u64) -> Result<(), String> {
     let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
-    let wanted = usize::try_from(rows).ok().and_then(|r| r.checked_add(1)).ok_or_else(|| format!("the checkpoint records {rows} metrics rows, more than a file can hold"))?;
+    let wanted = usize::try_from(rows)
+        .ok()
+        .and_then(|r| r.checked_add(1))
+        .ok_or_else(|| format!("the checkpoint records {rows} metrics rows, more than a file can hold"))?;
     let kept: Vec<&str> = text.lines().take(wanted).collect();
     if kept.len() != wanted {
         return Err(format!("{} has {} rows but the checkpoint recorded {rows}", path.display(), kept.len().saturating_sub(1)));
     }
-    crate::io::write_atomic(path, format!("{}\n", kept.join("\n")).as_bytes()).map_err(|e| format!("{}: {e}", path.display()))
-}
-
-/// A rollout as a replay episode with its behaviour log-densities (experience).
-pub(crate) fn experience_episode(trajectory: Trajectory, log_mu: Vec<f64>) -> Episode {
-    Episode::new(EpisodeParts {
-        obs_dim: trajectory.observation_size,
-        act_dim: trajectory.action_size,
-        observations: trajectory.observations,
-        actions: trajectory.actions,
-        rewards: trajectory.rewards,
-        behaviour_log_probs: Some(log_mu),
-        terminated: trajectory.terminated,
-        truncated: !trajectory.terminated,
-        is_demo: false,
-    })
-    .expect("a rollout of a validated task is a valid episode")
+    readerlab_io::write_atomic(path, format!("{}\n", kept.join("\n")).as_bytes()).map_err(|e| format!("{}: {e}", path.display()))
 }
 
 /// Evaluate the policy saved in a run folder (or its `checkpoint/` folder) with the mean

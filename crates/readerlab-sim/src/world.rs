@@ -36,9 +36,9 @@ use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion, Vector3};
 use rapier3d::prelude::*;
 use rapier3d_urdf::{UrdfLoaderOptions, UrdfRobot};
 
+use crate::SimError;
 use crate::kinematics::Side;
 use crate::model::{ArmModel, ShapeKind};
-use crate::SimError;
 
 /// Constants of the simulation.
 #[derive(Clone, Debug, PartialEq)]
@@ -310,7 +310,7 @@ impl ArmWorld {
         self.goals = angles;
         self.setpoints = angles;
         self.time = 0.0;
-        self.touched = self.touching();
+        self.touched = self.measure_touches();
         Ok(())
     }
 
@@ -395,7 +395,13 @@ impl ArmWorld {
             self.setpoints[k] += delta;
             let (multibody, link_id) = s.multibody_joints.get_mut(self.joints[k]).expect("the arm multibody");
             let data = &mut multibody.link_mut(link_id).expect("link").joint.data;
-            data.set_motor(JointAxis::AngX, self.setpoints[k] as Real, (delta / dt) as Real, self.config.servo_stiffness as Real, self.config.servo_damping as Real);
+            data.set_motor(
+                JointAxis::AngX,
+                self.setpoints[k] as Real,
+                (delta / dt) as Real,
+                self.config.servo_stiffness as Real,
+                self.config.servo_damping as Real,
+            );
         }
         s.pipeline.step(
             Vector::new(0.0, 0.0, -self.config.gravity as Real),
@@ -413,17 +419,18 @@ impl ArmWorld {
             &(),
         );
         self.time += dt;
-        self.touched = self.touching();
+        self.touched = self.measure_touches();
     }
 
     /// Whether each hand (left, right) touched each ball (red, green, blue) at the end of the
-    /// last substep (or at reset): [`ArmWorld::touching`] as it was computed then.
-    pub fn touched(&self) -> [[bool; 3]; 2] {
+    /// last substep (or at reset): [`ArmWorld::measure_touches`] as it was then (what the task reads).
+    pub fn touches(&self) -> [[bool; 3]; 2] {
         self.touched
     }
 
-    /// Whether each hand (left, right) touches each ball (red, green, blue) now.
-    pub fn touching(&self) -> [[bool; 3]; 2] {
+    /// Whether each hand (left, right) touches each ball (red, green, blue) now, measured from the
+    /// poses (the substep loop stores it for [`ArmWorld::touches`]).
+    pub fn measure_touches(&self) -> [[bool; 3]; 2] {
         let mut out = [[false; 3]; 2];
         let tolerance = self.config.touch_tolerance;
         let ball_radius = self.ball_shape.radius as f64;

@@ -1,7 +1,7 @@
 //! The training observer: learning curves every episode (the metrics.csv row), every learning
 //! step's losses, and the scene of every K-th episode.
 
-use readerlab_learn::reader::StepStats;
+use readerlab_learn::shared::StepStats;
 use readerlab_learn::train::{EpisodeRow, Observer};
 use readerlab_tasks::{Task, TaskConfig, Trajectory};
 use rerun::Scalars;
@@ -59,7 +59,8 @@ impl LearningColumns {
             return Ok(());
         }
         let taken = std::mem::take(self);
-        let indexes = [rerun::TimeColumn::new_sequence(timeline::LEARNING_STEP, taken.steps), rerun::TimeColumn::new_sequence(timeline::EPISODE, taken.episodes)];
+        let indexes =
+            [rerun::TimeColumn::new_sequence(timeline::LEARNING_STEP, taken.steps), rerun::TimeColumn::new_sequence(timeline::EPISODE, taken.episodes)];
         for (path, values) in [
             (learn::CRITIC_LOSS, taken.critic_loss),
             (learn::POLICY_LOSS, taken.policy_loss),

@@ -29,22 +29,18 @@ impl Failure {
 
     /// Writing to standard output failed.
     pub fn output(error: std::io::Error) -> Failure {
-        if error.kind() == std::io::ErrorKind::BrokenPipe {
-            Failure::OutputClosed
-        } else {
-            Failure::Internal(format!("cannot write the output: {error}"))
-        }
+        if error.kind() == std::io::ErrorKind::BrokenPipe { Failure::OutputClosed } else { Failure::Internal(format!("cannot write the output: {error}")) }
     }
 
     /// Print the message and return the exit code.
     pub fn report(self) -> i32 {
         match self {
             Failure::Input(message) => {
-                eprintln!("error: {}", one_line(&message));
+                eprintln!("error: {}", readerlab_io::one_line(&message));
                 2
             }
             Failure::Internal(message) => {
-                eprintln!("error: {}", one_line(&message));
+                eprintln!("error: {}", readerlab_io::one_line(&message));
                 1
             }
             Failure::OutputClosed => 0,
@@ -71,7 +67,8 @@ pub fn install_panic_policy() {
             return;
         }
         let payload = info.payload();
-        let message = payload.downcast_ref::<&str>().map(|s| s.to_string()).or_else(|| payload.downcast_ref::<String>().cloned()).unwrap_or_else(|| "a panic".into());
+        let message =
+            payload.downcast_ref::<&str>().map(|s| s.to_string()).or_else(|| payload.downcast_ref::<String>().cloned()).unwrap_or_else(|| "a panic".into());
         if message.starts_with("failed printing to stdout") && message.contains("Broken pipe") {
             std::process::exit(0);
         }
@@ -80,7 +77,7 @@ pub fn install_panic_policy() {
         eprintln!(
             "error: this is a bug in readerlab {} ({}{place}); please report it with the command `{}` and the scenario file it names",
             env!("CARGO_PKG_VERSION"),
-            one_line(&message),
+            readerlab_io::one_line(&message),
             command.join(" ")
         );
         std::process::exit(BUG_EXIT_CODE);
@@ -94,10 +91,4 @@ macro_rules! out {
         use std::io::Write as _;
         writeln!(std::io::stdout().lock(), $($arg)*).map_err($crate::failure::Failure::output)?
     }};
-}
-
-/// Errors from parsers can span lines (TOML shows the offending line); keep the first screen short
-/// by folding them into one.
-fn one_line(message: &str) -> String {
-    message.lines().map(str::trim).filter(|l| !l.is_empty() && !l.chars().all(|c| c == '|' || c == '^' || c.is_whitespace())).collect::<Vec<_>>().join(" ")
 }
