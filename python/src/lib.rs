@@ -13,6 +13,7 @@
 
 use std::path::{Path, PathBuf};
 use std::sync::{Mutex, MutexGuard};
+use std::time::{Duration, Instant};
 
 use numpy::ndarray::{Array2, Array3, Array4};
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyArray3, PyArray4, PyArrayMethods, PyReadonlyArray1, PyUntypedArray, PyUntypedArrayMethods};
@@ -322,9 +323,20 @@ struct Batch {
     autoreset: Vec<bool>,
     /// The task has been reset at least once.
     started: Vec<bool>,
-    /// How many threads a step uses (each steps a run of consecutive tasks).
+    /// How many threads a step may use (each steps a run of consecutive tasks).
     threads: usize,
+    /// Steps taken, and how long the last step run on one thread took: threads are used only
+    /// when that is long enough to pay for them (see [`THREADS_PAY_FROM`]).
+    steps: u64,
+    serial_cost: Option<Duration>,
 }
+
+/// A step's work on one thread above which running it on several pays: starting and joining the
+/// threads of a step costs tens of microseconds, while 32 mountain cars step in about ten (two
+/// threads made them 15 times slower) and 32 SequentialTouch arms in tens of milliseconds.
+const THREADS_PAY_FROM: Duration = Duration::from_micros(200);
+/// Every this many steps, one runs on one thread to measure the cost again (episodes change it).
+const MEASURE_EVERY: u64 = 256;
 
 impl Batch {
     fn reset(&mut self, seeds: &[Option<u64>], mask: Option<&[bool]>) {
@@ -369,10 +381,14 @@ impl Batch {
             .zip(actions.chunks(chunk * a))
             .zip(self.autoreset.chunks_mut(chunk))
             .zip(slots.chunks_mut(chunk));
-        if chunk == n {
+        let pays = self.serial_cost.is_some_and(|cost| cost >= THREADS_PAY_FROM) && !self.steps.is_multiple_of(MEASURE_EVERY);
+        self.steps += 1;
+        if chunk == n || !pays {
+            let start = Instant::now();
             for ((((tasks, observations), actions), autoreset), slots) in runs {
                 step_run(tasks, observations, actions, autoreset, slots, (o, a));
             }
+            self.serial_cost = Some(start.elapsed());
         } else {
             std::thread::scope(|scope| {
                 for ((((tasks, observations), actions), autoreset), slots) in runs {
@@ -521,6 +537,8 @@ impl VecEnv {
             autoreset: vec![false; num_envs],
             started: vec![false; num_envs],
             threads: threads.min(num_envs),
+            steps: 0,
+            serial_cost: None,
         };
         Ok(VecEnv { batch: Mutex::new(batch), config, spec, num_envs })
     }
