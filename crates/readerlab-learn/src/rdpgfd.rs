@@ -29,7 +29,9 @@ use readerlab_scenario::LearnerConfig;
 use crate::episode::Episode;
 use crate::normalize::ObservationNorm;
 use crate::replay::{EpisodeHandle, JointReplay, Sample};
-use crate::shared::{Behaviour, LearnError, LearningAlgorithm, MeanMap, StepStats, adam_config, gather_padded, load_error, net_config, resize};
+use crate::shared::{
+    Behaviour, CheckpointFile, LearnError, LearningAlgorithm, MeanMap, StepStats, adam_config, gather_padded, load_network, load_optimizer, net_config, resize,
+};
 use crate::targets::episode_priority;
 
 /// A sampled batch as padded time-major arrays, and what the step derives from it.
@@ -327,19 +329,13 @@ impl LearningAlgorithm for Rdpgfd<f32> {
         ])
     }
 
-    fn restore_networks<'a>(&mut self, file: &dyn Fn(&str) -> Result<&'a [u8], String>) -> Result<(), String> {
-        let load = |name: &str| file(name).map(|bytes| (name.to_string(), bytes));
-        let (name, bytes) = load("policy.safetensors")?;
-        self.policy.load_safetensors(bytes).map_err(|e| load_error(&name, e))?;
-        let (name, bytes) = load("target_policy.safetensors")?;
-        self.target_policy.load_safetensors(bytes).map_err(|e| load_error(&name, e))?;
-        let (name, bytes) = load("critic.safetensors")?;
-        self.critic.load_safetensors(bytes).map_err(|e| load_error(&name, e))?;
-        let (name, bytes) = load("target_critic.safetensors")?;
-        self.target_critic.load_safetensors(bytes).map_err(|e| load_error(&name, e))?;
-        let (name, bytes) = load("policy_adam.safetensors")?;
-        self.policy_optimizer.load_safetensors(self.policy.params().layout(), bytes).map_err(|e| load_error(&name, e))?;
-        let (name, bytes) = load("critic_adam.safetensors")?;
-        self.critic_optimizer.load_safetensors(self.critic.params().layout(), bytes).map_err(|e| load_error(&name, e))
+    fn restore_networks(&mut self, file: CheckpointFile<'_, '_>) -> Result<(), String> {
+        load_network(&mut self.policy, file, "policy.safetensors")?;
+        load_network(&mut self.target_policy, file, "target_policy.safetensors")?;
+        load_network(&mut self.critic, file, "critic.safetensors")?;
+        load_network(&mut self.target_critic, file, "target_critic.safetensors")?;
+        load_optimizer(&mut self.policy_optimizer, self.policy.params().layout(), file, "policy_adam.safetensors")?;
+        load_optimizer(&mut self.critic_optimizer, self.critic.params().layout(), file, "critic_adam.safetensors")?;
+        Ok(())
     }
 }

@@ -39,7 +39,9 @@ use readerlab_scenario::LearnerConfig;
 use crate::episode::Episode;
 use crate::normalize::ObservationNorm;
 use crate::replay::{EpisodeHandle, JointReplay, Sample};
-use crate::shared::{Behaviour, LearnError, LearningAlgorithm, MeanMap, StepStats, adam_config, gather_padded, load_error, net_config, resize};
+use crate::shared::{
+    Behaviour, CheckpointFile, LearnError, LearningAlgorithm, MeanMap, StepStats, adam_config, gather_padded, load_network, load_optimizer, net_config, resize,
+};
 use crate::targets::{DemoWeight, EpisodeTargets, Source, TargetInputs, TargetParams, TraceRatio};
 
 /// The number of parts every sampled batch is split into (see the module documentation). It is
@@ -768,18 +770,13 @@ impl LearningAlgorithm for Reader<f32> {
         ])
     }
 
-    fn restore_networks<'a>(&mut self, file: &dyn Fn(&str) -> Result<&'a [u8], String>) -> Result<(), String> {
-        let load = |name: &str| file(name).map(|bytes| (name.to_string(), bytes));
-        let (name, bytes) = load("policy.safetensors")?;
-        self.policy.load_safetensors(bytes).map_err(|e| load_error(&name, e))?;
-        let (name, bytes) = load("srdn.safetensors")?;
-        self.srdn.load_safetensors(bytes).map_err(|e| load_error(&name, e))?;
-        let (name, bytes) = load("target_srdn.safetensors")?;
-        self.target.load_safetensors(bytes).map_err(|e| load_error(&name, e))?;
-        let (name, bytes) = load("policy_adam.safetensors")?;
-        self.policy_optimizer.load_safetensors(self.policy.params().layout(), bytes).map_err(|e| load_error(&name, e))?;
-        let (name, bytes) = load("value_adam.safetensors")?;
-        self.value_optimizer.load_safetensors(self.srdn.params().layout(), bytes).map_err(|e| load_error(&name, e))
+    fn restore_networks(&mut self, file: CheckpointFile<'_, '_>) -> Result<(), String> {
+        load_network(&mut self.policy, file, "policy.safetensors")?;
+        load_network(&mut self.srdn, file, "srdn.safetensors")?;
+        load_network(&mut self.target, file, "target_srdn.safetensors")?;
+        load_optimizer(&mut self.policy_optimizer, self.policy.params().layout(), file, "policy_adam.safetensors")?;
+        load_optimizer(&mut self.value_optimizer, self.srdn.params().layout(), file, "value_adam.safetensors")?;
+        Ok(())
     }
 
     fn set_threads(&mut self, threads: usize) {

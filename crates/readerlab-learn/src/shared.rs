@@ -4,7 +4,7 @@
 //! sits below every algorithm file, so none of them imports another's.
 
 use rand::Rng;
-use readerlab_nn::{Adam, AdamConfig, Float, NetConfig, NnError, Policy, Widths};
+use readerlab_nn::{Adam, AdamConfig, Float, NetConfig, Network, NnError, ParamLayout, Policy, Widths};
 use readerlab_scenario::{LearnerConfig, MeanBound};
 
 use crate::episode::Episode;
@@ -164,14 +164,22 @@ pub trait LearningAlgorithm {
 
     /// Load what [`LearningAlgorithm::network_files`] wrote; `file(name)` gives a file's bytes
     /// (or says why it cannot).
-    fn restore_networks<'a>(&mut self, file: &dyn Fn(&str) -> Result<&'a [u8], String>) -> Result<(), String>;
+    fn restore_networks(&mut self, file: CheckpointFile<'_, '_>) -> Result<(), String>;
 
     /// Threads for the learning step, where the algorithm can use them (it never changes the
     /// results).
     fn set_threads(&mut self, _threads: usize) {}
 }
 
-/// `checkpoint/NAME: error` for a network file that does not load.
-pub fn load_error(name: &str, e: NnError) -> String {
-    format!("checkpoint/{name}: {e}")
+/// A checkpoint's file by name (or why it cannot be had), as [`LearningAlgorithm::restore_networks`] gets it.
+pub type CheckpointFile<'f, 'a> = &'f dyn Fn(&str) -> Result<&'a [u8], String>;
+
+/// Load the network file `name` into `net`; the error names the file.
+pub fn load_network<N: Network<f32>>(net: &mut N, file: CheckpointFile<'_, '_>, name: &str) -> Result<(), String> {
+    net.load_safetensors(file(name)?).map_err(|e| format!("checkpoint/{name}: {e}"))
+}
+
+/// Load the optimiser state `name` (of the parameters `layout` describes) into `adam`.
+pub fn load_optimizer(adam: &mut Adam<f32>, layout: &ParamLayout, file: CheckpointFile<'_, '_>, name: &str) -> Result<(), String> {
+    adam.load_safetensors(layout, file(name)?).map_err(|e| format!("checkpoint/{name}: {e}"))
 }
