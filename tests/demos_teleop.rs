@@ -145,8 +145,8 @@ fn terminal_drawings_show_the_scene() {
     let lines = readerlab_demos::draw::draw(car.as_ref(), 60, 12).unwrap();
     assert_eq!(lines.len(), 12);
     let text = lines.join("\n");
-    assert_eq!(text.matches('@').count(), 1);
-    assert_eq!(text.matches('F').count(), 1);
+    assert_eq!(text.matches('@').count(), 1, "one car in\n{text}");
+    assert!(text.contains('F') && text.contains('|') && text.contains('.'), "the flag on its pole and the hill in\n{text}");
     let mut reach = task("sequential-reach");
     reach.reset(Some(1));
     let lines = readerlab_demos::draw::draw(reach.as_ref(), 40, 20).unwrap();

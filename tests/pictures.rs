@@ -37,7 +37,7 @@ fn mean_column(image: &[u8], colour: [u8; 3]) -> f64 {
 
 #[test]
 fn every_task_has_a_picture_that_is_a_function_of_its_state() {
-    for (kind, _) in TASK_KINDS {
+    for kind in TASK_KINDS.iter().map(|k| k.name) {
         let mut a = task(kind);
         let mut b = task(kind);
         a.reset(Some(7));
@@ -93,5 +93,38 @@ fn reach_and_touch_show_which_targets_are_done() {
             assert!(count(&image, faint(colour, PAPER)) > 20, "{kind}: target {colour:?} not drawn faint at the start");
             assert_eq!(count(&image, colour) > 0, kind == "sequential-reach", "{kind}: only reach marks the centres in full colour");
         }
+    }
+}
+
+/// Every task describes its scene for the viewers: a function of its state, with one colour
+/// (or one per element) and at most one label per element in every part, and parts that say
+/// they never change really do not.
+#[test]
+fn every_task_has_a_consistent_scene() {
+    use readerlab_tasks::scene::Changes;
+    for kind in TASK_KINDS.iter().map(|k| k.name) {
+        let (mut a, mut b) = (task(kind), task(kind));
+        a.reset(Some(7));
+        b.reset(Some(7));
+        let first = a.scene().expect("every readerlab task has a scene");
+        assert_eq!(Some(&first), b.scene().as_ref(), "{kind}: the same state draws the same scene");
+        for part in &first.parts {
+            let n = part.geometry.len();
+            assert!(part.colours.len() == 1 || part.colours.len() == n, "{kind}/{}: {} colours for {n} elements", part.name, part.colours.len());
+            assert!(part.labels.is_empty() || part.labels.len() == n, "{kind}/{}", part.name);
+        }
+        let action = vec![0.7; a.spec().action.size()];
+        for _ in 0..5 {
+            a.step(&action).unwrap();
+        }
+        let later = a.scene().unwrap();
+        assert_eq!(first.parts.len(), later.parts.len(), "{kind}");
+        for (p, q) in first.parts.iter().zip(&later.parts) {
+            assert_eq!(p.name, q.name, "{kind}");
+            if p.changes == Changes::Never {
+                assert_eq!(p, q, "{kind}/{}: a fixed part changed", p.name);
+            }
+        }
+        assert!(first.parts.iter().zip(&later.parts).any(|(p, q)| p.changes == Changes::EveryStep && p != q), "{kind}: nothing moved in five steps");
     }
 }

@@ -364,7 +364,7 @@ fn spec_names_and_bounds() {
     assert_eq!(spec.action.names, ["l_sho_pitch", "l_sho_roll", "l_el", "r_sho_pitch", "r_sho_roll", "r_el"]);
     let built = readerlab_tasks::build(&TaskConfig::SequentialTouch(SequentialTouchConfig::default())).unwrap();
     assert_eq!(built.spec(), spec);
-    assert!(readerlab_tasks::TASK_KINDS.iter().any(|(k, _)| *k == "sequential-touch"));
+    assert!(readerlab_tasks::task_kind("sequential-touch").is_some());
 }
 
 #[test]
@@ -441,31 +441,32 @@ fn truncates_after_time_limit() {
     assert!(last.truncated && !last.terminated);
 }
 
-/// The scene snapshot: every collision shape, three balls, both tips, in the torso frame.
+/// The scene: every collision shape (3 boxes, 4 capsules), three balls, both tips, in the
+/// torso frame; balls faint until touched.
 #[test]
-fn scene_snapshot() {
+fn scene_in_the_torso_frame() {
+    use readerlab_tasks::scene::{Changes, Dimensions, FAINT, Geometry};
     let mut t = task(SequentialTouchConfig::default());
     t.reset(Some(4));
-    let scene = t.scene();
-    assert_eq!(scene.shapes.len(), 7);
-    assert_eq!(scene.balls.len(), 3);
-    assert!(scene.shapes.iter().any(|s| &*s.link == "body_link" && &*s.name == "torso_box"));
+    let scene = t.scene().unwrap();
+    assert_eq!(scene.dimensions, Dimensions::Three);
+    let part = |name: &str| &scene.part(name).unwrap_or_else(|| panic!("no part {name}")).geometry;
+    let Geometry::Boxes { centres, rotations, .. } = part("arms/boxes") else { panic!("boxes") };
+    assert_eq!(centres.len(), 3);
+    assert!(rotations.iter().all(|q| ((q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]) - 1.0).abs() < 1e-5));
+    assert_eq!(part("arms/capsules").len(), 4);
+    assert!(part("arms/spheres").is_empty());
     let tips = t.world().hand_tips();
-    for (drawn, tip) in scene.hand_tips.iter().zip(&tips) {
+    let Geometry::Points { centres: drawn, .. } = part("hand_tips") else { panic!("tips") };
+    for (drawn, tip) in drawn.iter().zip(&tips) {
         assert!((0..3).all(|k| (drawn[k] as f64 - tip[k]).abs() < 1e-6));
     }
-    for (b, ball) in scene.balls.iter().enumerate() {
-        assert_eq!(ball.colour, b);
-        assert!(!ball.touched);
-    }
-    for s in &scene.shapes {
-        let q = s.rotation;
-        assert!(((q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]) - 1.0).abs() < 1e-5);
-    }
-    let mut again = scene.clone();
-    let allocations = allocations_in(|| t.scene_into(&mut again));
-    assert_eq!(allocations, 0, "refreshing a scene reuses its vectors");
-    assert_eq!(again, scene);
+    let Geometry::Trail { points, .. } = part("hand_trails") else { panic!("trails") };
+    assert_eq!(points, drawn);
+    let balls = scene.part("balls").unwrap();
+    assert_eq!((balls.changes, balls.geometry.len()), (Changes::WithStage, 3));
+    assert!(balls.colours.iter().all(|c| c[3] == FAINT), "nothing touched yet");
+    assert_eq!(balls.labels[0], "1 red: next");
 }
 
 // ----------------------------------------------------------------- allocation

@@ -680,7 +680,7 @@ fn load_demos<'py>(py: Python<'py>, path: PathBuf, count: Option<usize>) -> PyRe
 /// Every task kind readerlab has: `[(kind, summary), ...]`.
 #[pyfunction]
 fn task_kinds() -> Vec<(&'static str, &'static str)> {
-    readerlab_tasks::TASK_KINDS.to_vec()
+    readerlab_tasks::TASK_KINDS.iter().map(|k| (k.name, k.summary)).collect()
 }
 
 #[pymodule]

@@ -170,7 +170,7 @@ impl Dataset {
             names,
         };
         let spec = TaskSpec {
-            name: readerlab_tasks::TASK_KINDS.iter().map(|k| k.0).find(|&k| k == r.task).unwrap_or("unknown"),
+            name: readerlab_tasks::TASK_KINDS.iter().map(|k| k.name).find(|&k| k == r.task).unwrap_or("unknown"),
             observation: bounds(names("observation.state"), &r.observation_low, &r.observation_high),
             action: bounds(names("action"), &r.action_low, &r.action_high),
             time_limit: r.time_limit,

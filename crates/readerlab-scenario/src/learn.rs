@@ -158,13 +158,10 @@ pub struct LearnerConfig {
 }
 
 impl LearnerConfig {
-    /// Table I for a task kind.
+    /// Table I for a task kind (a kind not in [`crate::TASK_KINDS`], as the benchmarks' `"bench"`,
+    /// gets the mountain car's discount and learning steps).
     pub fn paper_for(kind: &str) -> Self {
-        let (gamma, learning_steps) = match kind {
-            "sequential-reach" => (0.995, 40),
-            "sequential-touch" => (0.99, 100),
-            _ => (0.99, 160),
-        };
+        let (gamma, learning_steps) = crate::task::task_kind(kind).map_or((0.99, 160), |k| (k.gamma, k.learning_steps));
         LearnerConfig {
             algorithm: Algorithm::Reader,
             gamma,
@@ -253,11 +250,7 @@ pub struct TrainConfig {
 
 impl TrainConfig {
     pub fn paper_for(kind: &str) -> Self {
-        let episodes = match kind {
-            "sequential-reach" => 400,
-            "sequential-touch" => 1000,
-            _ => 150,
-        };
+        let episodes = crate::task::task_kind(kind).map_or(150, |k| k.episodes);
         TrainConfig { episodes, eval_every: 5, eval_episodes: 10, checkpoint_every: 10 }
     }
 

@@ -20,7 +20,10 @@ use std::path::{Path, PathBuf};
 pub use error::ScenarioError;
 pub use learn::{Algorithm, DemoSource, DemoWeight, DemosConfig, LearnerConfig, MeanBound, ObservationNormMode, TraceRatio, TrainConfig};
 pub use overrides::Override;
-pub use task::{ActionMode, BALL_NAMES, MountainCarConfig, Placement, SequentialReachConfig, SequentialTouchConfig, TOUCH_LAYOUT_CENTRE, TaskConfig};
+pub use task::{
+    ActionMode, BALL_NAMES, MountainCarConfig, Placement, SequentialReachConfig, SequentialTouchConfig, TASK_KINDS, TOUCH_LAYOUT_CENTRE, TaskConfig, TaskKind,
+    task_kind,
+};
 
 use serde::{Deserialize, Serialize};
 

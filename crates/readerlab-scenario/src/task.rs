@@ -513,8 +513,73 @@ pub enum TaskConfig {
     SequentialTouch(SequentialTouchConfig),
 }
 
-/// The task kinds a scenario may name.
-pub const KINDS: &[&str] = &["mountain-car-continuous", "po-mountain-car-continuous", "sequential-reach", "sequential-touch"];
+/// One task kind: everything about it that is not its simulation. A new task is a module in
+/// `readerlab-tasks` plus one entry here (and its configuration type above); the scenario
+/// loader, `readerlab tasks`, the benchmarks and the Python package read this table.
+#[derive(Clone, Copy, Debug)]
+pub struct TaskKind {
+    /// The scenario's `[task] kind`.
+    pub name: &'static str,
+    /// One line for listings.
+    pub summary: &'static str,
+    /// The paper's configuration of the task.
+    pub paper: fn() -> TaskConfig,
+    /// The scenario keys that change what the task asks of the learner, with their values.
+    pub options: &'static [&'static str],
+    /// The paper's settings that depend on the task (Table I): discount, learning steps per
+    /// episode, training episodes.
+    pub gamma: f64,
+    pub learning_steps: u32,
+    pub episodes: u32,
+}
+
+/// Every task kind a scenario may name.
+pub const TASK_KINDS: &[TaskKind] = &[
+    TaskKind {
+        name: "mountain-car-continuous",
+        summary: "Gymnasium's MountainCarContinuous-v0, fully observed [x, v], 999 steps",
+        paper: || TaskConfig::MountainCarContinuous(MountainCarConfig::gymnasium(999)),
+        options: &[],
+        gamma: 0.99,
+        learning_steps: 160,
+        episodes: 150,
+    },
+    TaskKind {
+        name: "po-mountain-car-continuous",
+        summary: "the same car with the velocity hidden, observation [x], 200 steps",
+        paper: || TaskConfig::PoMountainCarContinuous(MountainCarConfig::gymnasium(200)),
+        options: &[],
+        gamma: 0.99,
+        learning_steps: 160,
+        episodes: 150,
+    },
+    TaskKind {
+        name: "sequential-reach",
+        summary: "a two-wheeled robot reaching red, green, blue targets in order (2-D), 128 steps",
+        paper: || TaskConfig::SequentialReach(SequentialReachConfig::default()),
+        options: &["task.placement = \"paper\" (targets 3 to 7 from the centre) | \"original\" (centre +- 2 per axis)"],
+        gamma: 0.995,
+        learning_steps: 40,
+        episodes: 400,
+    },
+    TaskKind {
+        name: "sequential-touch",
+        summary: "the OP2 humanoid's arms (rapier3d) touching red, green, blue balls in order, 50 steps",
+        paper: || TaskConfig::SequentialTouch(SequentialTouchConfig::default()),
+        options: &[
+            "task.layout_scale in [0, 1]: 0 the fixed centre layout (task.layout_centre) every episode, 1 each ball anywhere in task.ball_region_min..max",
+            "task.action_mode = \"increment\" (an action moves the servo goals by +-max_goal_step) | \"absolute\" (an action is the goal, [-1, 1] onto the joint's range)",
+        ],
+        gamma: 0.99,
+        learning_steps: 100,
+        episodes: 1000,
+    },
+];
+
+/// The entry of `kind` in [`TASK_KINDS`].
+pub fn task_kind(kind: &str) -> Option<&'static TaskKind> {
+    TASK_KINDS.iter().find(|k| k.name == kind)
+}
 
 impl TaskConfig {
     /// The kind as written in `[task] kind`.
@@ -529,18 +594,13 @@ impl TaskConfig {
 
     /// The paper's configuration of a task kind.
     pub fn default_for(kind: &str) -> Option<TaskConfig> {
-        Some(match kind {
-            "mountain-car-continuous" => TaskConfig::MountainCarContinuous(MountainCarConfig::gymnasium(999)),
-            "po-mountain-car-continuous" => TaskConfig::PoMountainCarContinuous(MountainCarConfig::gymnasium(200)),
-            "sequential-reach" => TaskConfig::SequentialReach(SequentialReachConfig::default()),
-            "sequential-touch" => TaskConfig::SequentialTouch(SequentialTouchConfig::default()),
-            _ => return None,
-        })
+        task_kind(kind).map(|k| (k.paper)())
     }
 
     /// Read `[task]`: its `kind`, then the user's keys over that kind's defaults.
     pub(crate) fn from_table(mut table: toml::Table) -> Result<TaskConfig, (String, String)> {
-        let expected = format!("expected one of: {}", KINDS.join(", "));
+        let names: Vec<&str> = TASK_KINDS.iter().map(|k| k.name).collect();
+        let expected = format!("expected one of: {}", names.join(", "));
         let kind = match table.remove("kind") {
             Some(toml::Value::String(s)) => s,
             Some(other) => return Err(("task.kind".into(), format!("expected a string, found {}; {expected}", other.type_str()))),

@@ -14,6 +14,7 @@
 
 pub mod mountain_car;
 pub mod picture;
+pub mod scene;
 pub mod seeding;
 pub mod sequential_reach;
 pub mod sequential_touch;
@@ -22,7 +23,7 @@ pub mod trajectory;
 
 use std::any::Any;
 
-pub use readerlab_scenario::TaskConfig;
+pub use readerlab_scenario::{TASK_KINDS, TaskConfig, TaskKind, task_kind};
 pub use spec::{BoxSpec, TaskSpec};
 pub use trajectory::{Trajectory, record};
 
@@ -110,8 +111,15 @@ pub trait Task: Send {
         Vec::new()
     }
 
-    /// The concrete task, for code that needs the full state (scripted demonstrators, viewers).
+    /// The concrete task, for code that needs the full state (scripted demonstrators).
     fn as_any(&self) -> &dyn Any;
+
+    /// What a viewer draws of the task now ([`scene`]): the Rerun recordings and the terminal
+    /// drawing render it without knowing the task. `None` for a task that shows only its
+    /// signals.
+    fn scene(&self) -> Option<scene::Scene> {
+        None
+    }
 
     /// What the task looks like now, as flat shapes ([`picture`]): what Gymnasium's
     /// `render_mode="rgb_array"` draws. `None` for a task without a picture.
@@ -154,27 +162,6 @@ pub fn validate_action(spec: &TaskSpec, action: &[f32]) -> Result<(), StepError>
     Ok(())
 }
 
-/// Every task this crate provides: its name (the scenario's `[task] kind`) and a one-line summary.
-pub const TASK_KINDS: &[(&str, &str)] = &[
-    ("mountain-car-continuous", "Gymnasium's MountainCarContinuous-v0, fully observed [x, v], 999 steps"),
-    ("po-mountain-car-continuous", "the same car with the velocity hidden, observation [x], 200 steps"),
-    ("sequential-reach", "a two-wheeled robot reaching red, green, blue targets in order (2-D), 128 steps"),
-    ("sequential-touch", "the OP2 humanoid's arms (rapier3d) touching red, green, blue balls in order, 50 steps"),
-];
-
-/// The scenario keys that change what a task asks of the learner (its difficulty and its action
-/// encoding), with their values; `readerlab tasks` lists them.
-pub fn task_options(kind: &str) -> &'static [&'static str] {
-    match kind {
-        "sequential-reach" => &["task.placement = \"paper\" (targets 3 to 7 from the centre) | \"original\" (centre +- 2 per axis)"],
-        "sequential-touch" => &[
-            "task.layout_scale in [0, 1]: 0 the fixed centre layout (task.layout_centre) every episode, 1 each ball anywhere in task.ball_region_min..max",
-            "task.action_mode = \"increment\" (an action moves the servo goals by +-max_goal_step) | \"absolute\" (an action is the goal, [-1, 1] onto the joint's range)",
-        ],
-        _ => &[],
-    }
-}
-
 /// Why a task could not be built from its configuration.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
 pub enum BuildError {
@@ -182,7 +169,8 @@ pub enum BuildError {
     SequentialTouch(#[from] sequential_touch::TouchError),
 }
 
-/// Build the task a scenario describes. Only tasks that load external files (SequentialTouch's
+/// Build the task a scenario describes: the one place that maps a kind's configuration onto
+/// its simulation. Only tasks that load external files (SequentialTouch's
 /// URDF) or check their layout against a model can fail.
 pub fn build(config: &TaskConfig) -> Result<Box<dyn Task>, BuildError> {
     Ok(match config {

@@ -46,6 +46,7 @@ use rand::RngExt;
 use readerlab_scenario::MountainCarConfig;
 
 use crate::picture::{INK, PAPER, Sketch};
+use crate::scene::{Changes, Geometry, Part, Scene, flat};
 use crate::seeding::{self, Purpose, Rng};
 use crate::{BoxSpec, StepError, StepInfo, StepOutcome, Task, TaskSpec, check_finite};
 
@@ -442,10 +443,44 @@ impl Task for MountainCar {
 
     /// The track, the goal flag and the car as Gymnasium's own picture has them (track height
     /// `0.45 sin(k x) + 0.55`, the same proportions), the car tilted with the slope.
+    /// The hill `0.45 sin(k x) + 0.55` (as Gymnasium renders it) and the goal flag, fixed; the
+    /// car sitting on the hill, labelled with its state, and its path so far.
+    fn scene(&self) -> Option<Scene> {
+        let c = &self.config;
+        let height = hill(c.hill_frequency);
+        let mut scene = Scene::plane([c.min_position as f32, 0.05, c.max_position as f32, 1.2]);
+        let n = 240;
+        let strip = (0..=n)
+            .map(|i| {
+                let x = c.min_position + (c.max_position - c.min_position) * i as f64 / n as f64;
+                flat(x, height(x))
+            })
+            .collect();
+        scene
+            .add(Part::new("hill", Changes::Never, Geometry::Strips { strips: vec![strip], radius: 0.006 }, [110, 110, 110, 255]).glyphs(vec!['.']).order(1.0));
+        let (g, h) = (c.goal_position, height(c.goal_position));
+        let pole = vec![flat(g, h), flat(g, h + 0.16)];
+        let flag = vec![flat(g, h + 0.16), flat(g + 0.08, h + 0.13), flat(g, h + 0.10)];
+        scene.add(
+            Part::new("goal", Changes::Never, Geometry::Strips { strips: vec![pole, flag], radius: 0.005 }, [200, 160, 0, 255])
+                .glyphs(vec!['|', 'F'])
+                .order(2.0),
+        );
+        let x = self.position();
+        scene.add(Part::new("path", Changes::EveryStep, Geometry::Trail { points: vec![flat(x, height(x))], radius: 0.008 }, [60, 130, 220, 255]).order(3.0));
+        scene.add(
+            Part::new("car", Changes::EveryStep, Geometry::Points { centres: vec![flat(x, height(x) + 0.035)], radii: vec![0.035] }, [30, 30, 30, 255])
+                .labels(vec![format!("x {:.3}, v {:+.4}", x, self.velocity())])
+                .glyphs(vec!['@'])
+                .order(4.0),
+        );
+        Some(scene)
+    }
+
     fn sketch(&self) -> Option<Sketch> {
         let c = &self.config;
         let k = c.hill_frequency;
-        let height = |x: f64| 0.45 * (k * x).sin() + 0.55;
+        let height = hill(k);
         let mut sketch = Sketch::new([c.min_position, 0.0, c.max_position, 1.2], PAPER);
         let track = |i: usize| {
             let x = c.min_position + (c.max_position - c.min_position) * i as f64 / 100.0;
@@ -466,6 +501,11 @@ impl Task for MountainCar {
         }
         Some(sketch)
     }
+}
+
+/// The track's height, as Gymnasium renders it: `0.45 sin(k x) + 0.55`.
+fn hill(frequency: f64) -> impl Fn(f64) -> f64 {
+    move |x| 0.45 * (frequency * x).sin() + 0.55
 }
 
 #[cfg(test)]

@@ -69,9 +69,10 @@ use std::any::Any;
 use std::f64::consts::TAU;
 
 use rand::RngExt;
-use readerlab_scenario::{Placement, SequentialReachConfig};
+use readerlab_scenario::{BALL_NAMES, Placement, SequentialReachConfig};
 
 use crate::picture::{INK, PAPER, Sketch, TARGET_COLOURS, faint};
+use crate::scene::{Changes, FAINT, Geometry, Part, Scene, flat, rgba};
 use crate::seeding::{self, Purpose, Rng};
 use crate::{BoxSpec, StepError, StepInfo, StepOutcome, Task, TaskSpec, check_finite};
 
@@ -420,6 +421,58 @@ impl Task for SequentialReach {
 
     /// The field from above (y up) inside its walls: each target's reach circle, faint until it
     /// is reached, the robot as a disc with a white stroke along its heading.
+    /// The field's boundary, fixed; the targets (discs of the reach radius, faint until reached,
+    /// labelled with their place in the order); the robot (a disc of the half wheelbase) with a
+    /// unit arrow along its heading, and its path so far.
+    fn scene(&self) -> Option<Scene> {
+        let f = self.config.field_size;
+        let mut scene = Scene::plane([0.0, 0.0, f as f32, f as f32]);
+        let square = vec![flat(0.0, 0.0), flat(f, 0.0), flat(f, f), flat(0.0, f), flat(0.0, 0.0)];
+        scene.add(Part::new("field", Changes::Never, Geometry::Strips { strips: vec![square], radius: 0.05 }, [120, 120, 120, 255]).order(1.0));
+        let (mut colours, mut labels, mut glyphs) = (Vec::new(), Vec::new(), Vec::new());
+        for (i, letter) in ['R', 'G', 'B'].into_iter().enumerate() {
+            let place = self.order.iter().position(|&o| o == i).unwrap_or(i);
+            let reached = place < self.stage;
+            colours.push(rgba(TARGET_COLOURS[i], if reached { 255 } else { FAINT }));
+            let state = match place.cmp(&self.stage) {
+                std::cmp::Ordering::Less => "reached",
+                std::cmp::Ordering::Equal => "next",
+                std::cmp::Ordering::Greater => "waiting",
+            };
+            labels.push(format!("{} {}: {state}", place + 1, BALL_NAMES[i]));
+            glyphs.push(if reached { letter.to_ascii_lowercase() } else { letter });
+        }
+        let centres = self.targets.iter().map(|t| flat(t[0], t[1])).collect();
+        let radius = self.config.reach_radius as f32;
+        scene.add(
+            Part::new("targets", Changes::WithStage, Geometry::Points { centres, radii: vec![radius] }, [0; 4])
+                .colours(colours)
+                .labels(labels)
+                .glyphs(glyphs)
+                .order(2.0),
+        );
+        let [x, y] = self.position;
+        scene.add(Part::new("path", Changes::EveryStep, Geometry::Trail { points: vec![flat(x, y)], radius: 0.04 }, [90, 90, 90, 255]).order(3.0));
+        let label = if self.wall_hit { "robot (hit the wall)" } else { "robot" };
+        scene.add(
+            Part::new(
+                "robot",
+                Changes::EveryStep,
+                Geometry::Points { centres: vec![flat(x, y)], radii: vec![self.config.half_wheelbase as f32] },
+                [40, 40, 40, 255],
+            )
+            .labels(vec![label.into()])
+            .glyphs(vec!['@'])
+            .order(4.0),
+        );
+        // A unit arrow: long enough to read at the field's scale, and its length says nothing
+        // the reader has to decode.
+        let (sin, cos) = self.heading.sin_cos();
+        let heading = Geometry::Arrows { origins: vec![flat(x, y)], vectors: vec![flat(cos, sin)], radius: 0.08 };
+        scene.add(Part::new("robot/heading", Changes::EveryStep, heading, [250, 170, 0, 255]).glyphs(vec!['*']).order(5.0));
+        Some(scene)
+    }
+
     fn sketch(&self) -> Option<Sketch> {
         let size = self.config.field_size;
         let wall = size / 100.0;

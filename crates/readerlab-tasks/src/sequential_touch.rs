@@ -48,14 +48,12 @@
 //! every episode; the task refuses to build if one is unreachable. Fixed targets also reject a
 //! layout whose balls are closer than `min_ball_separation` (scenario validation).
 //!
-//! # Scene snapshot for viewers
+//! # Scene
 //!
-//! [`SequentialTouch::scene_into`] fills a [`TouchScene`] (and [`SequentialTouch::scene`]
-//! returns a new one): every collision shape of every link in the torso frame (its link and
-//! shape names, [`SceneShapeKind`], translation and rotation quaternion `[x, y, z, w]`), the
-//! three balls (centre, radius, colour index 0 red / 1 green / 2 blue, touched in order yet) and
-//! both hand tips. Filling an existing scene reuses its vector; names are shared `Arc<str>`, so a
-//! refresh does not allocate.
+//! [`Task::scene`] is the torso frame in 3-D: every collision shape of every link posed as the
+//! simulation has it (the torso see-through grey, the left arm blue, the right orange), the
+//! three balls (faint until touched in order, labelled with their place in it), both hand tips
+//! and their trails over the episode.
 
 use std::any::Any;
 use std::path::Path;
@@ -68,6 +66,7 @@ use readerlab_sim::model::JOINT_NAMES;
 use readerlab_sim::{ArmModel, ArmWorld, Kinematics, ShapeKind, Side, SimConfig, SimError};
 
 use crate::picture::{LEFT_ARM, PAPER, RIGHT_ARM, Sketch, TARGET_COLOURS, TORSO, faint};
+use crate::scene::{Changes, FAINT, Geometry, Part, Scene, rgba};
 use crate::seeding::{self, Purpose, Rng};
 use crate::{BoxSpec, StepError, StepInfo, StepOutcome, Task, TaskSpec, check_finite};
 
@@ -102,53 +101,6 @@ fn draw_in_box(rng: &mut Rng, lo: [f64; 3], hi: [f64; 3]) -> [f64; 3] {
     std::array::from_fn(|k| lo[k] + u[k] * (hi[k] - lo[k]))
 }
 
-/// A shape in the scene snapshot.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub enum SceneShapeKind {
-    Box {
-        half_extents: [f32; 3],
-    },
-    /// Along the shape's local z axis.
-    Capsule {
-        half_height: f32,
-        radius: f32,
-    },
-    Ball {
-        radius: f32,
-    },
-}
-
-/// One collision shape of one link, posed in the torso frame.
-#[derive(Clone, Debug, PartialEq)]
-pub struct SceneShape {
-    pub link: Arc<str>,
-    pub name: Arc<str>,
-    pub kind: SceneShapeKind,
-    pub translation: [f32; 3],
-    /// Unit quaternion `[x, y, z, w]`.
-    pub rotation: [f32; 4],
-}
-
-/// One sensor ball.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct SceneBall {
-    pub position: [f32; 3],
-    pub radius: f32,
-    /// 0 red, 1 green, 2 blue (also the required order).
-    pub colour: usize,
-    /// Touched in order during this episode.
-    pub touched: bool,
-}
-
-/// A snapshot of the scene for drawing (torso frame, metres).
-#[derive(Clone, Debug, Default, PartialEq)]
-pub struct TouchScene {
-    pub shapes: Vec<SceneShape>,
-    pub balls: Vec<SceneBall>,
-    /// Left, right.
-    pub hand_tips: [[f32; 3]; 2],
-}
-
 /// Why the task could not be built.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
 pub enum TouchError {
@@ -179,7 +131,6 @@ pub struct SequentialTouch {
     rng: Rng,
     balls: [[f64; 3]; 3],
     link_names: [Arc<str>; 7],
-    shape_names: [Vec<Arc<str>>; 7],
     stage: usize,
     elapsed: u32,
     /// Left, right hand touching red, green, blue after the last step.
@@ -217,7 +168,6 @@ impl SequentialTouch {
         };
         let kinematics = Kinematics::new(&model);
         let link_names: [Arc<str>; 7] = std::array::from_fn(|k| Arc::from(if k == 0 { model.root.as_str() } else { model.joints[k - 1].child.as_str() }));
-        let shape_names: [Vec<Arc<str>>; 7] = std::array::from_fn(|k| model.shapes[k].iter().map(|s| Arc::from(s.name.as_str())).collect());
         let world = ArmWorld::new(model, sim)?;
 
         let names = observation_names();
@@ -244,7 +194,6 @@ impl SequentialTouch {
             rng: seeding::stream(0, Purpose::Environment),
             balls: [[0.0; 3]; 3],
             link_names,
-            shape_names,
             stage: 0,
             elapsed: 0,
             touching: [[false; 3]; 2],
@@ -514,49 +463,6 @@ impl SequentialTouch {
             }
         }
     }
-
-    /// The scene now, as a new snapshot.
-    pub fn scene(&self) -> TouchScene {
-        let mut scene = TouchScene::default();
-        self.scene_into(&mut scene);
-        scene
-    }
-
-    /// Fill `scene` with the scene now, reusing its vectors.
-    pub fn scene_into(&self, scene: &mut TouchScene) {
-        scene.shapes.clear();
-        let model = self.world.model();
-        for (link, shapes) in model.shapes.iter().enumerate() {
-            for (k, shape) in shapes.iter().enumerate() {
-                let pose = self.world.shape_pose(link, k);
-                let t = pose.translation.vector;
-                let q = pose.rotation.quaternion().coords;
-                let kind = match shape.kind {
-                    ShapeKind::Box { half_extents: h } => SceneShapeKind::Box { half_extents: [h[0] as f32, h[1] as f32, h[2] as f32] },
-                    ShapeKind::Capsule { half_height, radius } => SceneShapeKind::Capsule { half_height: half_height as f32, radius: radius as f32 },
-                    ShapeKind::Ball { radius } => SceneShapeKind::Ball { radius: radius as f32 },
-                };
-                scene.shapes.push(SceneShape {
-                    link: self.link_names[link].clone(),
-                    name: self.shape_names[link][k].clone(),
-                    kind,
-                    translation: [t.x as f32, t.y as f32, t.z as f32],
-                    rotation: [q.x as f32, q.y as f32, q.z as f32, q.w as f32],
-                });
-            }
-        }
-        scene.balls.clear();
-        for (b, p) in self.balls.iter().enumerate() {
-            scene.balls.push(SceneBall {
-                position: [p[0] as f32, p[1] as f32, p[2] as f32],
-                radius: self.config.ball_radius as f32,
-                colour: b,
-                touched: b < self.stage,
-            });
-        }
-        let tips = self.world.hand_tips();
-        scene.hand_tips = std::array::from_fn(|s| [tips[s].x as f32, tips[s].y as f32, tips[s].z as f32]);
-    }
 }
 
 impl Task for SequentialTouch {
@@ -630,6 +536,71 @@ impl Task for SequentialTouch {
 
     fn as_any(&self) -> &dyn Any {
         self
+    }
+
+    fn scene(&self) -> Option<Scene> {
+        let mut scene = Scene::space();
+        let mut boxes = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+        let mut capsules = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+        let mut spheres = (Vec::new(), Vec::new(), Vec::new());
+        let point = |p: Point3<f64>| [p.x as f32, p.y as f32, p.z as f32];
+        for (link, shapes) in self.world.model().shapes.iter().enumerate() {
+            // See-through torso: it would hide whichever arm is behind it from the camera.
+            let colour = match &self.link_names[link] {
+                name if name.starts_with("l_") => rgba(LEFT_ARM, 255),
+                name if name.starts_with("r_") => rgba(RIGHT_ARM, 255),
+                _ => rgba(TORSO, 60),
+            };
+            for (k, shape) in shapes.iter().enumerate() {
+                let pose = self.world.shape_pose(link, k);
+                let centre = point(pose.transform_point(&Point3::origin()));
+                match shape.kind {
+                    ShapeKind::Box { half_extents: h } => {
+                        let q = pose.rotation.quaternion().coords;
+                        boxes.0.push(centre);
+                        boxes.1.push([h[0] as f32, h[1] as f32, h[2] as f32]);
+                        boxes.2.push([q.x as f32, q.y as f32, q.z as f32, q.w as f32]);
+                        boxes.3.push(colour);
+                    }
+                    ShapeKind::Capsule { half_height, radius } => {
+                        // Ours are centred on the shape's origin along its local z.
+                        capsules.0.push(point(pose.transform_point(&Point3::new(0.0, 0.0, -half_height))));
+                        capsules.1.push(point(pose.transform_point(&Point3::new(0.0, 0.0, half_height))));
+                        capsules.2.push(radius as f32);
+                        capsules.3.push(colour);
+                    }
+                    ShapeKind::Ball { radius } => {
+                        spheres.0.push(centre);
+                        spheres.1.push(radius as f32);
+                        spheres.2.push(colour);
+                    }
+                }
+            }
+        }
+        let every = Changes::EveryStep;
+        scene.add(Part::new("arms/boxes", every, Geometry::Boxes { centres: boxes.0, half_sizes: boxes.1, rotations: boxes.2 }, [0; 4]).colours(boxes.3));
+        scene
+            .add(Part::new("arms/capsules", every, Geometry::Capsules { starts: capsules.0, ends: capsules.1, radii: capsules.2 }, [0; 4]).colours(capsules.3));
+        scene.add(Part::new("arms/spheres", every, Geometry::Spheres { centres: spheres.0, radii: spheres.1 }, [0; 4]).colours(spheres.2));
+        let tips = self.world.hand_tips().map(|t| point(Point3::from(t)));
+        let hands = vec![rgba(LEFT_ARM, 255), rgba(RIGHT_ARM, 255)];
+        scene.add(Part::new("hand_trails", every, Geometry::Trail { points: tips.to_vec(), radius: 0.0015 }, [0; 4]).colours(hands.clone()));
+        scene.add(Part::new("hand_tips", every, Geometry::Points { centres: tips.to_vec(), radii: vec![0.004] }, [0; 4]).colours(hands));
+        let labels = (0..3)
+            .map(|b| {
+                let state = match b.cmp(&self.stage) {
+                    std::cmp::Ordering::Less => "touched",
+                    std::cmp::Ordering::Equal => "next",
+                    std::cmp::Ordering::Greater => "waiting",
+                };
+                format!("{} {}: {state}", b + 1, BALL_NAMES[b])
+            })
+            .collect();
+        let colours = (0..3).map(|b| rgba(TARGET_COLOURS[b], if b < self.stage { 255 } else { FAINT })).collect();
+        let centres = self.balls.iter().map(|p| point(Point3::from(*p))).collect();
+        let balls = Geometry::Spheres { centres, radii: vec![self.config.ball_radius as f32] };
+        scene.add(Part::new("balls", Changes::WithStage, balls, [0; 4]).colours(colours).labels(labels));
+        Some(scene)
     }
 
     /// Two views side by side, both upright (z up): from the front (the robot's left on the

@@ -72,7 +72,7 @@ pub fn run(args: Args) -> CommandResult {
             }
         }
         What::Demos => {
-            for &(kind, _) in readerlab_tasks::TASK_KINDS {
+            for kind in readerlab_tasks::TASK_KINDS.iter().map(|k| k.name) {
                 let config = TaskConfig::default_for(kind).ok_or_else(|| Failure::internal(format!("no default for {kind}")))?;
                 let Some(timing) = demos_write_read(&config, 64, args.seconds)? else {
                     eprintln!("{kind}: no scripted demonstrator, skipped");
@@ -97,7 +97,7 @@ pub fn run(args: Args) -> CommandResult {
             }
         }
         What::Tasks => {
-            for &(kind, _) in readerlab_tasks::TASK_KINDS {
+            for kind in readerlab_tasks::TASK_KINDS.iter().map(|k| k.name) {
                 let config = TaskConfig::default_for(kind).ok_or_else(|| Failure::internal(format!("no default for {kind}")))?;
                 let rate = steps_per_second(&config, args.seconds)?;
                 let limit = config_time_limit(&config)?;

@@ -214,7 +214,7 @@ fn build(config: &TaskConfig) -> Result<Box<dyn readerlab_tasks::Task>, Failure>
 
 fn header(scenario: &Scenario, source: &str, seed: u64) -> Result<Header, Failure> {
     let spec = build(&scenario.task)?.spec().clone();
-    let description = readerlab_tasks::TASK_KINDS.iter().find(|k| k.0 == spec.name).map(|k| k.1.to_string()).unwrap_or_else(|| spec.name.to_string());
+    let description = readerlab_tasks::TASK_KINDS.iter().find(|k| k.name == spec.name).map(|k| k.summary.to_string()).unwrap_or_else(|| spec.name.to_string());
     Ok(Header { spec, scenario: scenario.to_toml(), source: source.into(), seed, description })
 }
 
@@ -434,11 +434,11 @@ fn default_scenario(task: TaskConfig, demos: DemosConfig) -> Scenario {
 }
 
 fn bundle(args: Bundle) -> CommandResult {
-    if let Some(unknown) = args.tasks.iter().find(|t| !readerlab_tasks::TASK_KINDS.iter().any(|k| k.0 == t.as_str())) {
-        let kinds: Vec<&str> = readerlab_tasks::TASK_KINDS.iter().map(|k| k.0).collect();
+    if let Some(unknown) = args.tasks.iter().find(|t| !readerlab_tasks::TASK_KINDS.iter().any(|k| k.name == t.as_str())) {
+        let kinds: Vec<&str> = readerlab_tasks::TASK_KINDS.iter().map(|k| k.name).collect();
         return Err(Failure::input(format!("--task {unknown}: expected one of {}", kinds.join(", "))));
     }
-    for &(kind, _) in readerlab_tasks::TASK_KINDS.iter().filter(|k| args.tasks.is_empty() || args.tasks.iter().any(|t| t == k.0)) {
+    for kind in readerlab_tasks::TASK_KINDS.iter().map(|k| k.name).filter(|&k| args.tasks.is_empty() || args.tasks.iter().any(|t| t == k)) {
         let task = TaskConfig::default_for(kind).ok_or_else(|| Failure::internal(format!("no default configuration for {kind}")))?;
         let mut sets: Vec<(String, DemoSource, usize)> = BUNDLED_SIZES.iter().map(|&n| (format!("scripted-{n}"), DemoSource::Scripted, n)).collect();
         if matches!(task, TaskConfig::MountainCarContinuous(_) | TaskConfig::PoMountainCarContinuous(_)) {

@@ -14,7 +14,8 @@ pub struct Args {
 
 pub fn run(args: Args) -> CommandResult {
     let mut out = std::io::stdout().lock();
-    for &(kind, summary) in readerlab_tasks::TASK_KINDS {
+    for entry in readerlab_tasks::TASK_KINDS {
+        let (kind, summary) = (entry.name, entry.summary);
         let spec = readerlab_tasks::default_spec(kind).ok_or_else(|| Failure::internal(format!("task {kind} has no default configuration")))?;
         if args.json {
             let line = serde_json::json!({
@@ -27,7 +28,7 @@ pub fn run(args: Args) -> CommandResult {
                 "action_low": spec.action.low,
                 "action_high": spec.action.high,
                 "time_limit": spec.time_limit,
-                "options": readerlab_tasks::task_options(kind),
+                "options": entry.options,
             });
             writeln!(out, "{line}").map_err(Failure::output)?;
         } else {
@@ -35,7 +36,7 @@ pub fn run(args: Args) -> CommandResult {
             writeln!(out, "  observation ({}): {}", spec.observation.size(), spec.observation.names.join(", ")).map_err(Failure::output)?;
             writeln!(out, "  action ({}): {}", spec.action.size(), spec.action.names.join(", ")).map_err(Failure::output)?;
             writeln!(out, "  time limit: {} steps", spec.time_limit).map_err(Failure::output)?;
-            for option in readerlab_tasks::task_options(kind) {
+            for option in entry.options {
                 writeln!(out, "  option: {option}").map_err(Failure::output)?;
             }
             writeln!(out).map_err(Failure::output)?;
