@@ -9,7 +9,7 @@ use arrow_array::{ArrayRef, RecordBatch};
 use parquet::arrow::ArrowWriter;
 use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
 use readerlab_dataset::{self as dataset, Dataset, DatasetWriter, FileLimits, Header};
-use readerlab_demos::{DemoError, demonstrations, record_set};
+use readerlab_demos::{DemoError, record_set, task_and_demonstrations};
 use readerlab_scenario::{DemoSource, DemosConfig, TaskConfig};
 use readerlab_tasks::Trajectory;
 
@@ -576,7 +576,7 @@ fn a_set_for_another_task_is_refused_with_every_difference() {
     assert!(message.contains("action: the set has 1 elements [force], the task 2 [left_wheel, right_wheel]"), "{message}");
     // Through the scenario's [demos] path.
     let demos = DemosConfig { path: Some(dir.display().to_string()), count: 1, ..DemosConfig::default() };
-    let error = demonstrations(&task("sequential-reach"), &demos, Path::new("")).unwrap_err();
+    let error = task_and_demonstrations(&task("sequential-reach"), &demos).map(|_| ()).unwrap_err();
     assert!(matches!(error, DemoError::Dataset(_)) && error.to_string().contains("does not fit"), "{error}");
 }
 
@@ -586,12 +586,17 @@ fn a_scenario_path_loads_the_first_count_episodes_without_converting() {
     let episodes = set(&config, DemoSource::Scripted, 8);
     let base = temp_dir("scenario-path");
     write(&base.join("sets/reach"), &config, &episodes);
-    let demos = DemosConfig { path: Some("sets/reach".into()), count: 3, ..DemosConfig::default() };
-    assert_eq!(demonstrations(&config, &demos, &base).unwrap(), episodes[..3]);
-    let none = DemosConfig { count: 0, ..demos.clone() };
-    assert!(demonstrations(&config, &none, &base).unwrap().is_empty());
-    let too_many = DemosConfig { count: 9, ..demos };
-    let message = demonstrations(&config, &too_many, &base).unwrap_err().to_string();
+    // The path is relative to the scenario file's folder, wherever the program runs.
+    let file = base.join("scenario.toml");
+    std::fs::write(&file, "[task]\nkind = \"sequential-reach\"\n[demos]\npath = \"sets/reach\"\ncount = 3\n").unwrap();
+    let scenario = readerlab_scenario::Scenario::load(&file, &[]).unwrap();
+    assert!(Path::new(scenario.demos.path.as_deref().unwrap()).is_absolute());
+    let (_, loaded) = task_and_demonstrations(&scenario.task, &scenario.demos).unwrap();
+    assert_eq!(loaded, episodes[..3]);
+    let none = DemosConfig { count: 0, ..scenario.demos.clone() };
+    assert!(task_and_demonstrations(&config, &none).unwrap().1.is_empty());
+    let too_many = DemosConfig { count: 9, ..scenario.demos };
+    let message = task_and_demonstrations(&config, &too_many).map(|_| ()).unwrap_err().to_string();
     assert!(message.contains("has 8 episodes, but 9 were asked for"), "{message}");
 }
 

@@ -54,20 +54,36 @@ pub enum DemoError {
 }
 
 /// The demonstrations a scenario's `[demos]` table asks for: the first `count` episodes of the
-/// set at `path` (relative to `base`, the scenario file's folder), checked against the task, or
-/// else `count` episodes of its scripted demonstrator.
-pub fn demonstrations(task_config: &TaskConfig, demos: &DemosConfig, base: &Path) -> Result<Vec<Trajectory>, DemoError> {
+/// recorded set at `path` (the scenario loader made it absolute), checked against `task`, or
+/// else `count` episodes of its scripted demonstrator played on `task` (each episode starts
+/// from its own seeded reset, so the task is left as good as new for training).
+pub fn demonstrations(task: &mut dyn Task, task_config: &TaskConfig, demos: &DemosConfig) -> Result<Vec<Trajectory>, DemoError> {
     match &demos.path {
-        None => record_set(task_config, demos),
+        None => {
+            let mut set = Vec::new();
+            record_each(task, task_config, demos, None, |trajectory, _seed| {
+                set.push(trajectory);
+                Ok::<(), DemoError>(())
+            })?;
+            Ok(set)
+        }
         Some(path) => {
             if demos.count == 0 {
                 return Ok(Vec::new());
             }
-            let set = readerlab_dataset::Dataset::open(&base.join(path))?;
-            set.check_features(readerlab_tasks::build(task_config)?.spec())?;
+            let set = readerlab_dataset::Dataset::open(Path::new(path))?;
+            set.check_features(task.spec())?;
             Ok(set.trajectories(Some(demos.count as usize))?)
         }
     }
+}
+
+/// The task a scenario describes and the demonstrations it asks for, the task built once: what
+/// a training run starts from.
+pub fn task_and_demonstrations(task_config: &TaskConfig, demos: &DemosConfig) -> Result<(Box<dyn Task>, Vec<Trajectory>), DemoError> {
+    let mut task = readerlab_tasks::build(task_config)?;
+    let set = demonstrations(task.as_mut(), task_config, demos)?;
+    Ok((task, set))
 }
 
 /// The scripted demonstrator a scenario's `[demos] source` names for its task.
@@ -112,17 +128,15 @@ pub fn demonstrator(task: &TaskConfig, demos: &DemosConfig) -> Result<Box<dyn De
 /// Record `demos.count` episodes with the scenario's demonstrator. Episode `i` starts from
 /// `reset(demos.seed + i)`, so a set is reproducible and a longer set extends a shorter one.
 pub fn record_set(task_config: &TaskConfig, demos: &DemosConfig) -> Result<Vec<Trajectory>, DemoError> {
-    let mut set = Vec::new();
-    record_each(task_config, demos, None, |trajectory, _seed| {
-        set.push(trajectory);
-        Ok::<(), DemoError>(())
-    })?;
-    Ok(set)
+    let mut task = readerlab_tasks::build(task_config)?;
+    demonstrations(task.as_mut(), task_config, &DemosConfig { path: None, ..demos.clone() })
 }
 
-/// [`record_set`], handing each episode and its reset seed to `save` as soon as it ends. With
-/// `pace`, every step waits for its slot in real time (start + k · pace), as a human's would.
+/// [`record_set`] on `task` (built from `task_config`), handing each episode and its reset seed
+/// to `save` as soon as it ends. With `pace`, every step waits for its slot in real time
+/// (start + k · pace), as a human's would.
 pub fn record_each<E: From<DemoError>>(
+    task: &mut dyn Task,
     task_config: &TaskConfig,
     demos: &DemosConfig,
     pace: Option<std::time::Duration>,
@@ -132,13 +146,12 @@ pub fn record_each<E: From<DemoError>>(
         return Ok(());
     }
     let mut demonstrator = demonstrator(task_config, demos)?;
-    let mut task = readerlab_tasks::build(task_config).map_err(DemoError::from)?;
     for i in 0..demos.count as u64 {
         demonstrator.reset();
         let seed = demos.seed.wrapping_add(i);
         let start = std::time::Instant::now();
         let mut step = 0u32;
-        let trajectory = readerlab_tasks::record(task.as_mut(), Some(seed), |task, obs| {
+        let trajectory = readerlab_tasks::record(task, Some(seed), |task, obs| {
             if let Some(pace) = pace {
                 let due = start + pace * step;
                 let now = std::time::Instant::now();

@@ -5,6 +5,8 @@ use rand::Rng;
 use readerlab_nn::{Adam, AdamConfig, Policy};
 use readerlab_scenario::{Algorithm, LearnerConfig, ObservationNormMode};
 
+use readerlab_tasks::TaskSpec;
+
 use crate::episode::Episode;
 use crate::normalize::ObservationNorm;
 use crate::rdpgfd::Rdpgfd;
@@ -39,6 +41,19 @@ impl Learner {
             Algorithm::Reader => Learner::Reader(Reader::new(config, observation_size, action_size, action_low, action_high, rng)),
             Algorithm::Rdpgfd => Learner::Rdpgfd(Rdpgfd::new(config, observation_size, action_size, action_low, action_high, rng)),
         }
+    }
+
+    /// The learner a run of `config` on a task of `spec` starts from: fresh networks initialised
+    /// from the network-initialisation stream of `seed`, and the observation scales from the
+    /// task's bounds when `observation_norm = "bounds"` (a checkpoint restored over it replaces
+    /// both). The one way the training loop, resume and evaluation build a learner.
+    pub fn for_task(config: &LearnerConfig, spec: &TaskSpec, seed: u64) -> Self {
+        let mut init = readerlab_tasks::seeding::stream(seed, readerlab_tasks::seeding::Purpose::NetworkInit);
+        let mut learner = Learner::new(config.clone(), spec.observation.size(), spec.action.size(), &spec.action.low, &spec.action.high, &mut init);
+        if config.observation_norm == ObservationNormMode::Bounds {
+            learner.set_observation_norm(ObservationNorm::from_bounds(&spec.observation.low, &spec.observation.high));
+        }
+        learner
     }
 
     /// The algorithm, for what every algorithm does (the only two `match`es on the variant).

@@ -198,8 +198,8 @@ pub struct Trainer {
     pub learner: Learner,
     pub replay: JointReplay,
     pub streams: Streams,
+    /// The task, for training and evaluation episodes alike.
     task: Box<dyn Task>,
-    eval_task: Box<dyn Task>,
     actor: Actor,
     /// Episodes completed.
     pub episode: u32,
@@ -216,20 +216,23 @@ pub struct Trainer {
 pub const VERSION: &str = env!("CARGO_PKG_VERSION");
 
 impl Trainer {
-    /// A new run in `dir` (created; must not already hold a run).
+    /// A new run in `dir` (created; must not already hold a run), building the scenario's task.
     pub fn create(scenario: Scenario, seed: u64, dir: &Path, demos: &[Trajectory]) -> Result<Trainer, TrainError> {
+        let task = readerlab_tasks::build(&scenario.task).map_err(|e| TrainError::Config(e.to_string()))?;
+        Trainer::create_with_task(scenario, seed, dir, task, demos)
+    }
+
+    /// [`Trainer::create`] on a task already built from `scenario.task` (the one the
+    /// demonstrations were recorded on, so a run builds its task once). The same task serves
+    /// training and evaluation episodes: every episode starts from a seeded reset, which leaves
+    /// nothing of the one before.
+    pub fn create_with_task(scenario: Scenario, seed: u64, dir: &Path, task: Box<dyn Task>, demos: &[Trajectory]) -> Result<Trainer, TrainError> {
         if dir.join("scenario.toml").exists() {
             return Err(TrainError::Config(format!("{} already holds a run; use --resume {} to continue it, or another --out", dir.display(), dir.display())));
         }
         std::fs::create_dir_all(dir).map_err(|e| io_error(dir, e))?;
-        let task = readerlab_tasks::build(&scenario.task).map_err(|e| TrainError::Config(e.to_string()))?;
         check_demonstrations(task.as_ref(), demos)?;
-        let spec = task.spec().clone();
-        let mut init = stream(seed, Purpose::NetworkInit);
-        let mut learner = Learner::new(scenario.learner.clone(), spec.observation.size(), spec.action.size(), &spec.action.low, &spec.action.high, &mut init);
-        if scenario.learner.observation_norm == ObservationNormMode::Bounds {
-            learner.set_observation_norm(ObservationNorm::from_bounds(&spec.observation.low, &spec.observation.high));
-        }
+        let learner = Learner::for_task(&scenario.learner, task.spec(), seed);
         let mut replay = JointReplay::new(replay_config(&scenario)).map_err(|e| TrainError::Config(format!("learner: {e}")))?;
         for (index, d) in demos.iter().enumerate() {
             let mut episode = Episode::from_demonstration(d).map_err(|message| TrainError::BadDemo { index, message })?;
@@ -240,7 +243,6 @@ impl Trainer {
         readerlab_io::write_atomic(&dir.join("scenario.toml"), header.as_bytes()).map_err(|e| io_error(&dir.join("scenario.toml"), e))?;
         readerlab_io::write_atomic(&dir.join("metrics.csv"), format!("{METRICS_HEADER}\n").as_bytes()).map_err(|e| io_error(&dir.join("metrics.csv"), e))?;
         let actor = Actor::new(learner.behaviour());
-        let eval_task = readerlab_tasks::build(&scenario.task).map_err(|e| TrainError::Config(e.to_string()))?;
         Ok(Trainer {
             scenario,
             seed,
@@ -249,7 +251,6 @@ impl Trainer {
             replay,
             streams: Streams::new(seed),
             task,
-            eval_task,
             actor,
             episode: 0,
             learning_steps: 0,
@@ -269,8 +270,7 @@ impl Trainer {
         let checkpoint = crate::checkpoint::Checkpoint::read(dir).map_err(resume_error)?;
         let task = readerlab_tasks::build(&scenario.task).map_err(|e| resume_error(e.to_string()))?;
         let spec = task.spec().clone();
-        let mut init = stream(checkpoint.state.seed, Purpose::NetworkInit);
-        let mut learner = Learner::new(scenario.learner.clone(), spec.observation.size(), spec.action.size(), &spec.action.low, &spec.action.high, &mut init);
+        let mut learner = Learner::for_task(&scenario.learner, &spec, checkpoint.state.seed);
         checkpoint.restore(&mut learner).map_err(resume_error)?;
         let replay = JointReplay::from_bytes(&checkpoint.replay).map_err(|e| resume_error(format!("checkpoint/replay.bin: {e}")))?;
         check_resumed_state(&checkpoint.state, &spec, &scenario).map_err(|e| resume_error(format!("checkpoint/state.json: {e}")))?;
@@ -278,7 +278,6 @@ impl Trainer {
         let state = checkpoint.state;
         truncate_metrics(&dir.join("metrics.csv"), state.rows).map_err(resume_error)?;
         let actor = Actor::new(learner.behaviour());
-        let eval_task = readerlab_tasks::build(&scenario.task).map_err(|e| TrainError::Config(e.to_string()))?;
         Ok(Trainer {
             seed: state.seed,
             dir: dir.to_path_buf(),
@@ -286,7 +285,6 @@ impl Trainer {
             replay,
             streams: Streams::restore(state.seed, state.streams),
             task,
-            eval_task,
             actor,
             episode: state.episode,
             learning_steps: state.learning_steps,
@@ -441,10 +439,8 @@ impl Trainer {
         let (mut total, mut successes) = (0.0, 0u32);
         for _ in 0..episodes {
             let seed = rand::Rng::next_u64(&mut self.streams.evaluation);
-            let t = self
-                .actor
-                .greedy(self.learner.behaviour(), self.eval_task.as_mut(), seed)
-                .map_err(|source| TrainError::Task { episode: self.episode, source })?;
+            let t =
+                self.actor.greedy(self.learner.behaviour(), self.task.as_mut(), seed).map_err(|source| TrainError::Task { episode: self.episode, source })?;
             total += t.episode_return();
             successes += u32::from(t.success());
         }
@@ -604,9 +600,7 @@ pub fn evaluate_saved(path: &Path, episodes: u32, seed: u64) -> Result<(Scenario
     let scenario = Scenario::load(&run.join("scenario.toml"), &[]).map_err(|e| resume_error(e.to_string()))?;
     let checkpoint = crate::checkpoint::Checkpoint::read(&run).map_err(resume_error)?;
     let mut task = readerlab_tasks::build(&scenario.task).map_err(|e| resume_error(e.to_string()))?;
-    let spec = task.spec().clone();
-    let mut init = stream(0, Purpose::NetworkInit);
-    let mut learner = Learner::new(scenario.learner.clone(), spec.observation.size(), spec.action.size(), &spec.action.low, &spec.action.high, &mut init);
+    let mut learner = Learner::for_task(&scenario.learner, task.spec(), checkpoint.state.seed);
     checkpoint.restore(&mut learner).map_err(resume_error)?;
     let mut actor = Actor::new(learner.behaviour());
     let trajectories = evaluation_seeds(seed, episodes)

@@ -89,8 +89,9 @@ impl Scenario {
         }
         let kind = task.kind();
         let demos_defaults = DemosConfig { count: 0, ..DemosConfig::default() };
-        let demos: DemosConfig = resolve(&demos_defaults, document.remove("demos"), "demos").map_err(|(k, m)| key_error(&k, m))?;
+        let mut demos: DemosConfig = resolve(&demos_defaults, document.remove("demos"), "demos").map_err(|(k, m)| key_error(&k, m))?;
         demos.validate().map_err(|(k, m)| key_error(&format!("demos.{k}"), m))?;
+        check_demos(&mut demos, file).map_err(|(k, m)| key_error(k, m))?;
         let learner: LearnerConfig = resolve(&LearnerConfig::paper_for(kind), document.remove("learner"), "learner").map_err(|(k, m)| key_error(&k, m))?;
         learner.validate().map_err(|(k, m)| key_error(&format!("learner.{k}"), m))?;
         let train: TrainConfig = resolve(&TrainConfig::paper_for(kind), document.remove("train"), "train").map_err(|(k, m)| key_error(&k, m))?;
@@ -110,18 +111,45 @@ impl Scenario {
     }
 }
 
+/// A path the scenario file names, relative to the file's folder, made absolute: the run's
+/// recorded scenario (in another folder) then still names the same file.
+fn beside(file: &Path, given: &str) -> PathBuf {
+    let given = PathBuf::from(given);
+    let path = if given.is_absolute() { given } else { file.parent().unwrap_or(Path::new("")).join(given) };
+    std::path::absolute(&path).unwrap_or(path)
+}
+
 /// Make a relative URDF path relative to the scenario's folder, and check the file is there
 /// (its contents are checked when the task is built).
 fn resolve_urdf(touch: &mut SequentialTouchConfig, file: &Path) -> Result<(), String> {
     if touch.uses_bundled_urdf() {
         return Ok(());
     }
-    let given = PathBuf::from(&touch.urdf);
-    let path = if given.is_absolute() { given } else { file.parent().unwrap_or(Path::new("")).join(given) };
+    let path = beside(file, &touch.urdf);
     if !path.is_file() {
         return Err(format!("URDF file not found: {} (use \"bundled\" for the model built into readerlab)", path.display()));
     }
     touch.urdf = path.to_string_lossy().into_owned();
+    Ok(())
+}
+
+/// The `[demos]` keys that only make sense together: demonstrations asked for need a source
+/// (a demonstrator or a recorded set); a recorded set is named relative to the scenario's
+/// folder (it is opened, and checked against the task, when the demonstrations are read).
+fn check_demos(demos: &mut DemosConfig, file: &Path) -> Result<(), (&'static str, String)> {
+    if demos.count > 0 && demos.source == DemoSource::None && demos.path.is_none() {
+        return Err((
+            "demos.count",
+            format!(
+                "is {} but demos.source is \"none\" and no demos.path names a recorded set; set demos.source = \"scripted\", name a set, or ask for 0",
+                demos.count
+            ),
+        ));
+    }
+    // Not checked for existence here: a resumed run reads its scenario again but not the set.
+    if let Some(set) = &demos.path {
+        demos.path = Some(beside(file, set).to_string_lossy().into_owned());
+    }
     Ok(())
 }
 

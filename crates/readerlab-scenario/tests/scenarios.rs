@@ -197,11 +197,20 @@ fn overrides_are_validated_like_the_file() {
 
 #[test]
 fn demos_path_names_a_recorded_set() {
-    let scenario = parse("[task]\nkind = \"sequential-reach\"\n[demos]\npath = \"sets/reach\"\ncount = 4\n").unwrap();
-    assert_eq!(scenario.demos.path.as_deref(), Some("sets/reach"));
+    // Relative to the scenario file's folder, made absolute: the run folder's copy of the
+    // scenario (elsewhere) names the same set.
+    let text = "[task]\nkind = \"sequential-reach\"\n[demos]\npath = \"sets/reach\"\ncount = 4\n";
+    let scenario = Scenario::parse(text, Path::new("experiments/calibration/s.toml"), &[]).unwrap();
+    let expected = std::path::absolute("experiments/calibration/sets/reach").unwrap();
+    assert_eq!(scenario.demos.path.as_deref(), Some(expected.to_str().unwrap()));
     assert_eq!(scenario.demos.count, 4);
-    let again = Scenario::parse(&scenario.to_toml(), Path::new("resolved.toml"), &[]).unwrap();
+    let again = Scenario::parse(&scenario.to_toml(), Path::new("runs/x/scenario.toml"), &[]).unwrap();
     assert_eq!(again.demos, scenario.demos, "the resolved scenario keeps the path");
+    // Demonstrations asked for need somewhere to come from; the check is made at load.
+    let (key, message) = key_error("[task]\nkind = \"sequential-reach\"\n[demos]\nsource = \"none\"\ncount = 2\n");
+    assert_eq!(key, "demos.count");
+    assert!(message.contains("\"none\"") && message.contains("demos.path"), "{message}");
+    assert!(parse("[task]\nkind = \"sequential-reach\"\n[demos]\nsource = \"none\"\ncount = 0\n").is_ok());
     assert_eq!(parse("[task]\nkind = \"sequential-reach\"\n").unwrap().demos.path, None);
     let (key, message) = key_error("[task]\nkind = \"sequential-reach\"\n[demos]\npath = \" \"\n");
     assert_eq!(key, "demos.path");

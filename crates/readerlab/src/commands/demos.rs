@@ -245,10 +245,10 @@ fn record(args: Record) -> CommandResult {
                 count: args.episodes,
                 ..scenario.demos.clone()
             };
-            let period = build(&scenario.task)?.spec().control_period;
-            let pace = args.realtime.then(|| Duration::from_secs_f64(period));
+            let mut task = build(&scenario.task)?;
+            let pace = args.realtime.then(|| Duration::from_secs_f64(task.spec().control_period));
             let mut recorder = args.recording.episode_recorder("readerlab demos record", &scenario, seed)?;
-            readerlab_demos::record_each(&scenario.task, &demos, pace, |trajectory, seed| {
+            readerlab_demos::record_each(task.as_mut(), &scenario.task, &demos, pace, |trajectory, seed| {
                 writer.append(&trajectory, Some(seed)).map_err(save_error)?;
                 if let Some(recorder) = recorder.as_mut() {
                     recorder.episode((writer.len() - 1) as u32, seed, &trajectory).map_err(Failure::internal)?;

@@ -7,7 +7,7 @@ use std::time::Instant;
 
 use indicatif::{ProgressBar, ProgressStyle};
 use readerlab_learn::train::{EpisodeRow, Observer, RunInfo, Trainer};
-use readerlab_scenario::{DemoSource, Override};
+use readerlab_scenario::Override;
 use readerlab_tasks::Trajectory;
 use readerlab_viz::TrainingRecorder;
 
@@ -136,38 +136,28 @@ fn resume(dir: &std::path::Path) -> Result<Trainer, Failure> {
         ))
     })?;
     let scenario = load_scenario(&path, &[])?;
-    let demos: Vec<Trajectory> = readerlab_demos::demonstrations(&scenario.task, &scenario.demos, std::path::Path::new("")).map_err(Failure::input)?;
+    let (task, demos) = readerlab_demos::task_and_demonstrations(&scenario.task, &scenario.demos).map_err(Failure::input)?;
     eprintln!("note: {} stopped before its first checkpoint; starting it afresh (scenario.toml, seed {seed})", dir.display());
     readerlab_learn::train::clear_unstarted_run(dir).map_err(Failure::internal)?;
-    Trainer::create(scenario, seed, dir, &demos).map_err(Failure::input)
+    Trainer::create_with_task(scenario, seed, dir, task, &demos).map_err(Failure::input)
 }
 
 fn create(args: &Args) -> Result<Trainer, Failure> {
     let path = args.scenario.as_ref().expect("clap requires a scenario without --resume");
-    let mut scenario = load_scenario(path, &args.overrides)?;
+    // `--demos N` is `--set demos.count=N`, applied last, so that the scenario's checks see it.
+    let mut overrides = args.overrides.clone();
     if let Some(n) = args.demos {
-        scenario.demos.count = n;
+        overrides.push(format!("demos.count={n}").parse::<Override>().map_err(Failure::internal)?);
     }
-    if scenario.demos.count > 0 && scenario.demos.source == DemoSource::None && scenario.demos.path.is_none() {
-        return Err(Failure::input(format!(
-            "{}: demos.count is {} but demos.source is \"none\"; set demos.source = \"scripted\" or use --demos 0",
-            path.display(),
-            scenario.demos.count
-        )));
-    }
-    // A recorded set is named relative to the scenario file; the run records where it was read.
-    let base = path.parent().unwrap_or(std::path::Path::new(""));
-    if let Some(set) = &scenario.demos.path {
-        scenario.demos.path = Some(base.join(set).display().to_string());
-    }
-    let demos: Vec<Trajectory> = readerlab_demos::demonstrations(&scenario.task, &scenario.demos, std::path::Path::new("")).map_err(Failure::input)?;
+    let scenario = load_scenario(path, &overrides)?;
+    let (task, demos) = readerlab_demos::task_and_demonstrations(&scenario.task, &scenario.demos).map_err(Failure::input)?;
     let name = if scenario.meta.name.is_empty() {
         path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "run".into())
     } else {
         scenario.meta.name.clone()
     };
     let dir = args.out.clone().unwrap_or_else(|| PathBuf::from("runs").join(format!("{name}-{}-{}", args.seed, timestamp())));
-    Trainer::create(scenario, args.seed, &dir, &demos).map_err(Failure::input)
+    Trainer::create_with_task(scenario, args.seed, &dir, task, &demos).map_err(Failure::input)
 }
 
 /// UTC time as YYYYMMDD-HHMMSS, for run-folder names.
