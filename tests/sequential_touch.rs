@@ -12,7 +12,6 @@ use std::path::{Path, PathBuf};
 use nalgebra::Vector3;
 use rand::{RngExt, SeedableRng};
 use readerlab_scenario::{ActionMode, Scenario, SequentialTouchConfig, TaskConfig};
-use readerlab_sim::{ArmModel, ArmWorld, Kinematics, Side, SimConfig};
 use readerlab_tasks::Task;
 use readerlab_tasks::sequential_touch::{OBSERVATION_SIZE, SequentialTouch, observation_names};
 
@@ -53,23 +52,7 @@ fn allocations_in(f: impl FnOnce()) -> u64 {
 }
 
 // ----------------------------------------------------------------- helpers
-fn sim(gravity: f64) -> SimConfig {
-    SimConfig { gravity, ..SimConfig::default() }
-}
-
-fn world(config: SimConfig) -> ArmWorld {
-    ArmWorld::new(ArmModel::bundled(), config).unwrap()
-}
-
 const FAR: [[f64; 3]; 3] = [[10.0, 0.0, 0.0], [10.0, 1.0, 0.0], [10.0, 2.0, 0.0]];
-
-fn random_pose(rng: &mut rand_chacha::ChaCha8Rng, limits: &[[f64; 2]; 6]) -> [f64; 6] {
-    std::array::from_fn(|i| {
-        let [lo, hi] = limits[i];
-        // Stay 0.05 rad inside the limits so limit constraints do not hold the joint.
-        lo + 0.05 + rng.random::<f64>() * (hi - lo - 0.1)
-    })
-}
 
 fn max_distance(a: &[Vector3<f64>; 2], b: &[Vector3<f64>; 2]) -> f64 {
     (a[0] - b[0]).norm().max((a[1] - b[1]).norm())

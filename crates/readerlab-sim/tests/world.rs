@@ -4,6 +4,9 @@
 //! touch against the collider geometry. The task-level checks (f)–(h) are in
 //! `tests/sequential_touch.rs`.
 
+// The fixture angles are the reference JSON's 6-decimal values, deliberately not the constants.
+#![allow(clippy::approx_constant)]
+
 use nalgebra::Vector3;
 use rand::{RngExt, SeedableRng};
 use readerlab_sim::{ArmModel, ArmWorld, Kinematics, Side, SimConfig};
