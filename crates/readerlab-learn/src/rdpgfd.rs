@@ -127,7 +127,7 @@ impl<F: Float> Rdpgfd<F> {
     /// One learning step (see the module documentation).
     pub fn learning_step<R: Rng + ?Sized>(&mut self, replay: &mut JointReplay, rng: &mut R) -> Result<StepStats, LearnError> {
         let mut samples = std::mem::take(&mut self.batch.samples);
-        replay.sample_into(rng, self.config.batch_size, &mut samples)?;
+        replay.sample_with_demo_share_into(rng, self.config.batch_size, self.config.demo_share, &mut samples)?;
         self.batch.samples = samples;
         self.fill_batch(replay);
         self.compute_targets();

@@ -247,7 +247,7 @@ impl<F: Float> Reader<F> {
     /// threads; the result does not depend on it.
     pub fn learning_step<R: Rng + ?Sized>(&mut self, replay: &mut JointReplay, rng: &mut R) -> Result<StepStats, LearnError> {
         let mut samples = std::mem::take(&mut self.batch.samples);
-        replay.sample_into(rng, self.config.batch_size, &mut samples)?;
+        replay.sample_with_demo_share_into(rng, self.config.batch_size, self.config.demo_share, &mut samples)?;
         self.batch.samples = samples;
         self.split_batch(replay);
         self.draw_seeds(rng);

@@ -352,6 +352,52 @@ impl JointReplay {
         Ok(())
     }
 
+    /// [`JointReplay::sample_into`] with a floor on the demonstrations' share (the `demo_share`
+    /// option, docs/algorithm.md, Replay): each draw first takes one `f64` `u` from `rng`; when
+    /// `u < share` (and D is not empty) the episode is drawn from D alone, by priority within D
+    /// (uniformly when replay is uniform), else from D ∪ E as [`JointReplay::sample_into`] draws.
+    /// Each sample keeps the probability and weight of `P(i)`. With `share = 0` this is
+    /// [`JointReplay::sample_into`], draw for draw.
+    pub fn sample_with_demo_share_into<R: Rng + ?Sized>(&self, rng: &mut R, batch_size: usize, share: f64, out: &mut Vec<Sample>) -> Result<(), ReplayError> {
+        if share <= 0.0 || self.demonstrations == 0 {
+            return self.sample_into(rng, batch_size, out);
+        }
+        out.clear();
+        out.reserve(batch_size);
+        let n = self.len();
+        let total = self.state.tree.total();
+        let demo_slots: Vec<usize> = (0..n).filter(|&s| self.state.slots[s].episode.is_demo()).collect();
+        let leaf = |slot: usize| if self.state.config.prioritized { self.state.tree.get(slot) } else { 1.0 };
+        let demo_total: f64 = demo_slots.iter().map(|&s| leaf(s)).sum();
+        for _ in 0..batch_size {
+            let from_demos = rng.random::<f64>() < share;
+            let slot = if from_demos {
+                let mut u = rng.random::<f64>() * demo_total;
+                let mut chosen = *demo_slots.last().expect("D is not empty");
+                for &s in &demo_slots {
+                    if u < leaf(s) {
+                        chosen = s;
+                        break;
+                    }
+                    u -= leaf(s);
+                }
+                chosen
+            } else if self.state.config.prioritized {
+                let u = rng.random::<f64>() * total;
+                self.state.tree.find(u).expect("every priority is positive")
+            } else {
+                rng.random_range(0..n)
+            };
+            let probability = self.probability_of_slot(slot);
+            out.push(Sample {
+                handle: EpisodeHandle { slot: slot as u32, id: self.state.slots[slot].id },
+                probability,
+                weight: self.weight_of_probability(probability),
+            });
+        }
+        Ok(())
+    }
+
     /// [`JointReplay::sample_into`] into a new vector.
     pub fn sample<R: Rng + ?Sized>(&self, rng: &mut R, batch_size: usize) -> Result<Vec<Sample>, ReplayError> {
         let mut out = Vec::with_capacity(batch_size);

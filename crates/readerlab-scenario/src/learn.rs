@@ -134,6 +134,11 @@ pub struct LearnerConfig {
     pub observation_norm: ObservationNormMode,
     /// Clip the global gradient norm of each network to this (0: no clipping).
     pub max_grad_norm: f64,
+    /// A floor on the demonstrations' share of a batch, beyond the paper (docs/algorithm.md,
+    /// Replay, `demo_share`): each draw comes from the demonstrations alone (by priority within
+    /// them) with this probability, otherwise from D ∪ E by `P(i)`; the weights stay those of
+    /// `P(i)`, so the demonstrations' part of every update grows. 0: the paper's sampling.
+    pub demo_share: f64,
     /// Rewards are multiplied by this before they enter the replay buffer, so targets, TD errors
     /// and priorities are in scaled units; returns in the metrics stay the task's. 1 = the paper.
     /// A remedy (docs/algorithm.md, Targets, `reward_scale`): Adam moves each weight by about
@@ -182,6 +187,7 @@ impl LearnerConfig {
             mean_bound: MeanBound::None,
             observation_norm: ObservationNormMode::None,
             max_grad_norm: 0.0,
+            demo_share: 0.0,
             reward_scale: 1.0,
             priority_exponent: 0.3,
             priority_eta: 0.9,
@@ -219,6 +225,7 @@ impl LearnerConfig {
         for (key, v) in [("max_grad_norm", self.max_grad_norm), ("priority_exponent", self.priority_exponent), ("is_exponent", self.is_exponent)] {
             check(v.is_finite() && v >= 0.0, key, format!("expected a number >= 0, found {v}"))?;
         }
+        check((0.0..1.0).contains(&self.demo_share), "demo_share", format!("expected a number in [0, 1), found {}", self.demo_share))?;
         // Upper bounds far above any useful value, so that a typo is an error here and not an
         // allocation that aborts the process.
         for (key, v, largest) in [

@@ -158,6 +158,37 @@ fn prioritized_sampling_frequencies_match_p_by_chi_square() {
     assert!(p > 1e-3, "uniform χ² p-value {p}, counts {counts:?}");
 }
 
+/// The `demo_share` floor: the draws follow the mixture `s·P(i | D) + (1 − s)·P(i)` (χ², as
+/// above), the weights stay those of `P(i)`, and `s = 0` is `sample_into` draw for draw.
+#[test]
+fn demo_share_draws_follow_the_mixture_and_keep_the_weights_of_p() {
+    let (replay, p) = spread_replay(ReplayConfig::default());
+    let demo: Vec<bool> = replay.iter().map(|(_, e, _)| e.is_demo()).collect();
+    let p_demos: f64 = p.iter().zip(&demo).filter(|(_, d)| **d).map(|(q, _)| q).sum();
+    for share in [0.25, 0.5, 1.0 - 1e-9] {
+        let mixture: Vec<f64> = p.iter().zip(&demo).map(|(q, &d)| share * if d { q / p_demos } else { 0.0 } + (1.0 - share) * q).collect();
+        let mut rng = ChaCha8Rng::seed_from_u64(77);
+        let (mut counts, mut batch) = (vec![0u64; replay.len()], Vec::new());
+        for _ in 0..2_000 {
+            replay.sample_with_demo_share_into(&mut rng, 32, share, &mut batch).unwrap();
+            for s in &batch {
+                counts[s.handle.slot()] += 1;
+                assert_eq!(s.weight, replay.weight(s.handle).unwrap(), "the weight of P(i)");
+            }
+        }
+        // Slots with no mass under the mixture (experience at share 1) must get no draws.
+        let kept: Vec<usize> = (0..mixture.len()).filter(|&i| mixture[i] > 1e-6).collect();
+        assert!((0..mixture.len()).all(|i| kept.contains(&i) || counts[i] == 0));
+        let pv = chi_square_p_value(&kept.iter().map(|&i| counts[i]).collect::<Vec<_>>(), &kept.iter().map(|&i| mixture[i]).collect::<Vec<_>>());
+        assert!(pv > 1e-3, "share {share}: χ² p-value {pv}, counts {counts:?}");
+    }
+    let (mut a, mut b) = (ChaCha8Rng::seed_from_u64(5), ChaCha8Rng::seed_from_u64(5));
+    let (mut x, mut y) = (Vec::new(), Vec::new());
+    replay.sample_into(&mut a, 64, &mut x).unwrap();
+    replay.sample_with_demo_share_into(&mut b, 64, 0.0, &mut y).unwrap();
+    assert_eq!(x, y);
+}
+
 #[test]
 fn importance_weights_follow_the_weight_equation() {
     let (replay, expected) = spread_replay(ReplayConfig::default());
