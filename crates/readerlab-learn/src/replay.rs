@@ -333,23 +333,27 @@ impl JointReplay {
             return Err(ReplayError::Empty);
         }
         out.reserve(batch_size);
-        let n = self.len();
-        let total = self.state.tree.total();
         for _ in 0..batch_size {
-            let slot = if self.state.config.prioritized {
-                let u = rng.random::<f64>() * total;
-                self.state.tree.find(u).expect("every priority is positive")
-            } else {
-                rng.random_range(0..n)
-            };
-            let probability = self.probability_of_slot(slot);
-            out.push(Sample {
-                handle: EpisodeHandle { slot: slot as u32, id: self.state.slots[slot].id },
-                probability,
-                weight: self.weight_of_probability(probability),
-            });
+            let slot = self.draw_joint(rng);
+            out.push(self.sample_of(slot));
         }
         Ok(())
+    }
+
+    /// One slot drawn from D ∪ E by `P(i)` (one `f64`, or one `random_range` when uniform).
+    fn draw_joint<R: Rng + ?Sized>(&self, rng: &mut R) -> usize {
+        if self.state.config.prioritized {
+            let u = rng.random::<f64>() * self.state.tree.total();
+            self.state.tree.find(u).expect("every priority is positive")
+        } else {
+            rng.random_range(0..self.len())
+        }
+    }
+
+    /// The draw of `slot`, with its probability and weight under `P(i)`.
+    fn sample_of(&self, slot: usize) -> Sample {
+        let probability = self.probability_of_slot(slot);
+        Sample { handle: EpisodeHandle { slot: slot as u32, id: self.state.slots[slot].id }, probability, weight: self.weight_of_probability(probability) }
     }
 
     /// [`JointReplay::sample_into`] with a floor on the demonstrations' share (the `demo_share`
@@ -364,9 +368,7 @@ impl JointReplay {
         }
         out.clear();
         out.reserve(batch_size);
-        let n = self.len();
-        let total = self.state.tree.total();
-        let demo_slots: Vec<usize> = (0..n).filter(|&s| self.state.slots[s].episode.is_demo()).collect();
+        let demo_slots: Vec<usize> = (0..self.len()).filter(|&s| self.state.slots[s].episode.is_demo()).collect();
         let leaf = |slot: usize| if self.state.config.prioritized { self.state.tree.get(slot) } else { 1.0 };
         let demo_total: f64 = demo_slots.iter().map(|&s| leaf(s)).sum();
         for _ in 0..batch_size {
@@ -382,18 +384,10 @@ impl JointReplay {
                     u -= leaf(s);
                 }
                 chosen
-            } else if self.state.config.prioritized {
-                let u = rng.random::<f64>() * total;
-                self.state.tree.find(u).expect("every priority is positive")
             } else {
-                rng.random_range(0..n)
+                self.draw_joint(rng)
             };
-            let probability = self.probability_of_slot(slot);
-            out.push(Sample {
-                handle: EpisodeHandle { slot: slot as u32, id: self.state.slots[slot].id },
-                probability,
-                weight: self.weight_of_probability(probability),
-            });
+            out.push(self.sample_of(slot));
         }
         Ok(())
     }
