@@ -218,6 +218,10 @@ def check_training(store, metrics_path, every):
         "mean_rho_demonstration": "/train/rho/demonstration",
         "demo_priority": "/train/priority/demonstration",
         "experience_priority": "/train/priority/experience",
+        "demo_share": "/train/stability/demo_share",
+        "mean_abs_mu": "/train/stability/mean_abs_mu",
+        "mu_saturation": "/train/stability/mu_saturation",
+        "q_minus_return": "/train/stability/q_minus_return",
     }
     lengths, first_frames = {}, {}
     compared = 0

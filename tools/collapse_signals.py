@@ -19,7 +19,9 @@ import statistics
 import sys
 
 SIGNALS = ["critic_loss", "policy_loss", "mean_abs_td", "mean_rho_experience", "mean_rho_demonstration",
-           "policy_grad_norm", "value_grad_norm", "demo_priority", "experience_priority"]
+           "policy_grad_norm", "value_grad_norm", "demo_priority", "experience_priority",
+           # Logged since 2026-12-22 (runs before have none): "–" and "0 of 0" where absent.
+           "demo_share", "mean_abs_mu", "mu_saturation", "q_minus_return"]
 
 
 def runs_under(paths):

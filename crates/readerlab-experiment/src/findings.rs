@@ -249,6 +249,14 @@ mod tests {
         assert!((r.final_eval_success - 60.0).abs() < 1e-9, "the evaluations of the last window only");
         assert!((RunStats::of(&[0.0; 4], &[0.2, 0.4, 0.5, 0.9], &[0.0; 4], 3).final_eval_success - 60.0).abs() < 1e-9);
         assert!(RunStats::of(&[0.0; 2], &[f64::NAN; 2], &[0.0; 2], 2).final_eval_success.is_nan(), "no evaluation: no number");
+        // Kept: the lowest evaluation from the first at ≥ 90% on; 0 when none reached it.
+        let nan = f64::NAN;
+        let kept = |evals: &[f64]| RunStats::of(&vec![0.0; evals.len()], evals, &vec![0.0; evals.len()], 2).kept_eval_success;
+        assert!((kept(&[0.2, nan, 0.9, nan, 1.0, 0.8, 1.0]) - 80.0).abs() < 1e-9);
+        assert!((kept(&[0.95, 0.0, 1.0]) - 0.0).abs() < 1e-9, "a lucky early 90% counts as learned");
+        assert_eq!(kept(&[0.1, 0.5, 0.8]), 0.0, "never learned: 0, which no at_least passes");
+        assert!((kept(&[0.0, 1.0]) - 100.0).abs() < 1e-9);
+        assert!(kept(&[nan, nan]).is_nan());
         // Windowed success %: 0, 0, 50, 100.
         assert_eq!((r.auc, r.best_success, r.final_success, r.final_return, r.mean_return), (37.5, 100.0, 100.0, 3.5, 2.5));
         // A lucky first episode is not a best window.

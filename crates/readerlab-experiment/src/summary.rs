@@ -18,6 +18,9 @@ pub struct RunStats {
     /// Mean evaluation success % over the evaluations in the last `window` episodes (NaN when
     /// there are none).
     pub final_eval_success: f64,
+    /// The lowest evaluation success % from the first evaluation at ≥ 90% on (0 when none
+    /// reached 90%; NaN without evaluations).
+    pub kept_eval_success: f64,
 }
 
 impl RunStats {
@@ -40,6 +43,14 @@ impl RunStats {
                 let last: Vec<f64> = eval_success.iter().rev().take(window).copied().filter(|v| v.is_finite()).collect();
                 if last.is_empty() { f64::NAN } else { 100.0 * last.iter().sum::<f64>() / last.len() as f64 }
             },
+            kept_eval_success: {
+                let evaluations: Vec<f64> = eval_success.iter().copied().filter(|v| v.is_finite()).collect();
+                if evaluations.is_empty() {
+                    f64::NAN
+                } else {
+                    evaluations.iter().position(|&v| v >= 0.9).map_or(0.0, |first| 100.0 * evaluations[first..].iter().copied().fold(f64::INFINITY, f64::min))
+                }
+            },
             best_success: smoothed
                 .iter()
                 .skip((window.max(1) - 1).min(smoothed.len().saturating_sub(1)))
@@ -57,6 +68,7 @@ impl RunStats {
             Measure::MeanReturn => self.mean_return,
             Measure::BestSuccess => self.best_success,
             Measure::FinalEvalSuccess => self.final_eval_success,
+            Measure::KeptEvalSuccess => self.kept_eval_success,
         }
     }
 }

@@ -43,6 +43,7 @@ pub mod shared;
 pub mod sumtree;
 pub mod targets;
 pub mod train;
+pub mod trust_region;
 
 pub use episode::{Episode, EpisodeError, EpisodeParts};
 pub use replay::{EpisodeHandle, JointReplay, PriorityStats, Pushed, ReplayConfig, ReplayError, Sample};

@@ -30,7 +30,8 @@ use crate::episode::Episode;
 use crate::normalize::ObservationNorm;
 use crate::replay::{EpisodeHandle, JointReplay, Sample};
 use crate::shared::{
-    Behaviour, CheckpointFile, LearnError, LearningAlgorithm, MeanMap, StepStats, adam_config, gather_padded, load_network, load_optimizer, net_config, resize,
+    ActionRange, Behaviour, CheckpointFile, LearnError, LearningAlgorithm, MeanExtent, MeanMap, StepStats, adam_config, gather_padded, load_network,
+    load_optimizer, net_config, resize,
 };
 use crate::targets::episode_priority;
 
@@ -77,6 +78,8 @@ pub struct Rdpgfd<F> {
     pub policy_optimizer: Adam<F>,
     pub critic_optimizer: Adam<F>,
     pub mean_map: MeanMap,
+    /// The action bounds, for the policy-mean signals of [`StepStats`].
+    action_range: ActionRange,
     /// What the networks see of an observation (identity unless `observation_norm` asks).
     pub obs_norm: ObservationNorm,
     pub batch: RdpgBatch<F>,
@@ -99,7 +102,8 @@ impl<F: Float> Rdpgfd<F> {
         let critic = QNet::new(net, rng);
         let policy_optimizer = Adam::for_store(adam_config(&config, config.policy_learning_rate), policy.params());
         let critic_optimizer = Adam::for_store(adam_config(&config, config.value_learning_rate), critic.params());
-        let mean_map = MeanMap::new(config.mean_bound, action_low, action_high);
+        let action_range = ActionRange::new(action_low, action_high);
+        let mean_map = MeanMap::new(config.mean_bound, &action_range);
         Rdpgfd {
             config,
             target_policy: policy.clone(),
@@ -109,6 +113,7 @@ impl<F: Float> Rdpgfd<F> {
             policy_optimizer,
             critic_optimizer,
             mean_map,
+            action_range,
             obs_norm: ObservationNorm::identity(),
             batch: RdpgBatch::default(),
             observation_size,
@@ -273,12 +278,18 @@ impl<F: Float> Rdpgfd<F> {
         let batch = &self.batch;
         let b = batch.columns;
         let (mut td, mut n) = (0.0, 0usize);
+        let mut extent = MeanExtent::default();
+        let act_dim = self.action_size;
         for j in 0..b {
             for t in 0..batch.steps[j] {
-                td += (batch.y[t * b + j] - batch.q[t * b + j]).abs();
+                let cell = t * b + j;
+                td += (batch.y[cell] - batch.q[cell]).abs();
                 n += 1;
+                self.action_range.measure(&batch.mu[cell * act_dim..(cell + 1) * act_dim], &mut extent);
             }
         }
+        let demonstrations = batch.is_demo.iter().filter(|&&d| d).count();
+        let (mean_abs_mu, mu_saturation) = extent.means();
         StepStats {
             critic_loss,
             policy_loss,
@@ -288,7 +299,12 @@ impl<F: Float> Rdpgfd<F> {
             mean_rho_demonstration: f64::NAN,
             policy_grad_norm,
             value_grad_norm,
-            demonstrations: batch.is_demo.iter().filter(|&&d| d).count(),
+            demonstrations,
+            demo_share: if b > 0 { demonstrations as f64 / b as f64 } else { f64::NAN },
+            mean_abs_mu,
+            mu_saturation,
+            // Its critic is a Q of the deterministic policy; the bias signal is READER's.
+            q_minus_return: f64::NAN,
         }
     }
 }

@@ -40,9 +40,10 @@ use crate::episode::Episode;
 use crate::normalize::ObservationNorm;
 use crate::replay::{EpisodeHandle, JointReplay, Sample};
 use crate::shared::{
-    Behaviour, CheckpointFile, LearnError, LearningAlgorithm, MeanMap, StepStats, adam_config, gather_padded, load_network, load_optimizer, net_config, resize,
+    ActionRange, Behaviour, CheckpointFile, LearnError, LearningAlgorithm, MeanExtent, MeanMap, StepStats, adam_config, gather_padded, load_network,
+    load_optimizer, net_config, resize,
 };
-use crate::targets::{DemoWeight, EpisodeTargets, Source, TargetInputs, TargetParams, TraceRatio};
+use crate::targets::{DemoWeight, EpisodeTargets, Source, TargetInputs, TargetParams, TraceRatio, critic_bias_against_returns};
 
 /// The number of parts every sampled batch is split into (see the module documentation). It is
 /// fixed, not the number of threads, so that a learning step's result does not depend on how
@@ -112,9 +113,15 @@ pub struct PartWorkspace<F> {
     /// Its critic and policy losses, from the last [`Reader::batch_loss`] or learning step.
     pub critic_loss: f64,
     pub policy_loss: f64,
+    /// `Σ (Q̃(X_t, a_t) − G_t)` over its experience steps and their count, from the last
+    /// [`Reader::compute_targets`] (a signal of [`StepStats`], not part of any loss).
+    q_minus_return: (f64, usize),
     series: Series,
     /// Activations and parameter gradients of its passes through the networks.
     policy_replica: PolicyReplica<F>,
+    /// The average policy's pass and its mean `μ̄` `[T+1, b, act]` (only with a trust region).
+    average_replica: PolicyReplica<F>,
+    mu_average: Vec<F>,
     srdn_replica: SrdnReplica<F>,
     target_replica: SrdnReplica<F>,
 }
@@ -135,6 +142,7 @@ struct Shared<'a, F> {
     policy: &'a Policy<F>,
     srdn: &'a Srdn<F>,
     target: &'a Srdn<F>,
+    average: Option<&'a Policy<F>>,
     mean_map: &'a MeanMap,
     obs_norm: &'a ObservationNorm,
     config: &'a LearnerConfig,
@@ -156,9 +164,14 @@ pub struct Reader<F> {
     pub policy: Policy<F>,
     pub srdn: Srdn<F>,
     pub target: Srdn<F>,
+    /// The average policy of the trust region (docs/algorithm.md, Losses, `trust_region`):
+    /// present exactly when `trust_region` > 0.
+    pub average: Option<Policy<F>>,
     pub policy_optimizer: Adam<F>,
     pub value_optimizer: Adam<F>,
     pub mean_map: MeanMap,
+    /// The action bounds, for the policy-mean signals of [`StepStats`].
+    action_range: ActionRange,
     /// What the networks see of an observation (identity unless `observation_norm` asks).
     pub obs_norm: ObservationNorm,
     /// Threads the [`PARTS`] parts of a learning step run on: 1 (the default) runs them one
@@ -206,9 +219,11 @@ impl<F: Float> Reader<F> {
         let policy = Policy::new(net, rng);
         let srdn = Srdn::new(net, rng);
         let target = srdn.clone();
+        let average = (config.trust_region > 0.0).then(|| policy.clone());
         let policy_optimizer = Adam::for_store(adam_config(&config, config.policy_learning_rate), policy.params());
         let value_optimizer = Adam::for_store(adam_config(&config, config.value_learning_rate), srdn.params());
-        let mean_map = MeanMap::new(config.mean_bound, action_low, action_high);
+        let action_range = ActionRange::new(action_low, action_high);
+        let mean_map = MeanMap::new(config.mean_bound, &action_range);
         let batch = BatchWorkspace {
             samples: Vec::new(),
             parts: (0..PARTS).map(|_| PartWorkspace::new(&policy, &srdn)).collect(),
@@ -222,9 +237,11 @@ impl<F: Float> Reader<F> {
             policy,
             srdn,
             target,
+            average,
             policy_optimizer,
             value_optimizer,
             mean_map,
+            action_range,
             obs_norm,
             threads: 1,
             observation_size,
@@ -307,8 +324,9 @@ impl<F: Float> Reader<F> {
         W: Fn(&mut PartWorkspace<F>, &Shared<'_, F>, &[Sample]) + Sync,
     {
         let threads = self.threads;
-        let Reader { config, policy, srdn, target, mean_map, obs_norm, observation_size, action_size, batch, .. } = self;
-        let shared = Shared { policy, srdn, target, mean_map, obs_norm, config, obs_dim: *observation_size, act_dim: *action_size };
+        let Reader { config, policy, srdn, target, average, mean_map, obs_norm, observation_size, action_size, batch, .. } = self;
+        let average = average.as_ref();
+        let shared = Shared { policy, srdn, target, average, mean_map, obs_norm, config, obs_dim: *observation_size, act_dim: *action_size };
         let samples = &batch.samples[..];
         run_parts(threads, &mut batch.parts, |part| work(part, &shared, samples));
     }
@@ -326,7 +344,12 @@ impl<F: Float> Reader<F> {
     /// minibatch. Returns the epoch's mean loss.
     pub fn behaviour_cloning_epoch<R: Rng + ?Sized>(&mut self, demos: &[Episode], optimizer: &mut Adam<F>, rng: &mut R) -> f64 {
         let sizes = (self.observation_size, self.action_size, self.config.batch_size);
-        crate::cloning::behaviour_cloning_epoch(&mut self.policy, (&self.mean_map, &self.obs_norm), sizes, demos, optimizer, rng, &mut self.cloning)
+        let loss = crate::cloning::behaviour_cloning_epoch(&mut self.policy, (&self.mean_map, &self.obs_norm), sizes, demos, optimizer, rng, &mut self.cloning);
+        // The trust region keeps RL near the policy it starts from: the cloned one.
+        if let Some(average) = &mut self.average {
+            average.soft_update_from(&self.policy, F::ZERO).expect("the average policy has the policy's shape");
+        }
+        loss
     }
 
     /// Networks forward over the batch (docs/algorithm.md, Networks): `μ` for every observation, the
@@ -396,6 +419,11 @@ impl<F: Float> Reader<F> {
         self.value_optimizer.step(self.srdn.params_mut());
         let beta = F::from_f64(self.config.target_update_ratio);
         self.target.soft_update_from(&self.srdn, beta).expect("the target SRDN has the online SRDN's shape");
+        if let Some(average) = &mut self.average {
+            // θ̄ ← α·θ̄ + (1 − α)·θ (docs/algorithm.md, Losses, `trust_region`).
+            let alpha = F::from_f64(self.config.average_policy_decay);
+            average.soft_update_from(&self.policy, alpha).expect("the average policy has the policy's shape");
+        }
         Ok((policy_norm, value_norm))
     }
 
@@ -420,11 +448,17 @@ impl<F: Float> Reader<F> {
         let (mut td, mut td_n) = (0.0, 0usize);
         let (mut rho_e, mut n_e, mut rho_d, mut n_d) = (0.0, 0usize, 0.0, 0usize);
         let mut demonstrations = 0;
+        let mut extent = MeanExtent::default();
+        let (mut bias, mut bias_n) = (0.0, 0usize);
+        let act_dim = self.action_size;
         for part in &self.batch.parts {
             let b = part.columns;
+            bias += part.q_minus_return.0;
+            bias_n += part.q_minus_return.1;
             for j in 0..b {
                 for t in 0..part.steps[j] {
                     let cell = t * b + j;
+                    self.action_range.measure(&part.mu[cell * act_dim..(cell + 1) * act_dim], &mut extent);
                     td += (part.q_target[cell] - part.q[cell]).abs();
                     td_n += 1;
                     if part.is_demo[j] {
@@ -439,11 +473,16 @@ impl<F: Float> Reader<F> {
             demonstrations += part.is_demo.iter().filter(|&&d| d).count();
         }
         let mean = |s: f64, n: usize| if n > 0 { s / n as f64 } else { f64::NAN };
+        let (mean_abs_mu, mu_saturation) = extent.means();
         StepStats {
             mean_abs_td: mean(td, td_n),
             mean_rho_experience: mean(rho_e, n_e),
             mean_rho_demonstration: mean(rho_d, n_d),
             demonstrations,
+            demo_share: mean(demonstrations as f64, self.batch.samples.len()),
+            mean_abs_mu,
+            mu_saturation,
+            q_minus_return: mean(bias, bias_n),
             ..StepStats::default()
         }
     }
@@ -481,8 +520,11 @@ impl<F: Float> PartWorkspace<F> {
             seed: 0,
             critic_loss: 0.0,
             policy_loss: 0.0,
+            q_minus_return: (0.0, 0),
             series: Series::default(),
             policy_replica: policy.replica(),
+            average_replica: policy.replica(),
+            mu_average: Vec::new(),
             srdn_replica: srdn.replica(),
             target_replica: srdn.replica(),
         }
@@ -547,6 +589,11 @@ impl<F: Float> PartWorkspace<F> {
         let raw = self.policy_replica.forward(shared.policy, &self.observations, self.rows, self.columns, &self.observation_steps);
         resize(&mut self.mu, raw.len());
         shared.mean_map.apply(raw, &mut self.mu);
+        if let Some(average) = shared.average {
+            let raw = self.average_replica.forward(average, &self.observations, self.rows, self.columns, &self.observation_steps);
+            resize(&mut self.mu_average, raw.len());
+            shared.mean_map.apply(raw, &mut self.mu_average);
+        }
     }
 
     /// The online SRDN's `V`, `Q̃` and the target SRDN's `V'`, `Q̃'` over the part
@@ -574,6 +621,7 @@ impl<F: Float> PartWorkspace<F> {
             buffer.resize(rows * b, f64::NAN);
         }
         self.priorities.clear();
+        self.q_minus_return = (0.0, 0);
         let mut mu64 = vec![0.0; act_dim];
         for j in 0..b {
             let handle = self.samples[j].handle;
@@ -599,6 +647,11 @@ impl<F: Float> PartWorkspace<F> {
                 (false, Some(log_mu)) => Source::Experience { log_mu },
                 _ => Source::Demonstration,
             };
+            if let Source::Experience { .. } = source {
+                let (sum, n) = critic_bias_against_returns(episode.rewards(), &s.q, &s.v_next, params.gamma, episode.terminated());
+                self.q_minus_return.0 += sum;
+                self.q_minus_return.1 += n;
+            }
             let inputs = TargetInputs {
                 rewards: episode.rewards(),
                 v_target_net: &s.v_next,
@@ -627,6 +680,42 @@ impl<F: Float> PartWorkspace<F> {
     /// [`batch_loss`] of the part (docs/algorithm.md, Losses), kept in `critic_loss`, `policy_loss`.
     fn loss(&mut self, shared: &Shared<'_, F>) {
         (self.critic_loss, self.policy_loss) = batch_loss(self, shared.act_dim, shared.config.action_variance);
+        if shared.average.is_some() {
+            self.apply_trust_region(shared);
+        }
+    }
+
+    /// Each step's `∂L/∂μ` projected onto ACER's trust region around the average policy's `μ̄`
+    /// (docs/algorithm.md, Losses, `trust_region`; [`crate::trust_region`]). After this `d_mu`
+    /// is no longer the gradient of the policy loss, but the direction the policy is moved in.
+    ///
+    /// The region is per sample, as ACER's: the step's gradient is projected without its
+    /// episode's replay weight `w_i` (`d_mu / w_i`, then scaled back), so that δ means the same
+    /// whatever the buffer's size (`w_i = 1/(N·P(i))` shrinks as N grows).
+    fn apply_trust_region(&mut self, shared: &Shared<'_, F>) {
+        let (b, d) = (self.columns, shared.act_dim);
+        let (variance, delta) = (shared.config.action_variance, shared.config.trust_region);
+        let (mut mu, mut average, mut k, mut g) = (vec![0.0; d], vec![0.0; d], vec![0.0; d], vec![0.0; d]);
+        for j in 0..b {
+            let w = self.weights[j];
+            if w <= 0.0 {
+                continue;
+            }
+            for t in 0..self.steps[j] {
+                let at = (t * b + j) * d;
+                for i in 0..d {
+                    mu[i] = self.mu[at + i].to_f64();
+                    average[i] = self.mu_average[at + i].to_f64();
+                    g[i] = self.d_mu[at + i].to_f64() / w;
+                }
+                crate::trust_region::kl_gradient(&mu, &average, variance, &mut k);
+                if crate::trust_region::project_onto_trust_region(&mut g, &k, delta) > 0.0 {
+                    for (d_mu, &g) in self.d_mu[at..at + d].iter_mut().zip(&g) {
+                        *d_mu = F::from_f64(g * w);
+                    }
+                }
+            }
+        }
     }
 
     /// ∂L/∂θ of the part's losses from its output gradients, into its replicas' gradients
@@ -761,13 +850,17 @@ impl LearningAlgorithm for Reader<f32> {
     }
 
     fn network_files(&self) -> Result<Vec<(&'static str, Vec<u8>)>, readerlab_nn::NnError> {
-        Ok(vec![
+        let mut files = vec![
             ("policy.safetensors", self.policy.to_safetensors()?),
             ("srdn.safetensors", self.srdn.to_safetensors()?),
             ("target_srdn.safetensors", self.target.to_safetensors()?),
             ("policy_adam.safetensors", self.policy_optimizer.to_safetensors(self.policy.params().layout())?),
             ("value_adam.safetensors", self.value_optimizer.to_safetensors(self.srdn.params().layout())?),
-        ])
+        ];
+        if let Some(average) = &self.average {
+            files.push(("average_policy.safetensors", average.to_safetensors()?));
+        }
+        Ok(files)
     }
 
     fn restore_networks(&mut self, file: CheckpointFile<'_, '_>) -> Result<(), String> {
@@ -776,6 +869,9 @@ impl LearningAlgorithm for Reader<f32> {
         load_network(&mut self.target, file, "target_srdn.safetensors")?;
         load_optimizer(&mut self.policy_optimizer, self.policy.params().layout(), file, "policy_adam.safetensors")?;
         load_optimizer(&mut self.value_optimizer, self.srdn.params().layout(), file, "value_adam.safetensors")?;
+        if let Some(average) = &mut self.average {
+            load_network(average, file, "average_policy.safetensors")?;
+        }
         Ok(())
     }
 

@@ -34,6 +34,65 @@ pub struct StepStats {
     pub value_grad_norm: f64,
     /// Demonstration episodes in the batch.
     pub demonstrations: usize,
+    /// The stability signals (docs/results/stability.md): the demonstrations' share of the
+    /// batch's episodes; the policy mean's distance from the action range's centre in
+    /// half-ranges, `|μ − c| / h` averaged over the batch's steps and action elements (1 is at
+    /// a bound), and the share of those elements beyond [`SATURATED`] of the half-range; and
+    /// the critic's bias against the replayed returns, the mean of `Q̃(X_t, a_t) − G_t` over the
+    /// batch's experience steps (`G_t` the discounted return-to-go of the stored episode, with
+    /// `V'(X_L)` after a truncation). NaN where an algorithm or a batch has none.
+    pub demo_share: f64,
+    pub mean_abs_mu: f64,
+    pub mu_saturation: f64,
+    pub q_minus_return: f64,
+}
+
+/// A policy-mean element beyond this fraction of the half-range counts as saturated.
+pub const SATURATED: f64 = 0.95;
+
+/// The action range per dimension as its centre `c` and half-width `h`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ActionRange {
+    pub centre: Vec<f64>,
+    pub half: Vec<f64>,
+}
+
+impl ActionRange {
+    pub fn new(low: &[f32], high: &[f32]) -> Self {
+        ActionRange {
+            centre: low.iter().zip(high).map(|(&l, &h)| (l as f64 + h as f64) / 2.0).collect(),
+            half: low.iter().zip(high).map(|(&l, &h)| (h as f64 - l as f64) / 2.0).collect(),
+        }
+    }
+
+    /// Add one step's mean `mu` (one element per action dimension) to `extent`.
+    pub fn measure<F: Float>(&self, mu: &[F], extent: &mut MeanExtent) {
+        for ((&m, &c), &h) in mu.iter().zip(&self.centre).zip(&self.half) {
+            let distance = (m.to_f64() - c).abs() / h;
+            extent.sum += distance;
+            extent.saturated += usize::from(distance > SATURATED);
+            extent.elements += 1;
+        }
+    }
+}
+
+/// Running sums of [`ActionRange::measure`].
+#[derive(Clone, Copy, Debug, Default)]
+pub struct MeanExtent {
+    sum: f64,
+    saturated: usize,
+    elements: usize,
+}
+
+impl MeanExtent {
+    /// (mean `|μ − c| / h`, saturated share), NaN for no elements.
+    pub fn means(&self) -> (f64, f64) {
+        if self.elements == 0 {
+            return (f64::NAN, f64::NAN);
+        }
+        let n = self.elements as f64;
+        (self.sum / n, self.saturated as f64 / n)
+    }
 }
 
 /// The map from the policy network's output to the Gaussian's mean (docs/algorithm.md option
@@ -45,13 +104,10 @@ pub enum MeanMap {
 }
 
 impl MeanMap {
-    pub fn new(bound: MeanBound, low: &[f32], high: &[f32]) -> Self {
+    pub fn new(bound: MeanBound, range: &ActionRange) -> Self {
         match bound {
             MeanBound::None => MeanMap::Identity,
-            MeanBound::Tanh => MeanMap::Tanh {
-                offset: low.iter().zip(high).map(|(&l, &h)| (l as f64 + h as f64) / 2.0).collect(),
-                scale: low.iter().zip(high).map(|(&l, &h)| (h as f64 - l as f64) / 2.0).collect(),
-            },
+            MeanBound::Tanh => MeanMap::Tanh { offset: range.centre.clone(), scale: range.half.clone() },
         }
     }
 
@@ -182,4 +238,31 @@ pub fn load_network<N: Network<f32>>(net: &mut N, file: CheckpointFile<'_, '_>, 
 /// Load the optimiser state `name` (of the parameters `layout` describes) into `adam`.
 pub fn load_optimizer(adam: &mut Adam<f32>, layout: &ParamLayout, file: CheckpointFile<'_, '_>, name: &str) -> Result<(), String> {
     adam.load_safetensors(layout, file(name)?).map_err(|e| format!("checkpoint/{name}: {e}"))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_mean_extent_is_in_half_ranges_of_each_dimension() {
+        // Dimension 0 spans [-1, 1], dimension 1 spans [0, 4] (centre 2, half-width 2).
+        let range = ActionRange::new(&[-1.0, 0.0], &[1.0, 4.0]);
+        let mut extent = MeanExtent::default();
+        range.measure(&[0.5f32, 2.0], &mut extent); // 0.5 and 0
+        range.measure(&[-3.0f32, 3.96], &mut extent); // 3 (saturated) and 0.98 (saturated)
+        let (mean, saturation) = extent.means();
+        assert!((mean - (0.5 + 0.0 + 3.0 + 0.98) / 4.0).abs() < 1e-6, "{mean}");
+        assert_eq!(saturation, 0.5);
+        assert!(MeanExtent::default().means().0.is_nan(), "no elements, no mean");
+    }
+
+    #[test]
+    fn the_tanh_mean_map_spans_the_action_range() {
+        let range = ActionRange::new(&[0.0], &[4.0]);
+        let map = MeanMap::new(MeanBound::Tanh, &range);
+        let mut mu = [0.0f64; 2];
+        map.apply(&[0.0f64, 50.0], &mut mu);
+        assert_eq!(mu, [2.0, 4.0]);
+    }
 }

@@ -315,6 +315,28 @@ impl EpisodeTargets {
     }
 }
 
+/// The critic's bias against the replayed return, a diagnostic of the stability signals (no
+/// loss uses it): `(Σ_t (Q̃(X_t, a_t) − G_t), L)` over one stored episode, where `q_online[t]`
+/// is the online `Q̃` of the taken action and `G_t = r_t + γ·G_{t+1}` the discounted
+/// return-to-go, ending in `G_L = V'(X_L)` after a truncation and 0 after a termination (the
+/// bootstrap of docs/algorithm.md, "Targets"). The episode's return is the behaviour's, not
+/// `π`'s: the difference measures overestimation only where `π` is near the behaviour.
+///
+/// # Panics
+/// On inconsistent lengths.
+pub fn critic_bias_against_returns(rewards: &[f64], q_online: &[f64], v_target_net: &[f64], gamma: f64, terminated: bool) -> (f64, usize) {
+    let steps = rewards.len();
+    assert_len("q_online", steps, q_online.len());
+    assert_len("v_target_net", steps + 1, v_target_net.len());
+    let mut to_go = if terminated { 0.0 } else { v_target_net[steps] };
+    let mut sum = 0.0;
+    for t in (0..steps).rev() {
+        to_go = rewards[t] + gamma * to_go;
+        sum += q_online[t] - to_go;
+    }
+    (sum, steps)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -392,6 +414,30 @@ mod tests {
             for t in 0..l {
                 assert!(close(fast[t], slow[t], 1e-10), "case {case} t {t}: {} vs {}", fast[t], slow[t]);
             }
+        }
+    }
+
+    #[test]
+    fn critic_bias_is_q_minus_the_discounted_sum_of_rewards() {
+        // G_t written out: Σ_{k=t}^{L−1} γ^{k−t} r_k (+ γ^{L−t} V'(X_L) after a truncation).
+        let mut rng = ChaCha8Rng::seed_from_u64(21);
+        let l = 17;
+        let e = random_episode(&mut rng, l);
+        let q: Vec<f64> = (0..l).map(|_| rng.random_range(-5.0..5.0)).collect();
+        let gamma: f64 = 0.95;
+        for terminated in [true, false] {
+            let slow: f64 = (0..l)
+                .map(|t| {
+                    let mut g: f64 = (t..l).map(|k| gamma.powi((k - t) as i32) * e.r[k]).sum();
+                    if !terminated {
+                        g += gamma.powi((l - t) as i32) * e.v_next[l];
+                    }
+                    q[t] - g
+                })
+                .sum();
+            let (sum, n) = critic_bias_against_returns(&e.r, &q, &e.v_next, gamma, terminated);
+            assert_eq!(n, l);
+            assert!(close(sum, slow, 1e-12), "terminated {terminated}: {sum} vs {slow}");
         }
     }
 

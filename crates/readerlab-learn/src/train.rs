@@ -80,14 +80,14 @@ pub struct EpisodeRow {
     pub wall_time: f64,
 }
 
-pub const METRICS_HEADER: &str = "episode,env_steps,return,discounted_return,success,length,eval_return,eval_success,learning_steps,critic_loss,policy_loss,mean_abs_td,mean_rho_experience,mean_rho_demonstration,policy_grad_norm,value_grad_norm,demo_priority,experience_priority,wall_time_s";
+pub const METRICS_HEADER: &str = "episode,env_steps,return,discounted_return,success,length,eval_return,eval_success,learning_steps,critic_loss,policy_loss,mean_abs_td,mean_rho_experience,mean_rho_demonstration,policy_grad_norm,value_grad_norm,demo_priority,experience_priority,wall_time_s,demo_share,mean_abs_mu,mu_saturation,q_minus_return";
 
 impl EpisodeRow {
     pub fn to_csv(&self) -> String {
         let opt = |v: Option<f64>| v.map(|x| format!("{x}")).unwrap_or_default();
         let l = self.learning;
         format!(
-            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{:.3}",
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{:.3},{},{},{},{}",
             self.episode,
             self.env_steps,
             self.episode_return,
@@ -107,6 +107,10 @@ impl EpisodeRow {
             opt(self.demo_priority),
             opt(self.experience_priority),
             self.wall_time,
+            opt(l.map(|s| s.demo_share).filter(|x| x.is_finite())),
+            opt(l.map(|s| s.mean_abs_mu).filter(|x| x.is_finite())),
+            opt(l.map(|s| s.mu_saturation).filter(|x| x.is_finite())),
+            opt(l.map(|s| s.q_minus_return).filter(|x| x.is_finite())),
         )
     }
 }
@@ -562,6 +566,11 @@ fn accumulate(sum: &mut StepStats, s: &StepStats) {
     sum.policy_grad_norm += s.policy_grad_norm;
     sum.value_grad_norm += s.value_grad_norm;
     sum.demonstrations += s.demonstrations;
+    // The stability signals stay NaN (an empty cell) when any step of the episode lacks them.
+    sum.demo_share += s.demo_share;
+    sum.mean_abs_mu += s.mean_abs_mu;
+    sum.mu_saturation += s.mu_saturation;
+    sum.q_minus_return += s.q_minus_return;
 }
 
 fn scale(s: StepStats, n: f64) -> StepStats {
@@ -574,11 +583,16 @@ fn scale(s: StepStats, n: f64) -> StepStats {
         policy_grad_norm: s.policy_grad_norm / n,
         value_grad_norm: s.value_grad_norm / n,
         demonstrations: s.demonstrations,
+        demo_share: s.demo_share / n,
+        mean_abs_mu: s.mean_abs_mu / n,
+        mu_saturation: s.mu_saturation / n,
+        q_minus_return: s.q_minus_return / n,
     }
 }
 
 /// Keep the header and the first `rows` rows of metrics.csv (rows after the checkpoint are
-/// recomputed by the resumed run).
+/// recomputed by the resumed run). A file written before the last columns of
+/// [`METRICS_HEADER`] existed gets them, empty in the rows it already had.
 fn truncate_metrics(path: &Path, rows: u64) -> Result<(), String> {
     let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
     let wanted = usize::try_from(rows)
@@ -589,7 +603,24 @@ fn truncate_metrics(path: &Path, rows: u64) -> Result<(), String> {
     if kept.len() != wanted {
         return Err(format!("{} has {} rows but the checkpoint recorded {rows}", path.display(), kept.len().saturating_sub(1)));
     }
-    readerlab_io::write_atomic(path, format!("{}\n", kept.join("\n")).as_bytes()).map_err(|e| format!("{}: {e}", path.display()))
+    let header = kept[0];
+    let missing = match METRICS_HEADER.strip_prefix(header) {
+        Some(rest) if rest.is_empty() || rest.starts_with(',') => rest.matches(',').count(),
+        _ => {
+            return Err(format!(
+                "{}: its columns ({header}) are not this readerlab's ({METRICS_HEADER}); resume it with the version that started it",
+                path.display()
+            ));
+        }
+    };
+    let padding = ",".repeat(missing);
+    let mut out = format!("{METRICS_HEADER}\n");
+    for row in &kept[1..] {
+        out.push_str(row);
+        out.push_str(&padding);
+        out.push('\n');
+    }
+    readerlab_io::write_atomic(path, out.as_bytes()).map_err(|e| format!("{}: {e}", path.display()))
 }
 
 /// Evaluate the policy saved in a run folder (or its `checkpoint/` folder) with the mean

@@ -1,7 +1,8 @@
 //! The learning step's results do not depend on the number of threads it runs on
 //! (`Reader::threads`): the batch is always split into `reader::PARTS` parts, each with its own
 //! generator for the sampled actions, and their gradients are summed in part order. And a step
-//! whose loss is not finite applies nothing.
+//! whose loss is not finite applies nothing; and the trust region (`trust_region`) changes
+//! nothing where it does not bind and keeps its average policy as documented.
 
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -27,8 +28,15 @@ fn random_episode(rng: &mut ChaCha8Rng, is_demo: bool, terminated: bool) -> Epis
 /// A reader (f32, small widths, an odd batch so the parts differ in size) and a replay of mixed
 /// demonstrations and experience, terminated and truncated.
 fn setup(mean_bound: MeanBound, batch_size: usize) -> (Reader<f32>, JointReplay, ChaCha8Rng) {
+    setup_with(LearnerConfig { batch_size, mean_bound, ..small_config() })
+}
+
+fn small_config() -> LearnerConfig {
+    LearnerConfig { hidden_size: 16, lstm_size: 12, advantage_samples: 5, ..LearnerConfig::paper_for("sequential-reach") }
+}
+
+fn setup_with(config: LearnerConfig) -> (Reader<f32>, JointReplay, ChaCha8Rng) {
     let mut rng = ChaCha8Rng::seed_from_u64(11);
-    let config = LearnerConfig { hidden_size: 16, lstm_size: 12, advantage_samples: 5, batch_size, mean_bound, ..LearnerConfig::paper_for("sequential-reach") };
     let reader = Reader::new(config, OBS, ACT, &[-1.0; ACT], &[1.0; ACT], &mut rng);
     let mut replay = JointReplay::new(ReplayConfig::default()).unwrap();
     for i in 0..20 {
@@ -52,7 +60,11 @@ fn state(reader: &Reader<f32>, replay: &JointReplay) -> Vec<Vec<u8>> {
 }
 
 fn run(threads: usize, mean_bound: MeanBound, batch_size: usize, steps: usize) -> (Vec<Vec<u8>>, Vec<StepStats>) {
-    let (mut reader, mut replay, mut rng) = setup(mean_bound, batch_size);
+    run_with(threads, LearnerConfig { batch_size, mean_bound, ..small_config() }, steps)
+}
+
+fn run_with(threads: usize, config: LearnerConfig, steps: usize) -> (Vec<Vec<u8>>, Vec<StepStats>) {
+    let (mut reader, mut replay, mut rng) = setup_with(config);
     reader.threads = threads;
     let stats = (0..steps).map(|_| reader.learning_step(&mut replay, &mut rng).unwrap()).collect();
     (state(&reader, &replay), stats)
@@ -117,4 +129,45 @@ fn a_non_finite_loss_applies_nothing() {
         // Safetensors of a NaN parameter still compare equal as bytes.
         assert_eq!(before, after, "nothing was applied ({threads} threads)");
     }
+}
+
+#[test]
+fn a_trust_region_that_never_binds_changes_nothing() {
+    for mean_bound in [MeanBound::None, MeanBound::Tanh] {
+        let config = LearnerConfig { batch_size: 7, mean_bound, ..small_config() };
+        let (paper, paper_stats) = run_with(1, config.clone(), 5);
+        let (wide, wide_stats) = run_with(2, LearnerConfig { trust_region: 1e30, ..config }, 5);
+        assert_eq!(paper, wide, "{mean_bound:?}");
+        assert_eq!(stats_bits(&paper_stats), stats_bits(&wide_stats));
+    }
+}
+
+#[test]
+fn a_binding_trust_region_changes_the_update_the_same_way_on_any_thread_count() {
+    let config = LearnerConfig { batch_size: 7, trust_region: 1e-4, ..small_config() };
+    let (paper, _) = run_with(1, LearnerConfig { trust_region: 0.0, ..config.clone() }, 5);
+    let (one, _) = run_with(1, config.clone(), 5);
+    let (two, _) = run_with(2, config, 5);
+    assert_ne!(one[0], paper[0], "the projection changed the policy's update");
+    assert_eq!(one, two);
+}
+
+#[test]
+fn the_average_policy_follows_the_policy_at_its_decay() {
+    // α = 0: the average is the policy after every update; α → 1 it stays where it started.
+    let (mut reader, mut replay, mut rng) = setup_with(LearnerConfig { batch_size: 7, trust_region: 0.01, average_policy_decay: 0.0, ..small_config() });
+    let start = reader.policy.to_safetensors().unwrap();
+    assert_eq!(reader.average.as_ref().unwrap().to_safetensors().unwrap(), start, "the average starts at the policy");
+    for _ in 0..3 {
+        reader.learning_step(&mut replay, &mut rng).unwrap();
+        assert_eq!(reader.average.as_ref().unwrap().params().values(), reader.policy.params().values());
+    }
+    let (mut slow, mut replay, mut rng) = setup_with(LearnerConfig { batch_size: 7, trust_region: 0.01, average_policy_decay: 0.999_999, ..small_config() });
+    slow.learning_step(&mut replay, &mut rng).unwrap();
+    let (average, policy) = (slow.average.as_ref().unwrap().params().values(), slow.policy.params().values());
+    assert_ne!(average, policy);
+    let original = setup_with(small_config()).0.policy;
+    let moved = |a: &[f32], b: &[f32]| a.iter().zip(b).map(|(x, y)| (x - y).abs()).fold(0.0f32, f32::max);
+    assert!(moved(average, original.params().values()) < 1e-5 * moved(policy, original.params().values()).max(1e-6) + 1e-6);
+    assert!(LearnerConfig::paper_for("sequential-reach").trust_region == 0.0, "the paper has no trust region");
 }

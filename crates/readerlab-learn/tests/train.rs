@@ -61,9 +61,16 @@ impl Observer for StopAfter {
     }
 }
 
+/// The position of a metrics.csv column.
+fn column(name: &str) -> usize {
+    METRICS_HEADER.split(',').position(|c| c == name).unwrap_or_else(|| panic!("no column {name}"))
+}
+
 /// metrics.csv without the wall-time column.
 fn metrics_without_time(dir: &Path) -> Vec<String> {
-    std::fs::read_to_string(dir.join("metrics.csv")).unwrap().lines().map(|l| l.rsplit_once(',').unwrap().0.to_string()).collect()
+    let wall = column("wall_time_s");
+    let text = std::fs::read_to_string(dir.join("metrics.csv")).unwrap();
+    text.lines().map(|l| l.split(',').enumerate().filter(|&(i, _)| i != wall).map(|(_, c)| c).collect::<Vec<_>>().join(",")).collect()
 }
 
 /// The checkpoint's files (all but state.json, which records wall time) with a digest of each.
@@ -104,10 +111,28 @@ fn a_run_writes_its_folder_and_resumes_bit_for_bit() {
     let lines: Vec<&str> = metrics.lines().collect();
     assert_eq!(lines[0], METRICS_HEADER);
     assert_eq!(lines.len(), 13);
-    let eval_column = METRICS_HEADER.split(',').position(|c| c == "eval_success").unwrap();
+    let eval_column = column("eval_success");
     for (i, line) in lines[1..].iter().enumerate() {
         let evaluated = !line.split(',').nth(eval_column).unwrap().is_empty();
         assert_eq!(evaluated, (i + 1) % 4 == 0, "row {}: {line}", i + 1);
+    }
+    // The stability signals: empty before learning starts (episodes 1 and 2), then a share and
+    // fractions in [0, 1] and a finite critic bias.
+    for (i, line) in lines[1..].iter().enumerate() {
+        let cells: Vec<&str> = line.split(',').collect();
+        assert_eq!(cells.len(), METRICS_HEADER.split(',').count(), "row {}: {line}", i + 1);
+        for name in ["demo_share", "mean_abs_mu", "mu_saturation", "q_minus_return"] {
+            let cell = cells[column(name)];
+            if i < 2 {
+                assert!(cell.is_empty(), "row {}: {name} = {cell} before learning", i + 1);
+                continue;
+            }
+            let value: f64 = cell.parse().unwrap_or_else(|_| panic!("row {}: {name} = {cell:?}", i + 1));
+            assert!(value.is_finite(), "row {}: {name} = {value}", i + 1);
+            if name == "demo_share" || name == "mu_saturation" {
+                assert!((0.0..=1.0).contains(&value), "row {}: {name} = {value}", i + 1);
+            }
+        }
     }
 
     // Interrupted after episode 7, then resumed: the same metrics and the same final state.
@@ -304,7 +329,7 @@ fn an_rdpgfd_run_learns_and_resumes_bit_for_bit() {
     assert!(resolved.contains("algorithm = \"rdpgfd\""), "{resolved}");
     // Every row after learning started has finite critic and policy losses.
     let metrics = std::fs::read_to_string(straight.join("metrics.csv")).unwrap();
-    let critic = METRICS_HEADER.split(',').position(|c| c == "critic_loss").unwrap();
+    let critic = column("critic_loss");
     for line in metrics.lines().skip(3) {
         let value: f64 = line.split(',').nth(critic).unwrap().parse().unwrap();
         assert!(value.is_finite() && value >= 0.0, "{line}");
@@ -438,4 +463,57 @@ fn bounds_normalisation_maps_the_declared_bounds_onto_plus_minus_one() {
     assert!((norm.offset()[0] + 0.3).abs() < 1e-6 && (norm.scale()[0] - 0.9).abs() < 1e-6, "{norm:?}");
     assert!((norm.element(0, 0.6) - 1.0).abs() < 1e-6 && (norm.element(0, -1.2) + 1.0).abs() < 1e-6);
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn a_run_started_before_the_stability_columns_resumes_with_them() {
+    let scenario = tiny_scenario();
+    let demos = demos(&scenario);
+    let dir = fresh_dir("old-columns");
+    let stop = Arc::new(AtomicBool::new(false));
+    let mut first = Trainer::create(scenario, 7, &dir, &demos).unwrap();
+    first.run(&mut StopAfter(5, stop.clone()), &stop).unwrap();
+    drop(first);
+    // metrics.csv as a readerlab without the last four columns wrote it.
+    let kept = column("wall_time_s") + 1;
+    let path = dir.join("metrics.csv");
+    let old: String = std::fs::read_to_string(&path).unwrap().lines().map(|l| l.split(',').take(kept).collect::<Vec<_>>().join(",") + "\n").collect();
+    std::fs::write(&path, &old).unwrap();
+
+    let mut resumed = Trainer::resume(&dir).unwrap();
+    resumed.run(&mut readerlab_learn::train::Silent, &Arc::new(AtomicBool::new(false))).unwrap();
+    let text = std::fs::read_to_string(&path).unwrap();
+    let lines: Vec<&str> = text.lines().collect();
+    assert_eq!(lines[0], METRICS_HEADER);
+    let width = METRICS_HEADER.split(',').count();
+    assert!(lines.iter().all(|l| l.split(',').count() == width), "every row has every column");
+    assert!(lines[5].ends_with(",,,,"), "a row from before the resume has the new columns empty: {}", lines[5]);
+    assert!(!lines[6].ends_with(','), "a row after it has them: {}", lines[6]);
+
+    // Columns that are not a prefix of this readerlab's are refused, naming the file.
+    let foreign: String = std::iter::once("episode,something_else\n".to_string()).chain((1..=12).map(|e| format!("{e},0\n"))).collect();
+    std::fs::write(&path, foreign).unwrap();
+    match Trainer::resume(&dir) {
+        Err(e) => assert!(e.to_string().contains("something_else") && e.to_string().contains("metrics.csv"), "{e}"),
+        Ok(_) => panic!("foreign columns were accepted"),
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn a_run_with_a_trust_region_checkpoints_its_average_policy_and_resumes_bit_for_bit() {
+    let mut scenario = tiny_scenario();
+    scenario.learner.trust_region = 0.01;
+    let demos = demos(&scenario);
+    let straight = fresh_dir("trust-straight");
+    Trainer::create(scenario.clone(), 3, &straight, &demos).unwrap().run(&mut readerlab_learn::train::Silent, &Arc::new(AtomicBool::new(false))).unwrap();
+    assert!(straight.join("checkpoint/average_policy.safetensors").is_file());
+    let interrupted = fresh_dir("trust-interrupted");
+    let stop = Arc::new(AtomicBool::new(false));
+    Trainer::create(scenario, 3, &interrupted, &demos).unwrap().run(&mut StopAfter(6, stop.clone()), &stop).unwrap();
+    Trainer::resume(&interrupted).unwrap().run(&mut readerlab_learn::train::Silent, &Arc::new(AtomicBool::new(false))).unwrap();
+    assert_eq!(metrics_without_time(&interrupted), metrics_without_time(&straight));
+    assert_eq!(checkpoint_bytes(&interrupted), checkpoint_bytes(&straight));
+    let _ = std::fs::remove_dir_all(&straight);
+    let _ = std::fs::remove_dir_all(&interrupted);
 }

@@ -143,6 +143,10 @@ pub enum Measure {
     /// Evaluation success % (the policy's mean action) over the evaluations in the last `window`
     /// episodes.
     FinalEvalSuccess,
+    /// The lowest evaluation success % from the run's first evaluation at ≥ 90% on (0 when no
+    /// evaluation reached 90%): whether a run keeps what it learned (the stability issue's
+    /// acceptance, "never below 80% after the first evaluation at 90%", is `at_least = 80`).
+    KeptEvalSuccess,
 }
 
 impl Measure {
@@ -154,6 +158,7 @@ impl Measure {
             Measure::MeanReturn => "mean return over all episodes",
             Measure::BestSuccess => "best windowed success %",
             Measure::FinalEvalSuccess => "final evaluation success %",
+            Measure::KeptEvalSuccess => "lowest evaluation success % after the first at 90%",
         }
     }
 }

@@ -139,6 +139,13 @@ pub struct LearnerConfig {
     /// them) with this probability, otherwise from D ∪ E by `P(i)`; the weights stay those of
     /// `P(i)`, so the demonstrations' part of every update grows. 0: the paper's sampling.
     pub demo_share: f64,
+    /// δ of ACER's trust region on the policy's mean, beyond the paper (docs/algorithm.md,
+    /// Losses, `trust_region`): each step's policy gradient is projected so that it raises the
+    /// KL divergence from the average policy by at most δ. 0: no trust region (the paper).
+    pub trust_region: f64,
+    /// α of the average policy the trust region keeps, `θ̄ ← α·θ̄ + (1 − α)·θ` after every
+    /// policy update (ACER: 0.99). Read only when `trust_region` > 0.
+    pub average_policy_decay: f64,
     /// Rewards are multiplied by this before they enter the replay buffer, so targets, TD errors
     /// and priorities are in scaled units; returns in the metrics stay the task's. 1 = the paper.
     /// A remedy (docs/algorithm.md, Targets, `reward_scale`): Adam moves each weight by about
@@ -188,6 +195,8 @@ impl LearnerConfig {
             observation_norm: ObservationNormMode::None,
             max_grad_norm: 0.0,
             demo_share: 0.0,
+            trust_region: 0.0,
+            average_policy_decay: 0.99,
             reward_scale: 1.0,
             priority_exponent: 0.3,
             priority_eta: 0.9,
@@ -222,10 +231,26 @@ impl LearnerConfig {
         for (key, v) in positive {
             check(v.is_finite() && v > 0.0, key, format!("expected a positive number, found {v}"))?;
         }
-        for (key, v) in [("max_grad_norm", self.max_grad_norm), ("priority_exponent", self.priority_exponent), ("is_exponent", self.is_exponent)] {
+        for (key, v) in [
+            ("max_grad_norm", self.max_grad_norm),
+            ("priority_exponent", self.priority_exponent),
+            ("is_exponent", self.is_exponent),
+            ("trust_region", self.trust_region),
+        ] {
             check(v.is_finite() && v >= 0.0, key, format!("expected a number >= 0, found {v}"))?;
         }
         check((0.0..1.0).contains(&self.demo_share), "demo_share", format!("expected a number in [0, 1), found {}", self.demo_share))?;
+        check(
+            self.trust_region == 0.0 || self.algorithm == Algorithm::Reader,
+            "trust_region",
+            "expected 0 with algorithm = \"rdpgfd\": the trust region keeps READER's Gaussian policy near its average; RDPGfD's deterministic policy has none"
+                .to_string(),
+        )?;
+        check(
+            (0.0..1.0).contains(&self.average_policy_decay),
+            "average_policy_decay",
+            format!("expected a number in [0, 1), found {}", self.average_policy_decay),
+        )?;
         // Upper bounds far above any useful value, so that a typo is an error here and not an
         // allocation that aborts the process.
         for (key, v, largest) in [

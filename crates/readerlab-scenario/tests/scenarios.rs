@@ -119,6 +119,15 @@ fn out_of_range_values_are_refused() {
     let (key, message) = key_error("[task]\nkind = \"sequential-reach\"\nplacement = \"original\"\nmin_target_separation = 3.0\n");
     assert_eq!(key, "task.min_target_separation");
     assert!(message.contains("at most"), "{message}");
+    let car = "[task]\nkind = \"po-mountain-car-continuous\"\n[learner]\n";
+    let (key, _) = key_error(&format!("{car}trust_region = -0.1\n"));
+    assert_eq!(key, "learner.trust_region");
+    let (key, _) = key_error(&format!("{car}average_policy_decay = 1.0\n"));
+    assert_eq!(key, "learner.average_policy_decay");
+    let (key, message) = key_error(&format!("{car}algorithm = \"rdpgfd\"\ntrust_region = 1.0\n"));
+    assert_eq!(key, "learner.trust_region");
+    assert!(message.contains("rdpgfd"), "{message}");
+    assert!(parse(&format!("{car}trust_region = 1.0\naverage_policy_decay = 0.9\n")).is_ok());
 }
 
 /// Physical constants beyond what the simulation can integrate in single precision are refused

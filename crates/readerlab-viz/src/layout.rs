@@ -57,6 +57,8 @@ pub fn send(rec: &RecordingStream, kind: Kind, scene: ContainerLike) -> Result<(
             series("losses (episode means)", &[train::CRITIC_LOSS, train::POLICY_LOSS]),
             series("mean |δ|", &[train::MEAN_ABS_TD]),
             series("mean ρ̄", &[train::RHO_EXPERIENCE, train::RHO_DEMONSTRATION]),
+            series("stability: demonstration share, |μ| and saturation", &[train::DEMO_SHARE, train::MEAN_ABS_MU, train::MU_SATURATION]),
+            series("stability: Q̃ − replayed return", &[train::Q_MINUS_RETURN]),
             TextDocumentView::new("run").with_origin(RUN_INFO).into(),
         ])
         .with_grid_columns(2)

@@ -34,6 +34,11 @@ pub mod train {
     pub const MEAN_ABS_TD: &str = "/train/mean_abs_td";
     pub const RHO_EXPERIENCE: &str = "/train/rho/experience";
     pub const RHO_DEMONSTRATION: &str = "/train/rho/demonstration";
+    /// The stability signals of metrics.csv (docs/results/stability.md).
+    pub const DEMO_SHARE: &str = "/train/stability/demo_share";
+    pub const MEAN_ABS_MU: &str = "/train/stability/mean_abs_mu";
+    pub const MU_SATURATION: &str = "/train/stability/mu_saturation";
+    pub const Q_MINUS_RETURN: &str = "/train/stability/q_minus_return";
     /// Mean replay priority of demonstration and of experience episodes after the episode's
     /// learning (the paper's priority figure: both series share the `/train/priority` view).
     pub const PRIORITY_DEMONSTRATION: &str = "/train/priority/demonstration";

@@ -139,6 +139,16 @@ impl TrainingRecorder {
             if l.mean_rho_demonstration.is_finite() {
                 scalar(train::RHO_DEMONSTRATION, l.mean_rho_demonstration)?;
             }
+            for (path, value) in [
+                (train::DEMO_SHARE, l.demo_share),
+                (train::MEAN_ABS_MU, l.mean_abs_mu),
+                (train::MU_SATURATION, l.mu_saturation),
+                (train::Q_MINUS_RETURN, l.q_minus_return),
+            ] {
+                if value.is_finite() {
+                    scalar(path, value)?;
+                }
+            }
         }
         if let Some(v) = row.demo_priority {
             scalar(train::PRIORITY_DEMONSTRATION, v)?;
