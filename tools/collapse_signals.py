@@ -8,7 +8,13 @@ evaluation at >= 90% ("learning"), the W episodes ending at the peak ("learned")
 episodes ending at the collapsed evaluation ("collapsing"); then, over all collapses, how often a
 signal was higher while collapsing than while learned, and the median ratio.
 
-  tools/collapse_signals.py [--window W] [RUN_DIR_OR_RECORD ...]   (default: docs/results/runs)
+With --plot DIR it also draws the signals around each collapse (DIR/<run>.png: evaluation
+success and the signals from 25 episodes before the peak to 15 after the collapse, the peak and
+the collapse marked) and all collapses aligned at the collapsed evaluation (DIR/aligned.png: each
+signal divided by its mean over the run's "learned" window, the median over runs and the
+interquartile band), so the tables' windows can be seen in context.
+
+  tools/collapse_signals.py [--window W] [--plot DIR] [RUN_DIR_OR_RECORD ...]   (default: docs/results/runs)
 
 Runs that are copies (reused-from.txt) are counted once.
 """
@@ -59,10 +65,103 @@ def window_mean(rows, signal, end, width):
     return statistics.fmean(values) if values else None
 
 
+# The per-run figure's panels: which signals share an axis, and whether it is logarithmic.
+PANELS = [("TD error, critic loss", ["mean_abs_td", "critic_loss"], True),
+          ("gradient norms", ["value_grad_norm", "policy_grad_norm"], True),
+          ("replay priority", ["demo_priority", "experience_priority"], False),
+          ("importance ratio (mean truncated)", ["mean_rho_experience", "mean_rho_demonstration"], False),
+          ("policy mean, batch share", ["mean_abs_mu", "mu_saturation", "demo_share"], False),
+          ("Q - replayed return", ["q_minus_return"], False)]
+BEFORE, AFTER = 25, 15   # episodes shown before the peak and after the collapse
+ALIGNED = range(-30, 11)  # episodes relative to the collapse in the aligned figure
+
+
+def figure_name(run):
+    """experiment__setting__seed-N.png for a run of the record (its last three folders)."""
+    return "__".join(os.path.normpath(run).split(os.sep)[-3:]) + ".png"
+
+
+def series(rows, signal, first, last):
+    points = [(int(r["episode"]), number(r.get(signal))) for r in rows]
+    return [(e, v) for e, v in points if first <= e <= last and v is not None]
+
+
+def plot_run(plt, run, rows, peak, low, path):
+    first, last = peak - BEFORE, low + AFTER
+    panels = [p for p in PANELS if any(series(rows, s, first, last) for s in p[1])]
+    fig, axes = plt.subplots(len(panels) + 1, 1, figsize=(7, 1.6 * (len(panels) + 1)), sharex=True)
+    evals = series(rows, "eval_success", first, last)
+    axes[0].plot([e for e, _ in evals], [100 * v for _, v in evals], "o-", ms=3, color="black")
+    axes[0].set_ylabel("eval success %", fontsize=8)
+    axes[0].set_ylim(-5, 105)
+    axes[0].set_title(os.path.relpath(run), fontsize=8)
+    for ax, (title, signals, log) in zip(axes[1:], panels):
+        for s in signals:
+            pts = series(rows, s, first, last)
+            if pts:
+                ax.plot([e for e, _ in pts], [v for _, v in pts], label=s, lw=1)
+        if log:
+            ax.set_yscale("symlog", linthresh=1e-3)
+        ax.set_ylabel(title, fontsize=7)
+        ax.legend(fontsize=6, loc="upper left")
+    for ax in axes:
+        ax.axvline(peak, color="green", lw=0.8, ls="--")
+        ax.axvline(low, color="red", lw=0.8, ls="--")
+        ax.tick_params(labelsize=7)
+    axes[-1].set_xlabel("episode (green: first evaluation at >= 90%, red: the collapsed one)", fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=80)
+    plt.close(fig)
+
+
+def plot_aligned(plt, found, w, path):
+    signals = [s for s in SIGNALS if any(window_mean(rows, s, peak, w) for _, rows, (peak, _) in found)]
+    cols = 3
+    fig, axes = plt.subplots((len(signals) + cols - 1) // cols, cols, figsize=(10, 2.2 * ((len(signals) + cols - 1) // cols)),
+                             sharex=True, squeeze=False)
+    for ax, s in zip(axes.flat, signals):
+        per_offset = {k: [] for k in ALIGNED}
+        runs = 0
+        for _, rows, (peak, low) in found:
+            base = window_mean(rows, s, peak, w)
+            if not base:
+                continue
+            runs += 1
+            for e, v in series(rows, s, low + ALIGNED.start, low + ALIGNED.stop - 1):
+                per_offset[e - low].append(v / base)
+        xs = [k for k in ALIGNED if per_offset[k]]
+        if xs:
+            q = [statistics.quantiles(per_offset[k], n=4) if len(per_offset[k]) > 1 else [per_offset[k][0]] * 3 for k in xs]
+            ax.fill_between(xs, [a for a, _, _ in q], [c for _, _, c in q], alpha=0.3)
+            ax.plot(xs, [b for _, b, _ in q], lw=1.2)
+        ax.axhline(1, color="grey", lw=0.6)
+        ax.axvline(0, color="red", lw=0.8, ls="--")
+        ax.set_title(f"{s} ({runs} runs)", fontsize=8)
+        ax.tick_params(labelsize=7)
+    for ax in list(axes.flat)[len(signals):]:
+        ax.axis("off")
+    fig.suptitle("each signal / its mean over the learned window; median and quartiles over runs; "
+                 "x: episodes from the collapsed evaluation", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=80)
+    plt.close(fig)
+
+
+def plot(found, w, out):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    os.makedirs(out, exist_ok=True)
+    for run, rows, (peak, low) in found:
+        plot_run(plt, run, rows, peak, low, os.path.join(out, figure_name(run)))
+    plot_aligned(plt, found, w, os.path.join(out, "aligned.png"))
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("paths", nargs="*", default=["docs/results/runs"])
     parser.add_argument("--window", type=int, default=5)
+    parser.add_argument("--plot", metavar="DIR", help="also draw each collapse and all of them aligned (PNG, needs matplotlib)")
     args = parser.parse_args()
     w = args.window
     found = []
@@ -96,6 +195,9 @@ def main():
     for s in SIGNALS:
         med = f"{statistics.median(ratios[s]):.2f}" if ratios[s] else "–"
         print(f"| {s} | {higher[s]} of {counted[s]} | {med} |")
+    if args.plot:
+        plot(found, w, args.plot)
+        print(f"\nfigures: {len(found)} runs and aligned.png in {args.plot}")
     return 0
 
 
