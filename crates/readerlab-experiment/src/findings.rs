@@ -123,7 +123,8 @@ pub fn check(finding: &Finding, summaries: &[SettingSummary], demonstration: Opt
             let bounds = bounds.join(" and ");
             let runs = values(s, measure);
             let test = format!("{} of `{}`{} {bounds}", measure.name(), s.label, if *every_run { ", every run," } else { " (mean)" });
-            let numbers = format!("{text}; runs: {}", runs.iter().map(|v| format!("{v:.1}")).collect::<Vec<_>>().join(", "));
+            let numbers =
+                if runs.is_empty() { text } else { format!("{text}; runs: {}", runs.iter().map(|v| format!("{v:.1}")).collect::<Vec<_>>().join(", ")) };
             let holds = if *every_run { runs.iter().all(|&v| within(v)) } else { within(m) };
             let verdict = if n < 2 || floor.is_nan() {
                 Verdict::NotEnoughRuns
@@ -241,6 +242,11 @@ mod tests {
         assert_eq!(above(Some(90.0)), Verdict::Holds);
         assert_eq!(above(Some(95.0)), Verdict::DoesNotHold);
         assert_eq!(above(None), Verdict::NotEnoughRuns, "no demonstration line");
+        // No finished run: it says so, with no empty list of runs after it.
+        let none = [summary("a", &[])];
+        let o =
+            check(&finding(FindingTest::Level { setting: 0, at_least: Some(90.0), at_most: None, every_run: true, above_demonstration: false }), &none, None);
+        assert_eq!((o.verdict, o.numbers.as_str()), (Verdict::NotEnoughRuns, "a no finished runs"));
     }
 
     #[test]
