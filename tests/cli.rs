@@ -305,7 +305,10 @@ fn resuming_a_run_without_a_checkpoint_starts_it_afresh() {
     let resumed = readerlab(&["train", "--resume", out, "--quiet"], "");
     assert!(resumed.status.success(), "{}", stderr(&resumed));
     assert!(stderr(&resumed).contains("afresh") && stderr(&resumed).contains("seed 9"), "{}", stderr(&resumed));
-    let without_time = |m: &str| m.lines().map(|l| l.rsplit_once(',').map_or(l, |(a, _)| a).to_string()).collect::<Vec<_>>();
+    // Every column but the wall time (not the last one since the stability signals were appended).
+    let wall = metrics.lines().next().unwrap().split(',').position(|c| c == "wall_time_s").unwrap();
+    let without_time =
+        |m: &str| m.lines().map(|l| l.split(',').enumerate().filter(|&(i, _)| i != wall).map(|(_, v)| v).collect::<Vec<_>>().join(",")).collect::<Vec<_>>();
     assert_eq!(without_time(&std::fs::read_to_string(dir.join("metrics.csv")).unwrap()), without_time(&metrics));
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -66,7 +66,9 @@ for f in scenarios/experiments/*.toml scenarios/experiments/extended/*.toml scen
     if [ -f "$dir/reused-from.txt" ]; then
       copied=$((copied + 1))
     elif [ -f "$dir/metrics.csv" ]; then
-      seconds=$(tail -n 1 "$dir/metrics.csv" | awk -F, -v s="$seconds" '$1 != "episode" { s += $NF } END { printf "%.0f", s }')
+      # wall_time_s by name: runs since 2026-12-22 have the stability signals after it.
+      seconds=$(awk -F, -v s="$seconds" 'NR == 1 { for (i = 1; i <= NF; i++) if ($i == "wall_time_s") w = i; next }
+        { last = $w } END { printf "%.0f", s + last }' "$dir/metrics.csv")
     fi
   done < <(printf '%s\n' "$list" | grep $'\tFinished\t' | cut -f5)
   # Reports older than the record (docs/results/runs) were made from runs that were not kept:
