@@ -29,11 +29,16 @@ if "$binary" experiment "$experiment" --quick --runs "$work/slurm" --list | grep
   cat "$work"/slurm/experiments/*/slurm/*.out >&2 || true
   exit 1
 fi
+# metrics.csv without its wall_time_s column (found by name: the stability signals follow it).
+without_wall_time() {
+  awk -F, 'NR == 1 { for (i = 1; i <= NF; i++) if ($i == "wall_time_s") w = i }
+    { line = ""; sep = ""; for (i = 1; i <= NF; i++) if (i != w) { line = line sep $i; sep = "," }; print line }' "$1"
+}
 compared=0
 while IFS= read -r metrics; do
   run=${metrics#"$work/local/"}
   run=${run%/metrics.csv}
-  diff <(rev "$metrics" | cut -d, -f2- | rev) <(rev "$work/slurm/$run/metrics.csv" | cut -d, -f2- | rev) > /dev/null \
+  diff <(without_wall_time "$metrics") <(without_wall_time "$work/slurm/$run/metrics.csv") > /dev/null \
     || { echo "check_slurm: $run: metrics differ between Slurm and local runs" >&2; exit 1; }
   for f in "$work/local/$run"/checkpoint/*; do
     [ "$(basename "$f")" = state.json ] && continue
