@@ -273,6 +273,32 @@ fn train_writes_a_run_folder_that_resumes_and_evaluates() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+/// `--preset` lays the bundled preset's learner keys over the scenario, a `--set` after it wins,
+/// and the run folder records the values (so the run resumes without the preset).
+#[test]
+fn train_with_a_preset_records_its_values_and_set_wins() {
+    let dir = std::env::temp_dir().join(format!("readerlab-cli-preset-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let out = dir.to_str().unwrap();
+    let mut args = vec!["train", "scenarios/po_mountain_car.toml", "--preset", "scenarios/presets/steady.toml", "--set", "learner.demo_share=0.5"];
+    args.extend_from_slice(&["--out", out, "--quiet", "--set", "train.episodes=3", "--set", "learner.pretrain_epochs=2"]);
+    args.extend_from_slice(TINY);
+    let output = readerlab(&args, "");
+    assert!(output.status.success(), "{}", stderr(&output));
+    let scenario = std::fs::read_to_string(dir.join("scenario.toml")).unwrap();
+    let has = |line: &str| scenario.lines().any(|l| l == line);
+    assert!(has("mean_bound = \"tanh\"") && has("trust_region = 1.0"), "the preset's values are recorded: {scenario}");
+    assert!(has("demo_share = 0.5"), "--set wins over the preset: {scenario}");
+    assert!(has("pretrain_epochs = 2"), "{scenario}");
+    let _ = std::fs::remove_dir_all(&dir);
+
+    let bad = temp_file("bad-preset.toml", "[preset]\nname = \"p\"\n[learner]\nmean_bund = \"tanh\"\n");
+    let output = readerlab(&["train", "scenarios/po_mountain_car.toml", "--preset", bad.to_str().unwrap(), "--out", "/tmp/readerlab-never"], "");
+    assert_input_error(&output, &["bad-preset.toml", "learner.mean_bund"]);
+    let output = readerlab(&["train", "scenarios/po_mountain_car.toml", "--preset", "/no/such/preset.toml", "--out", "/tmp/readerlab-never"], "");
+    assert_input_error(&output, &["/no/such/preset.toml"]);
+}
+
 #[test]
 fn train_and_eval_refuse_bad_input() {
     let output = readerlab(&["train", "scenarios/po_mountain_car.toml", "--set", "demos.source=none", "--demos", "3", "--out", "/tmp/readerlab-never"], "");

@@ -18,6 +18,10 @@
 //! label = "READER + pre-training"
 //! set = { "learner.pretrain_epochs" = 50 }
 //!
+//! [[setting]]                             # a preset (scenarios/presets/), under its own `set`
+//! label = "steady"
+//! preset = "../presets/steady.toml"       # relative to this file
+//!
 //! [quick]                                 # --quick: fewer seeds and episodes
 //! seeds = [0]
 //! episodes = 12
@@ -32,7 +36,7 @@ use std::path::{Path, PathBuf};
 
 use serde::Deserialize;
 
-use crate::{Override, Scenario, ScenarioError};
+use crate::{Override, Preset, Scenario, ScenarioError};
 
 /// What an experiment's figure plots per episode.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize)]
@@ -77,6 +81,8 @@ fn default_window() -> u32 {
 #[serde(deny_unknown_fields)]
 struct SettingTable {
     label: String,
+    /// A preset file (relative to the experiment file) laid under this setting's `set`.
+    preset: Option<String>,
     #[serde(default)]
     set: BTreeMap<String, toml::Value>,
 }
@@ -325,7 +331,19 @@ impl Experiment {
         let named: Vec<(String, Vec<Override>)> = if parsed.setting.is_empty() {
             vec![(String::new(), Vec::new())]
         } else {
-            parsed.setting.iter().map(|s| (s.label.clone(), s.set.iter().map(|(k, v)| Override { key: k.clone(), value: v.clone() }).collect())).collect()
+            let mut named = Vec::new();
+            for (i, s) in parsed.setting.iter().enumerate() {
+                let mut overrides = match &s.preset {
+                    None => Vec::new(),
+                    Some(preset) => {
+                        let preset = path.parent().unwrap_or(Path::new(".")).join(preset);
+                        Preset::load(&preset).map_err(|e| key_error(&format!("setting[{i}].preset"), format!("setting `{}`: {e}", s.label)))?.overrides
+                    }
+                };
+                overrides.extend(s.set.iter().map(|(k, v)| Override { key: k.clone(), value: v.clone() }));
+                named.push((s.label.clone(), overrides));
+            }
+            named
         };
         let mut combos: Vec<(Vec<String>, Vec<Override>)> = vec![(Vec::new(), Vec::new())];
         for (key, values) in &parsed.grid {
@@ -460,6 +478,25 @@ episodes = 4
             write("findings-two", &format!("{head}[[finding]]\nclaim = \"c\"\nsetting = \"READER\"\nat_most = 1\npriority = \"READER\"\nby_episode = 9\n"));
         let message = Experiment::load(&path, false).unwrap_err().to_string();
         assert!(message.contains("finding[0].claim") && message.contains("exactly one test"), "{message}");
+    }
+
+    #[test]
+    fn a_setting_s_preset_lies_under_its_set() {
+        let path = write(
+            "preset",
+            "[experiment]\nname = \"t\"\nscenario = \"base.toml\"\nseeds = [0]\n[[setting]]\nlabel = \"steady\"\npreset = \"steady.toml\"\nset = { \"learner.demo_share\" = 0.5 }\n",
+        );
+        std::fs::write(
+            path.with_file_name("steady.toml"),
+            "[preset]\nname = \"steady\"\ndescription = \"d\"\n[learner]\nmean_bound = \"tanh\"\ndemo_share = 0.25\n",
+        )
+        .unwrap();
+        let e = Experiment::load(&path, false).unwrap();
+        let s = e.scenario_for(&e.settings[0]).unwrap();
+        assert_eq!((s.learner.mean_bound, s.learner.demo_share), (crate::MeanBound::Tanh, 0.5));
+        std::fs::write(path.with_file_name("steady.toml"), "[preset]\nname = \"steady\"\n[learner]\nmean_bund = \"tanh\"\n").unwrap();
+        let message = Experiment::load(&path, false).unwrap_err().to_string();
+        assert!(message.contains("setting[0].preset") && message.contains("steady.toml: key `learner.mean_bund`"), "{message}");
     }
 
     #[test]

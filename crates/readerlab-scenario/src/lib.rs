@@ -13,6 +13,7 @@ mod error;
 pub mod experiment;
 mod learn;
 mod overrides;
+mod preset;
 mod task;
 
 use std::path::{Path, PathBuf};
@@ -20,6 +21,7 @@ use std::path::{Path, PathBuf};
 pub use error::ScenarioError;
 pub use learn::{Algorithm, DemoSource, DemoWeight, DemosConfig, LearnerConfig, MeanBound, ObservationNormMode, TraceRatio, TrainConfig};
 pub use overrides::Override;
+pub use preset::Preset;
 pub use task::{
     ActionMode, BALL_NAMES, MountainCarConfig, Placement, SequentialReachConfig, SequentialTouchConfig, TASK_KINDS, TOUCH_LAYOUT_CENTRE, TaskConfig, TaskKind,
     task_kind,

@@ -6,8 +6,9 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
 use indicatif::{ProgressBar, ProgressStyle};
+use readerlab_experiment::curves::Collapse;
 use readerlab_learn::train::{EpisodeRow, Observer, RunInfo, Trainer};
-use readerlab_scenario::Override;
+use readerlab_scenario::{Override, Preset};
 use readerlab_tasks::Trajectory;
 use readerlab_viz::TrainingRecorder;
 
@@ -31,6 +32,10 @@ pub struct Args {
     /// Number of demonstration episodes (overrides `demos.count`).
     #[arg(long, value_name = "N")]
     demos: Option<u32>,
+    /// Lay a preset's learner settings over the scenario, e.g. `--preset
+    /// scenarios/presets/steady.toml` (before any `--set`, which wins).
+    #[arg(long, value_name = "FILE")]
+    preset: Option<PathBuf>,
     /// Override a scenario key, e.g. `--set learner.batch_size=16` (repeatable).
     #[arg(long = "set", value_name = "KEY=VALUE")]
     overrides: Vec<Override>,
@@ -38,7 +43,7 @@ pub struct Args {
     #[arg(long, value_name = "DIR")]
     out: Option<PathBuf>,
     /// Continue the run in this folder from its last checkpoint.
-    #[arg(long, value_name = "RUN_DIR", conflicts_with_all = ["scenario", "out", "demos", "overrides"])]
+    #[arg(long, value_name = "RUN_DIR", conflicts_with_all = ["scenario", "out", "demos", "preset", "overrides"])]
     resume: Option<PathBuf>,
     /// No progress bar; one line per evaluation instead.
     #[arg(long)]
@@ -144,8 +149,13 @@ fn resume(dir: &std::path::Path) -> Result<Trainer, Failure> {
 
 fn create(args: &Args) -> Result<Trainer, Failure> {
     let path = args.scenario.as_ref().expect("clap requires a scenario without --resume");
-    // `--demos N` is `--set demos.count=N`, applied last, so that the scenario's checks see it.
-    let mut overrides = args.overrides.clone();
+    // A preset's keys come first, so that `--set` wins; `--demos N` is `--set demos.count=N`,
+    // applied last, so that the scenario's checks see it.
+    let mut overrides = match &args.preset {
+        Some(file) => Preset::load(file).map_err(Failure::input)?.overrides,
+        None => Vec::new(),
+    };
+    overrides.extend(args.overrides.iter().cloned());
     if let Some(n) = args.demos {
         overrides.push(format!("demos.count={n}").parse::<Override>().map_err(Failure::internal)?);
     }
@@ -213,6 +223,8 @@ struct Progress {
     quiet: bool,
     recent: std::collections::VecDeque<bool>,
     last_eval: Option<f64>,
+    /// The episode of the first evaluation at or above `Collapse::HIGH` since the last collapse.
+    learned_at: Option<u32>,
     started: Instant,
     steps_at_start: u64,
     steps: u64,
@@ -220,7 +232,26 @@ struct Progress {
 
 impl Progress {
     fn new(quiet: bool) -> Self {
-        Progress { bar: None, quiet, recent: Default::default(), last_eval: None, started: Instant::now(), steps_at_start: 0, steps: 0 }
+        Progress { bar: None, quiet, recent: Default::default(), last_eval: None, learned_at: None, started: Instant::now(), steps_at_start: 0, steps: 0 }
+    }
+
+    /// Say so when a learned task is lost (the stability issue's collapse, as the experiment
+    /// reports flag it): a user watching the bar reach 100% should not find out from the CSV.
+    fn collapse_warning(&mut self, episode: u32, eval: f64) -> Option<String> {
+        match self.learned_at {
+            None if eval >= Collapse::HIGH => self.learned_at = Some(episode),
+            Some(learned) if eval <= Collapse::LOW => {
+                self.learned_at = None;
+                return Some(format!(
+                    "warning: episode {episode}: evaluation success {:.0}% after at least {:.0}% at episode {learned}: the policy lost what it had learned \
+                     (a collapse, docs/results/stability.md; `--preset scenarios/presets/steady.toml` is the remedy measured there)",
+                    eval * 100.0,
+                    Collapse::HIGH * 100.0
+                ));
+            }
+            _ => {}
+        }
+        None
     }
 
     fn finish(&self) {
@@ -261,8 +292,14 @@ impl Observer for Progress {
         if self.recent.len() > 20 {
             self.recent.pop_front();
         }
-        if row.eval_success.is_some() {
-            self.last_eval = row.eval_success;
+        if let Some(eval) = row.eval_success {
+            self.last_eval = Some(eval);
+            if let Some(warning) = self.collapse_warning(row.episode, eval) {
+                match &self.bar {
+                    Some(bar) => bar.suspend(|| eprintln!("{warning}")),
+                    None => eprintln!("{warning}"),
+                }
+            }
         }
         let rate = self.recent.iter().filter(|&&s| s).count() as f64 / self.recent.len() as f64;
         let per_second = (self.steps - self.steps_at_start) as f64 / self.started.elapsed().as_secs_f64().max(1e-9);
@@ -276,5 +313,20 @@ impl Observer for Progress {
             None if row.eval_success.is_some() => eprintln!("episode {}: {message}", row.episode),
             None => {}
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_collapse_is_flagged_once_and_again_after_relearning() {
+        let mut progress = Progress::new(true);
+        let evals = [(5, 0.0), (10, 0.9), (15, 0.5), (20, 0.1), (25, 0.0), (30, 1.0), (35, 0.0)];
+        let warnings: Vec<(u32, String)> = evals.iter().filter_map(|&(e, v)| progress.collapse_warning(e, v).map(|w| (e, w))).collect();
+        assert_eq!(warnings.iter().map(|(e, _)| *e).collect::<Vec<_>>(), [20, 35]);
+        assert!(warnings[0].1.contains("episode 20: evaluation success 10% after at least 90% at episode 10"), "{}", warnings[0].1);
+        assert!(warnings[1].1.contains("at episode 30") && warnings[1].1.contains("presets/steady.toml"), "{}", warnings[1].1);
     }
 }
