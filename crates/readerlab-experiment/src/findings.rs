@@ -84,6 +84,22 @@ pub fn check(finding: &Finding, summaries: &[SettingSummary], demonstration: Opt
             };
             outcome(test, numbers, verdict)
         }
+        FindingTest::NoWorse { setting, than } => {
+            let (a, b) = (&summaries[*setting], &summaries[*than]);
+            let (ma, sa, na, ta) = described(a, measure);
+            let (mb, sb, nb, tb) = described(b, measure);
+            let margin = 2.0 * (sa * sa + sb * sb).sqrt();
+            let test = format!("{}: `{}` not below `{}` by more than 2 s.e. of the difference", measure.name(), a.label, b.label);
+            let numbers = if na == 0 || nb == 0 { format!("{ta}; {tb}") } else { format!("{ta}; {tb}; difference {:.1}, 2 s.e. {margin:.1}", ma - mb) };
+            let verdict = if na < 2 || nb < 2 {
+                Verdict::NotEnoughRuns
+            } else if mb - ma <= margin {
+                Verdict::Holds
+            } else {
+                Verdict::DoesNotHold
+            };
+            outcome(test, numbers, verdict)
+        }
         FindingTest::Alike { settings } => {
             let described: Vec<_> = settings.iter().map(|&i| described(&summaries[i], measure)).collect();
             let mut apart = Vec::new();
@@ -215,6 +231,9 @@ mod tests {
         assert_eq!(better(1, 0), Verdict::DoesNotHold);
         assert_eq!(better(0, 2), Verdict::DoesNotHold, "equal means");
         assert_eq!(check(&finding(FindingTest::Alike { settings: vec![0, 2] }), &s, None).verdict, Verdict::Holds);
+        let no_worse = |a, b| check(&finding(FindingTest::NoWorse { setting: a, than: b }), &s, None).verdict;
+        assert_eq!((no_worse(0, 1), no_worse(0, 2), no_worse(2, 0)), (Verdict::Holds, Verdict::Holds, Verdict::Holds), "better or equal");
+        assert_eq!(no_worse(1, 0), Verdict::DoesNotHold, "10 below with 2 s.e. = 2.8");
         assert_eq!(check(&finding(FindingTest::Alike { settings: vec![0, 1, 2] }), &s, None).verdict, Verdict::DoesNotHold);
         let one = [summary("a", &[50.0]), summary("b", &[10.0, 11.0])];
         assert_eq!(check(&finding(FindingTest::Better { better: 0, worse: 1 }), &one, None).verdict, Verdict::NotEnoughRuns);

@@ -121,6 +121,8 @@ struct FindingTable {
     better: Option<String>,
     worse: Option<String>,
     alike: Option<Vec<String>>,
+    no_worse: Option<String>,
+    than: Option<String>,
     setting: Option<String>,
     at_least: Option<f64>,
     at_most: Option<f64>,
@@ -176,6 +178,9 @@ pub enum FindingTest {
     Better { better: usize, worse: usize },
     /// Every pair differs by at most two standard errors of the difference.
     Alike { settings: Vec<usize> },
+    /// `setting`'s mean is not below `than`'s by more than two standard errors of the difference
+    /// (a remedy that must not cost what the paper's settings reach).
+    NoWorse { setting: usize, than: usize },
     /// The setting's mean (or, with `every_run`, each of its runs) lies within the bounds;
     /// with `above_demonstration`, above the demonstrations' mean return as well.
     Level { setting: usize, at_least: Option<f64>, at_most: Option<f64>, every_run: bool, above_demonstration: bool },
@@ -256,11 +261,13 @@ fn setting_named(name: &str, settings: &[Setting]) -> Result<usize, String> {
 
 fn finding(f: &FindingTable, settings: &[Setting]) -> Result<Finding, (&'static str, String)> {
     let named = |key: &'static str, name: &str| setting_named(name, settings).map_err(|m| (key, m));
-    let tests = [f.better.is_some() || f.worse.is_some(), f.alike.is_some(), f.setting.is_some(), f.priority.is_some()];
+    let tests =
+        [f.better.is_some() || f.worse.is_some(), f.alike.is_some(), f.no_worse.is_some() || f.than.is_some(), f.setting.is_some(), f.priority.is_some()];
     if tests.iter().filter(|&&t| t).count() != 1 {
         return Err((
             "claim",
-            "expected exactly one test: `better` and `worse`, `alike`, `setting` (with `at_least`/`at_most`), or `priority` (with `by_episode`)".into(),
+            "expected exactly one test: `better` and `worse`, `alike`, `no_worse` and `than`, `setting` (with `at_least`/`at_most`), or `priority` (with `by_episode`)"
+                .into(),
         ));
     }
     let test = if let Some(better) = &f.better {
@@ -268,6 +275,11 @@ fn finding(f: &FindingTable, settings: &[Setting]) -> Result<Finding, (&'static 
         FindingTest::Better { better: named("better", better)?, worse: named("worse", worse)? }
     } else if f.worse.is_some() {
         return Err(("better", "`worse` needs `better`".into()));
+    } else if let Some(setting) = &f.no_worse {
+        let than = f.than.as_deref().ok_or(("than", "`no_worse` needs `than`".to_string()))?;
+        FindingTest::NoWorse { setting: named("no_worse", setting)?, than: named("than", than)? }
+    } else if f.than.is_some() {
+        return Err(("no_worse", "`than` needs `no_worse`".into()));
     } else if let Some(alike) = &f.alike {
         if alike.len() < 2 {
             return Err(("alike", "expected at least two settings".into()));
@@ -471,6 +483,11 @@ episodes = 4
         assert_eq!(e.findings[0].test, FindingTest::Better { better: 0, worse: 1 });
         assert_eq!(e.findings[0].measure, Measure::Auc);
         assert_eq!(e.findings[1].test, FindingTest::Level { setting: 0, at_least: Some(90.0), at_most: None, every_run: true, above_demonstration: false });
+        let path = write("findings-no-worse", &format!("{head}[[finding]]\nclaim = \"c\"\nno_worse = \"READER\"\nthan = \"RDPGfD\"\n"));
+        assert_eq!(Experiment::load(&path, false).unwrap().findings[0].test, FindingTest::NoWorse { setting: 0, than: 1 });
+        let path = write("findings-than", &format!("{head}[[finding]]\nclaim = \"c\"\nthan = \"RDPGfD\"\n"));
+        let message = Experiment::load(&path, false).unwrap_err().to_string();
+        assert!(message.contains("finding[0].no_worse") && message.contains("`than` needs `no_worse`"), "{message}");
         let path = write("findings-bad", &format!("{head}[[finding]]\nclaim = \"c\"\nbetter = \"DDPG\"\nworse = \"READER\"\n"));
         let message = Experiment::load(&path, false).unwrap_err().to_string();
         assert!(message.contains("finding[0].better") && message.contains("DDPG") && message.contains("`READER, demos.count=64`"), "{message}");
