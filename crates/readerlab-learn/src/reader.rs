@@ -679,7 +679,7 @@ impl<F: Float> PartWorkspace<F> {
 
     /// [`batch_loss`] of the part (docs/algorithm.md, Losses), kept in `critic_loss`, `policy_loss`.
     fn loss(&mut self, shared: &Shared<'_, F>) {
-        (self.critic_loss, self.policy_loss) = batch_loss(self, shared.act_dim, shared.config.action_variance);
+        (self.critic_loss, self.policy_loss) = batch_loss(self, shared.act_dim, shared.config.action_variance, shared.config.demo_bc_weight);
         if shared.average.is_some() {
             self.apply_trust_region(shared);
         }
@@ -772,7 +772,7 @@ where
 ///
 /// Fills `d_mu`, `d_v`, `d_q` (zero at padded steps) and returns `(critic, policy)`. The
 /// batch's losses are the sums over its parts ([`Reader::batch_loss`]).
-pub fn batch_loss<F: Float>(batch: &mut PartWorkspace<F>, action_size: usize, variance: f64) -> (f64, f64) {
+pub fn batch_loss<F: Float>(batch: &mut PartWorkspace<F>, action_size: usize, variance: f64, demo_bc_weight: f64) -> (f64, f64) {
     let (rows, b) = (batch.rows, batch.columns);
     resize(&mut batch.d_mu, rows * b * action_size);
     resize(&mut batch.d_v, rows * b);
@@ -808,6 +808,15 @@ pub fn batch_loss<F: Float>(batch: &mut PartWorkspace<F>, action_size: usize, va
             }
             let log_pi = log_density_of_squared(squared, action_size, variance);
             policy -= coefficient * log_pi;
+            // option `demo_bc_weight` (docs/algorithm.md, Losses): + λ·w·|a − μ|² on a
+            // demonstration step, ∂/∂μ = −2·λ·w·(a − μ).
+            if demo_bc_weight > 0.0 && batch.is_demo[j] {
+                policy += demo_bc_weight * w * squared;
+                for i in 0..action_size {
+                    let diff = batch.taken[at + i].to_f64() - batch.mu[at + i].to_f64();
+                    batch.d_mu[at + i] = F::from_f64(batch.d_mu[at + i].to_f64() - 2.0 * demo_bc_weight * w * diff);
+                }
+            }
         }
         for t in steps..rows {
             let cell = t * b + j;

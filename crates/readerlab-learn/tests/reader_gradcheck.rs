@@ -28,8 +28,13 @@ fn config(mean_bound: MeanBound) -> LearnerConfig {
 }
 
 fn check(mean_bound: MeanBound, seed: u64, threads: usize) {
+    check_with(config(mean_bound), seed, threads);
+}
+
+fn check_with(config: LearnerConfig, seed: u64, threads: usize) {
+    let mean_bound = config.mean_bound;
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    let mut reader: Reader<f64> = Reader::new(config(mean_bound), OBS, ACT, &[-1.0; ACT], &[1.0; ACT], &mut rng);
+    let mut reader: Reader<f64> = Reader::new(config, OBS, ACT, &[-1.0; ACT], &[1.0; ACT], &mut rng);
     reader.threads = threads;
     // Make the target network differ from the online one, as it does after some learning.
     for p in reader.target.params_mut().values_mut() {
@@ -99,4 +104,9 @@ fn complete_reader_loss_gradient_matches_finite_differences() {
 #[test]
 fn complete_reader_loss_gradient_with_tanh_mean() {
     check(MeanBound::Tanh, 3, 1);
+}
+
+#[test]
+fn complete_reader_loss_gradient_with_the_demonstrations_cloning_term() {
+    check_with(LearnerConfig { demo_bc_weight: 0.7, ..config(MeanBound::Tanh) }, 4, 2);
 }

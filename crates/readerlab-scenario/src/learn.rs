@@ -143,6 +143,10 @@ pub struct LearnerConfig {
     /// Losses, `trust_region`): each step's policy gradient is projected so that it raises the
     /// KL divergence from the average policy by at most δ. 0: no trust region (the paper).
     pub trust_region: f64,
+    /// λ of a behaviour-cloning term on demonstration steps during RL, beyond the paper
+    /// (docs/algorithm.md, Losses, `demo_bc_weight`): `λ·w_i·Σ_t |a_t − μ(X_t)|²` added to the
+    /// policy loss of every demonstration episode in the batch. 0: the paper's policy loss.
+    pub demo_bc_weight: f64,
     /// α of the average policy the trust region keeps, `θ̄ ← α·θ̄ + (1 − α)·θ` after every
     /// policy update (ACER: 0.99). Read only when `trust_region` > 0.
     pub average_policy_decay: f64,
@@ -196,6 +200,7 @@ impl LearnerConfig {
             max_grad_norm: 0.0,
             demo_share: 0.0,
             trust_region: 0.0,
+            demo_bc_weight: 0.0,
             average_policy_decay: 0.99,
             reward_scale: 1.0,
             priority_exponent: 0.3,
@@ -236,6 +241,7 @@ impl LearnerConfig {
             ("priority_exponent", self.priority_exponent),
             ("is_exponent", self.is_exponent),
             ("trust_region", self.trust_region),
+            ("demo_bc_weight", self.demo_bc_weight),
         ] {
             check(v.is_finite() && v >= 0.0, key, format!("expected a number >= 0, found {v}"))?;
         }
@@ -245,6 +251,11 @@ impl LearnerConfig {
             "trust_region",
             "expected 0 with algorithm = \"rdpgfd\": the trust region keeps READER's Gaussian policy near its average; RDPGfD's deterministic policy has none"
                 .to_string(),
+        )?;
+        check(
+            self.demo_bc_weight == 0.0 || self.algorithm == Algorithm::Reader,
+            "demo_bc_weight",
+            "expected 0 with algorithm = \"rdpgfd\": the behaviour-cloning term is READER's (RDPGfD's policy loss goes through its critic)".to_string(),
         )?;
         check(
             (0.0..1.0).contains(&self.average_policy_decay),
