@@ -62,6 +62,23 @@ fn described(summary: &SettingSummary, measure: Measure) -> (f64, f64, usize, St
     (m, se, n, text)
 }
 
+/// Two settings' means compared: the numbers, and whether `holds(mean_a − mean_b, 2 s.e. of the
+/// difference)` (at least two runs of each).
+fn compare(a: &SettingSummary, b: &SettingSummary, measure: Measure, holds: impl Fn(f64, f64) -> bool) -> (String, Verdict) {
+    let (ma, sa, na, ta) = described(a, measure);
+    let (mb, sb, nb, tb) = described(b, measure);
+    let margin = 2.0 * (sa * sa + sb * sb).sqrt();
+    let numbers = if na == 0 || nb == 0 { format!("{ta}; {tb}") } else { format!("{ta}; {tb}; difference {:.1}, 2 s.e. {margin:.1}", ma - mb) };
+    let verdict = if na < 2 || nb < 2 {
+        Verdict::NotEnoughRuns
+    } else if holds(ma - mb, margin) {
+        Verdict::Holds
+    } else {
+        Verdict::DoesNotHold
+    };
+    (numbers, verdict)
+}
+
 /// Check one finding on the summaries of an experiment's settings; `demonstration` is the
 /// demonstrations' mean return, where the experiment draws it.
 pub fn check(finding: &Finding, summaries: &[SettingSummary], demonstration: Option<f64>) -> Outcome {
@@ -70,34 +87,14 @@ pub fn check(finding: &Finding, summaries: &[SettingSummary], demonstration: Opt
     match &finding.test {
         FindingTest::Better { better, worse } => {
             let (a, b) = (&summaries[*better], &summaries[*worse]);
-            let (ma, sa, na, ta) = described(a, measure);
-            let (mb, sb, nb, tb) = described(b, measure);
-            let margin = 2.0 * (sa * sa + sb * sb).sqrt();
             let test = format!("{}: `{}` above `{}` by more than 2 s.e. of the difference", measure.name(), a.label, b.label);
-            let numbers = if na == 0 || nb == 0 { format!("{ta}; {tb}") } else { format!("{ta}; {tb}; difference {:.1}, 2 s.e. {margin:.1}", ma - mb) };
-            let verdict = if na < 2 || nb < 2 {
-                Verdict::NotEnoughRuns
-            } else if ma - mb > margin {
-                Verdict::Holds
-            } else {
-                Verdict::DoesNotHold
-            };
+            let (numbers, verdict) = compare(a, b, measure, |difference, margin| difference > margin);
             outcome(test, numbers, verdict)
         }
         FindingTest::NoWorse { setting, than } => {
             let (a, b) = (&summaries[*setting], &summaries[*than]);
-            let (ma, sa, na, ta) = described(a, measure);
-            let (mb, sb, nb, tb) = described(b, measure);
-            let margin = 2.0 * (sa * sa + sb * sb).sqrt();
             let test = format!("{}: `{}` not below `{}` by more than 2 s.e. of the difference", measure.name(), a.label, b.label);
-            let numbers = if na == 0 || nb == 0 { format!("{ta}; {tb}") } else { format!("{ta}; {tb}; difference {:.1}, 2 s.e. {margin:.1}", ma - mb) };
-            let verdict = if na < 2 || nb < 2 {
-                Verdict::NotEnoughRuns
-            } else if mb - ma <= margin {
-                Verdict::Holds
-            } else {
-                Verdict::DoesNotHold
-            };
+            let (numbers, verdict) = compare(a, b, measure, |difference, margin| -difference <= margin);
             outcome(test, numbers, verdict)
         }
         FindingTest::Alike { settings } => {
