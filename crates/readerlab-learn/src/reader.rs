@@ -800,22 +800,20 @@ pub fn batch_loss<F: Float>(batch: &mut PartWorkspace<F>, action_size: usize, va
             let advantage = batch.q_target[cell] - batch.baseline[cell];
             let coefficient = w * batch.rho_bar[cell] * advantage;
             let at = cell * action_size;
+            // option `demo_bc_weight` (docs/algorithm.md, Losses): + λ·w·|a − μ|² on a
+            // demonstration step, ∂/∂μ = −2·λ·w·(a − μ).
+            let cloning = if batch.is_demo[j] { demo_bc_weight * w } else { 0.0 };
             let mut squared = 0.0;
             for i in 0..action_size {
                 let diff = batch.taken[at + i].to_f64() - batch.mu[at + i].to_f64();
                 squared += diff * diff;
-                batch.d_mu[at + i] = F::from_f64(-coefficient * diff / variance);
+                let gradient = -coefficient * diff / variance;
+                batch.d_mu[at + i] = F::from_f64(if cloning > 0.0 { gradient - 2.0 * cloning * diff } else { gradient });
             }
             let log_pi = log_density_of_squared(squared, action_size, variance);
             policy -= coefficient * log_pi;
-            // option `demo_bc_weight` (docs/algorithm.md, Losses): + λ·w·|a − μ|² on a
-            // demonstration step, ∂/∂μ = −2·λ·w·(a − μ).
-            if demo_bc_weight > 0.0 && batch.is_demo[j] {
-                policy += demo_bc_weight * w * squared;
-                for i in 0..action_size {
-                    let diff = batch.taken[at + i].to_f64() - batch.mu[at + i].to_f64();
-                    batch.d_mu[at + i] = F::from_f64(batch.d_mu[at + i].to_f64() - 2.0 * demo_bc_weight * w * diff);
-                }
+            if cloning > 0.0 {
+                policy += cloning * squared;
             }
         }
         for t in steps..rows {
