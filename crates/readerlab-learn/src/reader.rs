@@ -144,6 +144,7 @@ struct Shared<'a, F> {
     target: &'a Srdn<F>,
     average: Option<&'a Policy<F>>,
     mean_map: &'a MeanMap,
+    cloning_term: &'a CloningTerm,
     obs_norm: &'a ObservationNorm,
     config: &'a LearnerConfig,
     obs_dim: usize,
@@ -172,6 +173,8 @@ pub struct Reader<F> {
     pub mean_map: MeanMap,
     /// The action bounds, for the policy-mean signals of [`StepStats`].
     action_range: ActionRange,
+    /// The option `demo_bc_weight` and its targets' bounds.
+    cloning_term: CloningTerm,
     /// What the networks see of an observation (identity unless `observation_norm` asks).
     pub obs_norm: ObservationNorm,
     /// Threads the [`PARTS`] parts of a learning step run on: 1 (the default) runs them one
@@ -224,6 +227,7 @@ impl<F: Float> Reader<F> {
         let value_optimizer = Adam::for_store(adam_config(&config, config.value_learning_rate), srdn.params());
         let action_range = ActionRange::new(action_low, action_high);
         let mean_map = MeanMap::new(config.mean_bound, &action_range);
+        let cloning_term = CloningTerm::new(&config, &action_range);
         let batch = BatchWorkspace {
             samples: Vec::new(),
             parts: (0..PARTS).map(|_| PartWorkspace::new(&policy, &srdn)).collect(),
@@ -242,6 +246,7 @@ impl<F: Float> Reader<F> {
             value_optimizer,
             mean_map,
             action_range,
+            cloning_term,
             obs_norm,
             threads: 1,
             observation_size,
@@ -324,9 +329,9 @@ impl<F: Float> Reader<F> {
         W: Fn(&mut PartWorkspace<F>, &Shared<'_, F>, &[Sample]) + Sync,
     {
         let threads = self.threads;
-        let Reader { config, policy, srdn, target, average, mean_map, obs_norm, observation_size, action_size, batch, .. } = self;
+        let Reader { config, policy, srdn, target, average, mean_map, cloning_term, obs_norm, observation_size, action_size, batch, .. } = self;
         let average = average.as_ref();
-        let shared = Shared { policy, srdn, target, average, mean_map, obs_norm, config, obs_dim: *observation_size, act_dim: *action_size };
+        let shared = Shared { policy, srdn, target, average, mean_map, cloning_term, obs_norm, config, obs_dim: *observation_size, act_dim: *action_size };
         let samples = &batch.samples[..];
         run_parts(threads, &mut batch.parts, |part| work(part, &shared, samples));
     }
@@ -679,7 +684,7 @@ impl<F: Float> PartWorkspace<F> {
 
     /// [`batch_loss`] of the part (docs/algorithm.md, Losses), kept in `critic_loss`, `policy_loss`.
     fn loss(&mut self, shared: &Shared<'_, F>) {
-        (self.critic_loss, self.policy_loss) = batch_loss(self, shared.act_dim, shared.config.action_variance, shared.config.demo_bc_weight);
+        (self.critic_loss, self.policy_loss) = batch_loss(self, shared.act_dim, shared.config.action_variance, shared.cloning_term);
         if shared.average.is_some() {
             self.apply_trust_region(shared);
         }
@@ -772,7 +777,7 @@ where
 ///
 /// Fills `d_mu`, `d_v`, `d_q` (zero at padded steps) and returns `(critic, policy)`. The
 /// batch's losses are the sums over its parts ([`Reader::batch_loss`]).
-pub fn batch_loss<F: Float>(batch: &mut PartWorkspace<F>, action_size: usize, variance: f64, demo_bc_weight: f64) -> (f64, f64) {
+pub fn batch_loss<F: Float>(batch: &mut PartWorkspace<F>, action_size: usize, variance: f64, cloning_term: &CloningTerm) -> (f64, f64) {
     let (rows, b) = (batch.rows, batch.columns);
     resize(&mut batch.d_mu, rows * b * action_size);
     resize(&mut batch.d_v, rows * b);
@@ -800,20 +805,28 @@ pub fn batch_loss<F: Float>(batch: &mut PartWorkspace<F>, action_size: usize, va
             let advantage = batch.q_target[cell] - batch.baseline[cell];
             let coefficient = w * batch.rho_bar[cell] * advantage;
             let at = cell * action_size;
-            // option `demo_bc_weight` (docs/algorithm.md, Losses): + λ·w·|a − μ|² on a
-            // demonstration step, ∂/∂μ = −2·λ·w·(a − μ).
-            let cloning = if batch.is_demo[j] { demo_bc_weight * w } else { 0.0 };
-            let mut squared = 0.0;
+            // option `demo_bc_weight` (docs/algorithm.md, Losses): + λ·w·|ã − μ|² on a
+            // demonstration step, ã the action clipped to the cloning term's bounds,
+            // ∂/∂μ = −2·λ·w·(ã − μ).
+            let cloning = if batch.is_demo[j] { cloning_term.weight * w } else { 0.0 };
+            let (mut squared, mut cloning_squared) = (0.0, 0.0);
             for i in 0..action_size {
-                let diff = batch.taken[at + i].to_f64() - batch.mu[at + i].to_f64();
+                let (taken, mu) = (batch.taken[at + i].to_f64(), batch.mu[at + i].to_f64());
+                let diff = taken - mu;
                 squared += diff * diff;
                 let gradient = -coefficient * diff / variance;
-                batch.d_mu[at + i] = F::from_f64(if cloning > 0.0 { gradient - 2.0 * cloning * diff } else { gradient });
+                batch.d_mu[at + i] = F::from_f64(if cloning > 0.0 {
+                    let towards = cloning_term.target(i, taken) - mu;
+                    cloning_squared += towards * towards;
+                    gradient - 2.0 * cloning * towards
+                } else {
+                    gradient
+                });
             }
             let log_pi = log_density_of_squared(squared, action_size, variance);
             policy -= coefficient * log_pi;
             if cloning > 0.0 {
-                policy += cloning * squared;
+                policy += cloning * cloning_squared;
             }
         }
         for t in steps..rows {
@@ -826,6 +839,31 @@ pub fn batch_loss<F: Float>(batch: &mut PartWorkspace<F>, action_size: usize, va
         }
     }
     (critic, policy)
+}
+
+/// The option `demo_bc_weight` with its target (docs/algorithm.md, Losses, `demo_bc_weight`,
+/// `demo_bc_target_limit`): λ, and per action element the interval `c ± m·h` the demonstrated
+/// action is clipped to before the squared error (none when `m` = 1).
+#[derive(Clone, Debug, PartialEq)]
+pub struct CloningTerm {
+    pub weight: f64,
+    bounds: Option<Vec<(f64, f64)>>,
+}
+
+impl CloningTerm {
+    pub fn new(config: &LearnerConfig, range: &ActionRange) -> Self {
+        let m = config.demo_bc_target_limit;
+        let bounds = (m < 1.0).then(|| range.centre.iter().zip(&range.half).map(|(&c, &h)| (c - m * h, c + m * h)).collect());
+        CloningTerm { weight: config.demo_bc_weight, bounds }
+    }
+
+    /// The target `ã` for the demonstrated action element `a` of dimension `i`.
+    pub fn target(&self, i: usize, a: f64) -> f64 {
+        match &self.bounds {
+            Some(bounds) => a.clamp(bounds[i].0, bounds[i].1),
+            None => a,
+        }
+    }
 }
 
 fn copy_f64<F: Float>(source: &[F], out: &mut Vec<f64>) {

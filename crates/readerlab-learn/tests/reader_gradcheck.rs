@@ -6,7 +6,8 @@
 
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use readerlab_learn::reader::{PARTS, Reader};
+use readerlab_learn::reader::{CloningTerm, PARTS, Reader, batch_loss};
+use readerlab_learn::shared::ActionRange;
 use readerlab_learn::{Episode, EpisodeParts, JointReplay, ReplayConfig};
 use readerlab_scenario::{LearnerConfig, MeanBound};
 
@@ -31,10 +32,9 @@ fn check(mean_bound: MeanBound, seed: u64, threads: usize) {
     check_with(config(mean_bound), seed, threads);
 }
 
-fn check_with(config: LearnerConfig, seed: u64, threads: usize) {
-    let mean_bound = config.mean_bound;
-    let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    let mut reader: Reader<f64> = Reader::new(config, OBS, ACT, &[-1.0; ACT], &[1.0; ACT], &mut rng);
+/// A reader with its batch filled, run forward and its targets computed.
+fn prepared(config: LearnerConfig, rng: &mut ChaCha8Rng, threads: usize) -> Reader<f64> {
+    let mut reader: Reader<f64> = Reader::new(config, OBS, ACT, &[-1.0; ACT], &[1.0; ACT], rng);
     reader.threads = threads;
     // Make the target network differ from the online one, as it does after some learning.
     for p in reader.target.params_mut().values_mut() {
@@ -42,17 +42,24 @@ fn check_with(config: LearnerConfig, seed: u64, threads: usize) {
     }
     let mut replay = JointReplay::new(ReplayConfig::default()).unwrap();
     for i in 0..8 {
-        replay.push(random_episode(&mut rng, i < 3, i % 2 == 0)).unwrap();
+        replay.push(random_episode(rng, i < 3, i % 2 == 0)).unwrap();
     }
-    let samples = replay.sample(&mut rng, 6).unwrap();
+    let samples = replay.sample(rng, 6).unwrap();
     assert!(samples.iter().any(|s| replay.get(s.handle).unwrap().is_demo()), "the batch mixes demonstrations in");
     reader.batch.samples = samples;
     reader.fill_batch(&replay);
-    reader.forward(&mut rng);
+    reader.forward(rng);
     assert_eq!(reader.batch.parts.len(), PARTS);
     assert!(reader.batch.parts.iter().all(|p| p.columns > 0), "every part holds episodes");
     assert_eq!(reader.batch.parts.iter().map(|p| p.columns).sum::<usize>(), 6);
     reader.compute_targets(&replay);
+    reader
+}
+
+fn check_with(config: LearnerConfig, seed: u64, threads: usize) {
+    let mean_bound = config.mean_bound;
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let mut reader = prepared(config, &mut rng, threads);
     let loss_now = |reader: &mut Reader<f64>| {
         let (c, p) = reader.batch_loss();
         c + p
@@ -109,4 +116,43 @@ fn complete_reader_loss_gradient_with_tanh_mean() {
 #[test]
 fn complete_reader_loss_gradient_with_the_demonstrations_cloning_term() {
     check_with(LearnerConfig { demo_bc_weight: 0.7, ..config(MeanBound::Tanh) }, 4, 2);
+}
+
+#[test]
+fn complete_reader_loss_gradient_with_the_cloning_term_towards_clipped_targets() {
+    // Actions are drawn in ±1.5 and the targets clipped to ±0.6: most elements are clipped.
+    check_with(LearnerConfig { demo_bc_weight: 0.7, demo_bc_target_limit: 0.6, ..config(MeanBound::Tanh) }, 5, 1);
+}
+
+/// The cloning term's value, the slow way: λ·Σ_demonstrations w·Σ_t Σ_i (clip(a, ±m) − μ)².
+#[test]
+fn the_cloning_term_is_its_definition_with_clipped_targets() {
+    let (lambda, m) = (0.7, 0.6);
+    let config = LearnerConfig { demo_bc_weight: lambda, demo_bc_target_limit: m, ..config(MeanBound::Tanh) };
+    let range = ActionRange::new(&[-1.0; ACT], &[1.0; ACT]);
+    let with = CloningTerm::new(&config, &range);
+    let without = CloningTerm::new(&LearnerConfig { demo_bc_weight: 0.0, ..config.clone() }, &range);
+    assert_eq!((with.target(0, 1.2), with.target(1, -0.9), with.target(0, 0.3)), (0.6, -0.6, 0.3));
+    assert_eq!(CloningTerm::new(&LearnerConfig { demo_bc_target_limit: 1.0, ..config.clone() }, &range).target(0, 1.2), 1.2);
+    let mut rng = ChaCha8Rng::seed_from_u64(6);
+    let mut reader = prepared(config, &mut rng, 1);
+    let (mut clipped, mut demo_steps) = (0, 0);
+    for part in &mut reader.batch.parts {
+        let (_, paper) = batch_loss(part, ACT, 0.1, &without);
+        let (_, total) = batch_loss(part, ACT, 0.1, &with);
+        let mut slow = 0.0;
+        for j in (0..part.columns).filter(|&j| part.is_demo[j]) {
+            for t in 0..part.steps[j] {
+                demo_steps += 1;
+                for i in 0..ACT {
+                    let cell = (t * part.columns + j) * ACT + i;
+                    let a = part.taken[cell];
+                    clipped += usize::from(a.abs() > m);
+                    slow += lambda * part.weights[j] * (a.clamp(-m, m) - part.mu[cell]).powi(2);
+                }
+            }
+        }
+        assert!((total - paper - slow).abs() <= 1e-9 * slow.abs().max(1.0), "{total} - {paper} vs {slow}");
+    }
+    assert!(demo_steps > 0 && clipped > 0, "the batch has demonstration steps with clipped targets");
 }

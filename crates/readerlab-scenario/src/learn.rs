@@ -147,6 +147,10 @@ pub struct LearnerConfig {
     /// (docs/algorithm.md, Losses, `demo_bc_weight`): `λ·w_i·Σ_t |a_t − μ(X_t)|²` added to the
     /// policy loss of every demonstration episode in the batch. 0: the paper's policy loss.
     pub demo_bc_weight: f64,
+    /// The cloning term's target: the demonstrated action clipped to the central fraction `m`
+    /// of the action range, `c ± m·h` per element (docs/algorithm.md, Losses,
+    /// `demo_bc_target_limit`). 1: the demonstrated action as it is.
+    pub demo_bc_target_limit: f64,
     /// α of the average policy the trust region keeps, `θ̄ ← α·θ̄ + (1 − α)·θ` after every
     /// policy update (ACER: 0.99). Read only when `trust_region` > 0.
     pub average_policy_decay: f64,
@@ -201,6 +205,7 @@ impl LearnerConfig {
             demo_share: 0.0,
             trust_region: 0.0,
             demo_bc_weight: 0.0,
+            demo_bc_target_limit: 1.0,
             average_policy_decay: 0.99,
             reward_scale: 1.0,
             priority_exponent: 0.3,
@@ -245,6 +250,11 @@ impl LearnerConfig {
         ] {
             check(v.is_finite() && v >= 0.0, key, format!("expected a number >= 0, found {v}"))?;
         }
+        check(
+            self.demo_bc_target_limit > 0.0 && self.demo_bc_target_limit <= 1.0,
+            "demo_bc_target_limit",
+            format!("expected a number in (0, 1] (the fraction of the action range the cloning target is clipped to), found {}", self.demo_bc_target_limit),
+        )?;
         check((0.0..1.0).contains(&self.demo_share), "demo_share", format!("expected a number in [0, 1), found {}", self.demo_share))?;
         check(
             self.trust_region == 0.0 || self.algorithm == Algorithm::Reader,
