@@ -128,6 +128,12 @@ fn out_of_range_values_are_refused() {
     assert_eq!(key, "learner.trust_region");
     assert!(message.contains("rdpgfd"), "{message}");
     assert!(parse(&format!("{car}trust_region = 1.0\naverage_policy_decay = 0.9\n")).is_ok());
+    for bad in ["0.0", "1.5", "nan"] {
+        let (key, message) = key_error(&format!("{car}demo_bc_target_limit = {bad}\n"));
+        assert_eq!(key, "learner.demo_bc_target_limit");
+        assert!(message.contains("(0, 1]"), "{message}");
+    }
+    assert!(parse(&format!("{car}demo_bc_weight = 1.0\ndemo_bc_target_limit = 0.9\n")).is_ok());
 }
 
 /// Physical constants beyond what the simulation can integrate in single precision are refused
