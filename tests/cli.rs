@@ -564,3 +564,66 @@ fn an_experiment_waits_for_a_run_another_process_holds_and_reports_the_whole_gri
     assert!(report.contains("| READER, demos.count=2 | 2/2 |") && report.contains("| RDPGfD, demos.count=2 | 2/2 |"), "{report}");
     let _ = std::fs::remove_dir_all(&runs);
 }
+
+/// `tools/runs_archive.sh park` keeps an interrupted experiment run whole: restored into an empty
+/// runs folder (a fresh machine) it resumes where it stopped, and `save` removes the parked copy
+/// once the run has finished and is archived.
+#[test]
+fn a_parked_run_resumes_on_a_fresh_runs_folder_and_save_unparks_it() {
+    use std::os::unix::process::CommandExt;
+    let base = std::env::temp_dir().join(format!("readerlab-cli-park-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&base);
+    let (runs, parked, archive) = (base.join("runs"), base.join("parked"), base.join("archive"));
+    let (runs, parked, archive) = (runs.to_str().unwrap(), parked.to_str().unwrap(), archive.to_str().unwrap());
+    let file = root().join("tests/fixtures/experiments/tiny_long.toml");
+    let file = file.to_str().unwrap();
+    let bin = env!("CARGO_BIN_EXE_readerlab");
+    let experiment = |extra: &[&str]| Command::new(bin).args(["experiment", file, "--runs", runs]).args(extra).current_dir(root()).output().unwrap();
+    let tool = |args: &[&str]| {
+        let output = Command::new("bash").arg("tools/runs_archive.sh").args(args).current_dir(root()).output().unwrap();
+        assert!(output.status.success(), "runs_archive.sh {args:?}: {}", stderr(&output));
+        String::from_utf8_lossy(&output.stdout).into_owned()
+    };
+    // Start the run and stop it with Ctrl-C (to the whole process group, as a terminal does).
+    let child = Command::new(bin)
+        .args(["experiment", file, "--runs", runs, "--run", "0"])
+        .current_dir(root())
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .process_group(0)
+        .spawn()
+        .unwrap();
+    let run = Path::new(runs).join("experiments/tiny_long/reader_demos.count_2/seed-0");
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(120);
+    while std::fs::read_to_string(run.join("metrics.csv")).map(|m| m.lines().count()).unwrap_or(0) < 5 {
+        assert!(std::time::Instant::now() < deadline, "the run did not start");
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    assert!(Command::new("kill").args(["-INT", &format!("-{}", child.id())]).status().unwrap().success());
+    let _ = child.wait_with_output().unwrap();
+    let listed = String::from_utf8_lossy(&experiment(&["--list"]).stdout).into_owned();
+    let episode: u32 = listed.split("Interrupted at episode ").nth(1).and_then(|r| r.split('\t').next()).and_then(|n| n.parse().ok()).unwrap_or_else(|| panic!("{listed}"));
+    assert!((4..300).contains(&episode), "{listed}");
+
+    let out = tool(&["park", "--runs", runs, "--parked", parked, "--bin", bin, file]);
+    assert!(out.contains("parked 1 interrupted runs"), "{out}");
+    let parked_run = Path::new(parked).join("tiny_long/reader_demos.count_2/seed-0");
+    for kept in ["scenario.toml", "metrics.csv", "checkpoint/state.json", "checkpoint/policy.safetensors", "checkpoint/replay.bin"] {
+        assert!(parked_run.join(kept).is_file(), "{kept} parked");
+    }
+    // A fresh machine: no runs folder. Restored, the run is interrupted where it was, and resumes.
+    std::fs::remove_dir_all(runs).unwrap();
+    let out = tool(&["restore", "--runs", runs, "--archive", archive, "--parked", parked]);
+    assert!(out.contains("1 parked runs"), "{out}");
+    let listed = String::from_utf8_lossy(&experiment(&["--list"]).stdout).into_owned();
+    assert!(listed.contains(&format!("Interrupted at episode {episode}\t")), "{listed}");
+    let resumed = experiment(&["--run", "0"]);
+    assert!(resumed.status.success(), "{}", stderr(&resumed));
+    assert_eq!(std::fs::read_to_string(run.join("metrics.csv")).unwrap().lines().count(), 301, "the run ends at its budget");
+
+    let out = tool(&["save", "--runs", runs, "--archive", archive, "--parked", parked, "--bin", bin, file]);
+    assert!(out.contains("saved 1 finished runs") && out.contains("removed 1 parked"), "{out}");
+    assert!(!parked_run.exists(), "the parked copy is gone once the run is archived");
+    assert!(Path::new(archive).join("tiny_long/reader_demos.count_2/seed-0/metrics.csv").is_file());
+    let _ = std::fs::remove_dir_all(&base);
+}
