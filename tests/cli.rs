@@ -599,8 +599,15 @@ fn a_parked_run_resumes_on_a_fresh_runs_folder_and_save_unparks_it() {
         assert!(std::time::Instant::now() < deadline, "the run did not start");
         std::thread::sleep(std::time::Duration::from_millis(20));
     }
-    assert!(Command::new("kill").args(["-INT", &format!("-{}", child.id())]).status().unwrap().success());
+    assert!(Command::new("kill").args(["-s", "INT", "--", &format!("-{}", child.id())]).status().unwrap().success());
     let _ = child.wait_with_output().unwrap();
+    // The experiment exits at the signal; its training process finishes the episode, writes its
+    // checkpoint and says so in the run's log.
+    let log = Path::new(runs).join("experiments/tiny_long/logs/reader_demos.count_2-seed-0.log");
+    while !std::fs::read_to_string(&log).unwrap_or_default().contains("stopped after episode") {
+        assert!(std::time::Instant::now() < deadline, "the run did not stop: {}", std::fs::read_to_string(&log).unwrap_or_default());
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
     let listed = String::from_utf8_lossy(&experiment(&["--list"]).stdout).into_owned();
     let episode: u32 = listed.split("Interrupted at episode ").nth(1).and_then(|r| r.split('\t').next()).and_then(|n| n.parse().ok()).unwrap_or_else(|| panic!("{listed}"));
     assert!((4..300).contains(&episode), "{listed}");
