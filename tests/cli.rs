@@ -609,7 +609,8 @@ fn a_parked_run_resumes_on_a_fresh_runs_folder_and_save_unparks_it() {
         std::thread::sleep(std::time::Duration::from_millis(20));
     }
     let listed = String::from_utf8_lossy(&experiment(&["--list"]).stdout).into_owned();
-    let episode: u32 = listed.split("Interrupted at episode ").nth(1).and_then(|r| r.split('\t').next()).and_then(|n| n.parse().ok()).unwrap_or_else(|| panic!("{listed}"));
+    let episode: u32 =
+        listed.split("Interrupted at episode ").nth(1).and_then(|r| r.split('\t').next()).and_then(|n| n.parse().ok()).unwrap_or_else(|| panic!("{listed}"));
     assert!((4..300).contains(&episode), "{listed}");
 
     let out = tool(&["park", "--runs", runs, "--parked", parked, "--bin", bin, file]);
