@@ -97,6 +97,23 @@ runs_in_state() {
   done
 }
 
+# Copy every run kept under $1 into $runs/experiments with $2 (copy_record or copy_whole),
+# unless the run there has got at least as far; prints how many it copied.
+restore_from() {
+  local source=$1 copy=$2 state from to count=0
+  if [ -d "$source" ]; then
+    while read -r state; do
+      from=${state%/checkpoint/state.json}
+      to="$runs/experiments/${from#"$source/"}"
+      if [ "$(episode_of "$to")" -ge "$(episode_of "$from")" ]; then continue; fi
+      mkdir -p "$(dirname "$to")"
+      "$copy" "$from" "$to"
+      count=$((count + 1))
+    done < <(find "$source" -path '*/checkpoint/state.json' -not -path '*.partial/*' | sort)
+  fi
+  echo "$count"
+}
+
 need_bin() {
   [ ${#files[@]} -gt 0 ] || usage
   [ -x "$bin" ] || { echo "tools/runs_archive.sh: no readerlab binary at $bin (cargo build --release, or --bin)" >&2; exit 1; }
@@ -134,29 +151,8 @@ case "$action" in
     ;;
   restore)
     [ ${#files[@]} -eq 0 ] || usage
-    restored=0
-    if [ -d "$archive" ]; then
-      while read -r state; do
-        from=${state%/checkpoint/state.json}
-        rel=${from#"$archive/"}
-        to="$runs/experiments/$rel"
-        if [ "$(episode_of "$to")" -ge "$(episode_of "$from")" ]; then continue; fi
-        mkdir -p "$(dirname "$to")"
-        copy_record "$from" "$to"
-        restored=$((restored + 1))
-      done < <(find "$archive" -path '*/checkpoint/state.json' -not -path '*.partial/*' | sort)
-    fi
-    unparked=0
-    if [ -d "$parked" ]; then
-      while read -r state; do
-        from=${state%/checkpoint/state.json}
-        rel=${from#"$parked/"}
-        to="$runs/experiments/$rel"
-        if [ "$(episode_of "$to")" -ge "$(episode_of "$from")" ]; then continue; fi
-        copy_whole "$from" "$to"
-        unparked=$((unparked + 1))
-      done < <(find "$parked" -path '*/checkpoint/state.json' -not -path '*.partial/*' | sort)
-    fi
+    restored=$(restore_from "$archive" copy_record)
+    unparked=$(restore_from "$parked" copy_whole)
     echo "tools/runs_archive.sh: restored $restored runs from $archive and $unparked parked runs from $parked into $runs/experiments"
     ;;
   *) usage ;;
