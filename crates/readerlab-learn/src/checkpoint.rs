@@ -26,6 +26,9 @@ pub struct State {
     #[serde(with = "positions")]
     pub streams: [u128; 4],
     pub demonstrations: usize,
+    /// The policy hold's memory ([`crate::hold`]); absent in checkpoints written before it existed.
+    #[serde(default)]
+    pub policy_hold: crate::hold::PolicyHold,
 }
 
 /// Stream positions are 128-bit; JSON numbers are not, so they are written as strings.

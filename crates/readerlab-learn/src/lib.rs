@@ -22,6 +22,7 @@
 //! - [`shared`]: what the algorithms, cloning and the actor share (the learning step's error and
 //!   summary, the mean map, network and optimiser settings, the padded batch gather); every
 //!   algorithm file imports from it and none from another.
+//! - [`hold`]: the policy hold, the training loop's one learning-rate change (an option).
 //! - [`rdpgfd`]: the RDPGfD baseline (docs/algorithm.md, RDPGfD) over the same replay; [`learner`]
 //!   is the one of the two a scenario names, as the training loop, actor and checkpoints see it;
 //!   [`cloning`]: behaviour-cloning pre-training of either policy.
@@ -34,6 +35,7 @@ pub mod bench;
 pub mod checkpoint;
 pub mod cloning;
 pub mod episode;
+pub mod hold;
 pub mod learner;
 pub mod normalize;
 pub mod rdpgfd;

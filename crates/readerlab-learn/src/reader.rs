@@ -886,6 +886,14 @@ impl LearningAlgorithm for Reader<f32> {
         &mut self.obs_norm
     }
 
+    fn policy_learning_rate(&self) -> f64 {
+        self.policy_optimizer.config.lr
+    }
+
+    fn set_policy_learning_rate(&mut self, rate: f64) {
+        self.policy_optimizer.config.lr = rate;
+    }
+
     fn learning_step(&mut self, replay: &mut JointReplay, rng: &mut dyn Rng) -> Result<StepStats, LearnError> {
         Reader::learning_step(self, replay, rng)
     }

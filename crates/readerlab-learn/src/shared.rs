@@ -222,6 +222,10 @@ pub trait LearningAlgorithm {
     /// (or says why it cannot).
     fn restore_networks(&mut self, file: CheckpointFile<'_, '_>) -> Result<(), String>;
 
+    /// The policy optimiser's learning rate, and setting it (the policy hold, [`crate::hold`]).
+    fn policy_learning_rate(&self) -> f64;
+    fn set_policy_learning_rate(&mut self, rate: f64);
+
     /// Threads for the learning step, where the algorithm can use them (it never changes the
     /// results).
     fn set_threads(&mut self, _threads: usize) {}

@@ -28,6 +28,7 @@ use readerlab_tasks::{Task, Trajectory};
 
 use crate::actor::Actor;
 use crate::episode::Episode;
+use crate::hold::PolicyHold;
 use crate::learner::Learner;
 use crate::normalize::ObservationNorm;
 use crate::replay::{JointReplay, ReplayConfig};
@@ -78,16 +79,19 @@ pub struct EpisodeRow {
     pub demo_priority: Option<f64>,
     pub experience_priority: Option<f64>,
     pub wall_time: f64,
+    /// The policy's learning rate for the episodes after this one (it changes only when the
+    /// policy hold starts, [`crate::hold`]).
+    pub policy_learning_rate: f64,
 }
 
-pub const METRICS_HEADER: &str = "episode,env_steps,return,discounted_return,success,length,eval_return,eval_success,learning_steps,critic_loss,policy_loss,mean_abs_td,mean_rho_experience,mean_rho_demonstration,policy_grad_norm,value_grad_norm,demo_priority,experience_priority,wall_time_s,demo_share,mean_abs_mu,mu_saturation,q_minus_return";
+pub const METRICS_HEADER: &str = "episode,env_steps,return,discounted_return,success,length,eval_return,eval_success,learning_steps,critic_loss,policy_loss,mean_abs_td,mean_rho_experience,mean_rho_demonstration,policy_grad_norm,value_grad_norm,demo_priority,experience_priority,wall_time_s,demo_share,mean_abs_mu,mu_saturation,q_minus_return,policy_learning_rate";
 
 impl EpisodeRow {
     pub fn to_csv(&self) -> String {
         let opt = |v: Option<f64>| v.map(|x| format!("{x}")).unwrap_or_default();
         let l = self.learning;
         format!(
-            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{:.3},{},{},{},{}",
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{:.3},{},{},{},{},{}",
             self.episode,
             self.env_steps,
             self.episode_return,
@@ -111,6 +115,7 @@ impl EpisodeRow {
             opt(l.map(|s| s.mean_abs_mu).filter(|x| x.is_finite())),
             opt(l.map(|s| s.mu_saturation).filter(|x| x.is_finite())),
             opt(l.map(|s| s.q_minus_return).filter(|x| x.is_finite())),
+            self.policy_learning_rate,
         )
     }
 }
@@ -214,6 +219,8 @@ pub struct Trainer {
     wall_offset: f64,
     started: Instant,
     demo_count: usize,
+    /// The evaluations the policy hold has seen, and whether it has started.
+    hold: PolicyHold,
 }
 
 /// The version written into every output, with the scenario and the seed.
@@ -263,6 +270,7 @@ impl Trainer {
             wall_offset: 0.0,
             started: Instant::now(),
             demo_count: demos.len(),
+            hold: PolicyHold::default(),
         })
     }
 
@@ -281,6 +289,11 @@ impl Trainer {
         check_resumed_replay(&replay, &spec, &scenario, &checkpoint.state).map_err(|e| resume_error(format!("checkpoint/replay.bin: {e}")))?;
         let state = checkpoint.state;
         truncate_metrics(&dir.join("metrics.csv"), state.rows).map_err(resume_error)?;
+        // The optimiser's state is restored, its learning rate is the scenario's: a held run's is
+        // set again here.
+        if state.policy_hold.held_at().is_some() {
+            learner.algorithm_mut().set_policy_learning_rate(scenario.learner.policy_hold_learning_rate);
+        }
         let actor = Actor::new(learner.behaviour());
         Ok(Trainer {
             seed: state.seed,
@@ -297,6 +310,7 @@ impl Trainer {
             wall_offset: state.wall_time,
             started: Instant::now(),
             demo_count: state.demonstrations,
+            hold: state.policy_hold,
             scenario,
         })
     }
@@ -409,6 +423,9 @@ impl Trainer {
         } else {
             (None, None)
         };
+        if let Some(success) = eval_success {
+            self.update_policy_hold(success);
+        }
         let stats = self.replay.stats();
         let row = EpisodeRow {
             episode: self.episode,
@@ -424,9 +441,26 @@ impl Trainer {
             demo_priority: stats.mean_demonstration_priority,
             experience_priority: stats.mean_experience_priority,
             wall_time: self.wall_time(),
+            policy_learning_rate: self.learner.algorithm().policy_learning_rate(),
         };
         observer.on_episode(&row, &trajectory);
         Ok(row)
+    }
+
+    /// The policy hold ([`crate::hold`], docs/algorithm.md, Training loop): after an
+    /// evaluation, lower the policy's learning rate for the rest of the run once the recent
+    /// evaluations' mean success reaches `policy_hold_success`.
+    fn update_policy_hold(&mut self, success: f64) {
+        let config = &self.scenario.learner;
+        if config.policy_hold_success > 0.0 && self.hold.observe(self.episode, success, config.policy_hold_success, config.policy_hold_window) {
+            let rate = config.policy_hold_learning_rate;
+            self.learner.algorithm_mut().set_policy_learning_rate(rate);
+        }
+    }
+
+    /// The episode whose evaluation started the policy hold, if it has.
+    pub fn policy_held_at(&self) -> Option<u32> {
+        self.hold.held_at()
     }
 
     /// `observation_norm = "replay"`: the statistics of the replay when learning first starts
@@ -463,6 +497,7 @@ impl Trainer {
             wall_time: self.wall_time(),
             streams: self.streams.positions(),
             demonstrations: self.demo_count,
+            policy_hold: self.hold.clone(),
         };
         crate::checkpoint::Checkpoint::write(&self.dir, &state, &self.learner, &self.replay).map_err(|e| io_error(&self.dir.join("checkpoint"), e))
     }

@@ -11,6 +11,11 @@ use readerlab_scenario::{Override, Scenario};
 use readerlab_tasks::Trajectory;
 
 fn tiny_scenario() -> Scenario {
+    tiny_scenario_with(&[])
+}
+
+/// [`tiny_scenario`] with more overrides after its own.
+fn tiny_scenario_with(more: &[&str]) -> Scenario {
     let overrides: Vec<Override> = [
         "task.time_limit=40",
         "learner.hidden_size=8",
@@ -26,6 +31,7 @@ fn tiny_scenario() -> Scenario {
         "demos.count=2",
     ]
     .iter()
+    .chain(more)
     .map(|s| s.parse().unwrap())
     .collect();
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/po_mountain_car.toml");
@@ -466,7 +472,7 @@ fn bounds_normalisation_maps_the_declared_bounds_onto_plus_minus_one() {
 }
 
 #[test]
-fn a_run_started_before_the_stability_columns_resumes_with_them() {
+fn a_run_started_before_the_stability_columns_and_the_hold_resumes_with_them() {
     let scenario = tiny_scenario();
     let demos = demos(&scenario);
     let dir = fresh_dir("old-columns");
@@ -474,13 +480,19 @@ fn a_run_started_before_the_stability_columns_resumes_with_them() {
     let mut first = Trainer::create(scenario, 7, &dir, &demos).unwrap();
     first.run(&mut StopAfter(5, stop.clone()), &stop).unwrap();
     drop(first);
-    // metrics.csv as a readerlab without the last four columns wrote it.
+    // metrics.csv as a readerlab without the last five columns wrote it.
     let kept = column("wall_time_s") + 1;
     let path = dir.join("metrics.csv");
     let old: String = std::fs::read_to_string(&path).unwrap().lines().map(|l| l.split(',').take(kept).collect::<Vec<_>>().join(",") + "\n").collect();
     std::fs::write(&path, &old).unwrap();
+    // state.json as a readerlab without the policy hold wrote it.
+    let state_path = dir.join("checkpoint").join("state.json");
+    let mut state: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&state_path).unwrap()).unwrap();
+    assert!(state.as_object_mut().unwrap().remove("policy_hold").is_some(), "the hold is checkpointed");
+    std::fs::write(&state_path, serde_json::to_string(&state).unwrap()).unwrap();
 
     let mut resumed = Trainer::resume(&dir).unwrap();
+    assert_eq!(resumed.policy_held_at(), None);
     resumed.run(&mut readerlab_learn::train::Silent, &Arc::new(AtomicBool::new(false))).unwrap();
     let text = std::fs::read_to_string(&path).unwrap();
     let lines: Vec<&str> = text.lines().collect();
@@ -516,4 +528,50 @@ fn a_run_with_a_trust_region_checkpoints_its_average_policy_and_resumes_bit_for_
     assert_eq!(checkpoint_bytes(&interrupted), checkpoint_bytes(&straight));
     let _ = std::fs::remove_dir_all(&straight);
     let _ = std::fs::remove_dir_all(&interrupted);
+}
+
+/// The policy hold (docs/algorithm.md, Training loop): on a car whose goal is behind its start
+/// every evaluation succeeds, so with a window of 2 evaluations (every 4 episodes) the hold
+/// starts at the evaluation after episode 8; the metrics show the policy's rate drop there and
+/// nowhere else, and a run stopped after the hold resumes bit for bit with the lower rate.
+#[test]
+fn the_policy_hold_lowers_the_policy_rate_after_its_window_and_resumes_with_it() {
+    let scenario = tiny_scenario_with(&[
+        "task.start_position=[-0.5, -0.5]",
+        "task.goal_position=-0.55",
+        "task.goal_velocity=-0.07",
+        "learner.policy_hold_success=0.9",
+        "learner.policy_hold_window=2",
+        "learner.policy_hold_learning_rate=2e-5",
+    ]);
+    let demos = demos(&scenario);
+
+    let straight = fresh_dir("hold-straight");
+    let mut trainer = Trainer::create(scenario.clone(), 3, &straight, &demos).unwrap();
+    trainer.run(&mut readerlab_learn::train::Silent, &Arc::new(AtomicBool::new(false))).unwrap();
+    assert_eq!(trainer.policy_held_at(), Some(8));
+    let metrics = std::fs::read_to_string(straight.join("metrics.csv")).unwrap();
+    let (rate, eval) = (column("policy_learning_rate"), column("eval_success"));
+    for line in metrics.lines().skip(1) {
+        let cells: Vec<&str> = line.split(',').collect();
+        let episode: u32 = cells[0].parse().unwrap();
+        if !cells[eval].is_empty() {
+            assert_eq!(cells[eval], "1", "episode {episode}: the goal is reached on the first step");
+        }
+        let expected = if episode < 8 { 1e-4 } else { 2e-5 };
+        assert_eq!(cells[rate].parse::<f64>().unwrap(), expected, "episode {episode}");
+    }
+
+    let resumed = fresh_dir("hold-resumed");
+    let stop = Arc::new(AtomicBool::new(false));
+    let mut first = Trainer::create(scenario, 3, &resumed, &demos).unwrap();
+    first.run(&mut StopAfter(10, stop.clone()), &stop).unwrap();
+    assert_eq!((first.episode, first.policy_held_at()), (10, Some(8)));
+    let mut second = Trainer::resume(&resumed).unwrap();
+    assert_eq!(second.policy_held_at(), Some(8));
+    second.run(&mut readerlab_learn::train::Silent, &Arc::new(AtomicBool::new(false))).unwrap();
+    assert_eq!(metrics_without_time(&straight), metrics_without_time(&resumed));
+    assert_eq!(checkpoint_bytes(&straight), checkpoint_bytes(&resumed));
+    let _ = std::fs::remove_dir_all(&straight);
+    let _ = std::fs::remove_dir_all(&resumed);
 }

@@ -151,6 +151,16 @@ pub struct LearnerConfig {
     /// of the action range, `c ± m·h` per element (docs/algorithm.md, Losses,
     /// `demo_bc_target_limit`). 1: the demonstrated action as it is.
     pub demo_bc_target_limit: f64,
+    /// The policy hold, beyond the paper (docs/algorithm.md, Training loop, `policy_hold_success`):
+    /// once the mean evaluation success over the last `policy_hold_window` evaluations reaches
+    /// this, the policy's learning rate drops to `policy_hold_learning_rate` for the rest of the
+    /// run, so a policy whose mean action succeeds is refined instead of pushed away. 0: never
+    /// (the paper).
+    pub policy_hold_success: f64,
+    /// Evaluations averaged by the hold's test.
+    pub policy_hold_window: usize,
+    /// The policy's learning rate once held.
+    pub policy_hold_learning_rate: f64,
     /// α of the average policy the trust region keeps, `θ̄ ← α·θ̄ + (1 − α)·θ` after every
     /// policy update (ACER: 0.99). Read only when `trust_region` > 0.
     pub average_policy_decay: f64,
@@ -206,6 +216,9 @@ impl LearnerConfig {
             trust_region: 0.0,
             demo_bc_weight: 0.0,
             demo_bc_target_limit: 1.0,
+            policy_hold_success: 0.0,
+            policy_hold_window: 4,
+            policy_hold_learning_rate: 1e-5,
             average_policy_decay: 0.99,
             reward_scale: 1.0,
             priority_exponent: 0.3,
@@ -225,6 +238,7 @@ impl LearnerConfig {
             ("target_update_ratio", self.target_update_ratio),
             ("priority_eta", self.priority_eta),
             ("retrace_lambda", self.retrace_lambda),
+            ("policy_hold_success", self.policy_hold_success),
         ];
         for (key, v) in unit {
             check((0.0..=1.0).contains(&v), key, format!("expected a number in [0, 1], found {v}"))?;
@@ -237,6 +251,7 @@ impl LearnerConfig {
             ("priority_epsilon", self.priority_epsilon),
             ("pretrain_learning_rate", self.pretrain_learning_rate),
             ("reward_scale", self.reward_scale),
+            ("policy_hold_learning_rate", self.policy_hold_learning_rate),
         ];
         for (key, v) in positive {
             check(v.is_finite() && v > 0.0, key, format!("expected a positive number, found {v}"))?;
@@ -280,6 +295,7 @@ impl LearnerConfig {
             ("batch_size", self.batch_size, 65_536),
             ("advantage_samples", self.advantage_samples, 65_536),
             ("experience_capacity", self.experience_capacity, 10_000_000),
+            ("policy_hold_window", self.policy_hold_window, 100_000),
         ] {
             check((1..=largest).contains(&v), key, format!("expected 1 to {largest}, found {v}"))?;
         }

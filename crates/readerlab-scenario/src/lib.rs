@@ -98,6 +98,12 @@ impl Scenario {
         learner.validate().map_err(|(k, m)| key_error(&format!("learner.{k}"), m))?;
         let train: TrainConfig = resolve(&TrainConfig::paper_for(kind), document.remove("train"), "train").map_err(|(k, m)| key_error(&k, m))?;
         train.validate().map_err(|(k, m)| key_error(&format!("train.{k}"), m))?;
+        if learner.policy_hold_success > 0.0 && train.eval_every == 0 {
+            return Err(key_error(
+                "learner.policy_hold_success",
+                "expected 0 when train.eval_every = 0: the hold is decided by evaluations; set train.eval_every, or policy_hold_success = 0".into(),
+            ));
+        }
         Ok(Scenario { meta, task, demos, learner, train })
     }
 

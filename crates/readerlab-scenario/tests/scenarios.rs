@@ -134,6 +134,24 @@ fn out_of_range_values_are_refused() {
         assert!(message.contains("(0, 1]"), "{message}");
     }
     assert!(parse(&format!("{car}demo_bc_weight = 1.0\ndemo_bc_target_limit = 0.9\n")).is_ok());
+    // The policy hold: a success rate, a window of evaluations, a positive rate, and
+    // evaluations to decide it.
+    for (line, key, expected) in [
+        ("policy_hold_success = 1.5", "learner.policy_hold_success", "[0, 1]"),
+        ("policy_hold_success = -0.1", "learner.policy_hold_success", "[0, 1]"),
+        ("policy_hold_window = 0", "learner.policy_hold_window", "expected 1 to"),
+        ("policy_hold_learning_rate = 0.0", "learner.policy_hold_learning_rate", "positive"),
+        ("policy_hold_learning_rate = nan", "learner.policy_hold_learning_rate", "positive"),
+    ] {
+        let (k, message) = key_error(&format!("{car}{line}\n"));
+        assert_eq!(k, key, "{line}");
+        assert!(message.contains(expected), "{line}: {message}");
+    }
+    let (key, message) = key_error(&format!("{car}policy_hold_success = 0.9\n[train]\neval_every = 0\n"));
+    assert_eq!(key, "learner.policy_hold_success");
+    assert!(message.contains("eval_every"), "{message}");
+    assert!(parse(&format!("{car}policy_hold_success = 0.9\npolicy_hold_window = 2\npolicy_hold_learning_rate = 3e-5\n")).is_ok());
+    assert!(parse(&format!("{car}[train]\neval_every = 0\n")).is_ok(), "no hold needs no evaluations");
 }
 
 /// Physical constants beyond what the simulation can integrate in single precision are refused
