@@ -222,6 +222,7 @@ def check_training(store, metrics_path, every):
         "mean_abs_mu": "/train/stability/mean_abs_mu",
         "mu_saturation": "/train/stability/mu_saturation",
         "q_minus_return": "/train/stability/q_minus_return",
+        "policy_learning_rate": "/train/policy_learning_rate",
     }
     lengths, first_frames = {}, {}
     compared = 0

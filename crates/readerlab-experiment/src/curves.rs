@@ -15,6 +15,10 @@ pub struct RunMetrics {
     pub demo_priority: Vec<f64>,
     pub experience_priority: Vec<f64>,
     pub wall_time: f64,
+    /// The episode (1-based) after whose evaluation the policy hold lowered the policy's
+    /// learning rate: the first row whose `policy_learning_rate` differs from the first row's
+    /// (None without a hold, or in files from before the column).
+    pub policy_held_at: Option<usize>,
 }
 
 /// Read a run's metrics.
@@ -27,6 +31,8 @@ pub fn read_metrics(path: &Path) -> Result<RunMetrics, String> {
         (column("return")?, column("success")?, column("demo_priority")?, column("experience_priority")?, column("wall_time_s")?);
     // Optional: a table of training episodes alone is still a run's record.
     let eval = header.iter().position(|c| *c == "eval_success");
+    let rate = header.iter().position(|c| *c == "policy_learning_rate");
+    let mut first_rate = None;
     let mut m = RunMetrics::default();
     for (i, line) in lines.enumerate() {
         let cells: Vec<&str> = line.split(',').collect();
@@ -48,6 +54,13 @@ pub fn read_metrics(path: &Path) -> Result<RunMetrics, String> {
         m.demo_priority.push(number(demo)?);
         m.experience_priority.push(number(experience)?);
         m.wall_time = number(wall)?;
+        if let Some(c) = rate {
+            let r = number(c)?;
+            let first = *first_rate.get_or_insert(r);
+            if m.policy_held_at.is_none() && r != first {
+                m.policy_held_at = Some(i + 1);
+            }
+        }
     }
     Ok(m)
 }
@@ -137,6 +150,30 @@ mod tests {
     }
 
     use super::*;
+
+    #[test]
+    fn the_hold_is_the_first_row_whose_policy_rate_differs_from_the_first() {
+        let dir = std::env::temp_dir().join(format!("readerlab-curves-hold-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("metrics.csv");
+        let header = "episode,return,success,eval_success,demo_priority,experience_priority,wall_time_s";
+        let rows = |rates: &[&str]| -> String {
+            let with = !rates.is_empty();
+            let mut text = format!("{header}{}\n", if with { ",policy_learning_rate" } else { "" });
+            for e in 1..=4 {
+                let rate = if with { format!(",{}", rates[e - 1]) } else { String::new() };
+                text.push_str(&format!("{e},1,1,,,,0.5{rate}\n"));
+            }
+            text
+        };
+        std::fs::write(&path, rows(&["0.0001", "0.0001", "0.00001", "0.00001"])).unwrap();
+        assert_eq!(read_metrics(&path).unwrap().policy_held_at, Some(3));
+        std::fs::write(&path, rows(&["0.0001"; 4])).unwrap();
+        assert_eq!(read_metrics(&path).unwrap().policy_held_at, None, "never held");
+        std::fs::write(&path, rows(&[])).unwrap();
+        assert_eq!(read_metrics(&path).unwrap().policy_held_at, None, "a file from before the column");
+        let _ = std::fs::remove_dir_all(&dir);
+    }
 
     #[test]
     fn moving_mean_by_hand() {

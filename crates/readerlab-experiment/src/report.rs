@@ -117,6 +117,19 @@ pub fn write(experiment: &Experiment, summaries: &[SettingSummary], reference: &
             let _ = writeln!(md, "| {label} | {seed} | {} | {} |", c.learned_at, c.lost_at);
         }
     }
+    let held: Vec<(&str, u64, usize)> = summaries.iter().flat_map(|s| s.holds.iter().map(move |&(seed, e)| (s.label.as_str(), seed, e))).collect();
+    if !held.is_empty() {
+        let _ = writeln!(md, "\n## Policy holds\n");
+        let _ = writeln!(
+            md,
+            "Runs whose policy learning rate was lowered by the policy hold (`policy_hold_success`, docs/algorithm.md, Training loop), from the evaluation after this episode on.\n"
+        );
+        let _ = writeln!(md, "| setting | seed | held after episode |");
+        let _ = writeln!(md, "|---|---|---|");
+        for (label, seed, episode) in held {
+            let _ = writeln!(md, "| {label} | {seed} | {episode} |");
+        }
+    }
     if !experiment.findings.is_empty() {
         let _ = writeln!(md, "\n## The paper's findings\n");
         let _ = writeln!(

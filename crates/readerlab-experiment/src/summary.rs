@@ -103,6 +103,9 @@ pub struct SettingSummary {
     /// Runs (finished or not) whose evaluation success fell from at least 90% to at most 10%:
     /// the seed and where.
     pub collapses: Vec<(u64, Collapse)>,
+    /// Runs (finished or not) whose policy hold started (docs/algorithm.md, Training loop): the
+    /// seed and the episode.
+    pub holds: Vec<(u64, usize)>,
 }
 
 /// Read every finished or interrupted run and summarise each setting. The curves take every run
@@ -116,6 +119,7 @@ pub fn summarise(experiment: &Experiment, runs: &[Run]) -> Result<Vec<SettingSum
         let mine: Vec<&Run> = runs.iter().filter(|r| r.setting == i).collect();
         let (mut all, mut is_finished): (Vec<RunMetrics>, Vec<bool>) = (Vec::new(), Vec::new());
         let mut collapses = Vec::new();
+        let mut holds = Vec::new();
         let mut finished = 0;
         for run in &mine {
             let s = status(run, experiment.episodes);
@@ -124,6 +128,9 @@ pub fn summarise(experiment: &Experiment, runs: &[Run]) -> Result<Vec<SettingSum
                 let m = read_metrics(&path)?;
                 if let Some(c) = Collapse::find(&m.eval_success) {
                     collapses.push((run.seed, c));
+                }
+                if let Some(episode) = m.policy_held_at {
+                    holds.push((run.seed, episode));
                 }
                 if s == Status::Finished {
                     finished += 1;
@@ -163,6 +170,7 @@ pub fn summarise(experiment: &Experiment, runs: &[Run]) -> Result<Vec<SettingSum
             auc: area_per_episode(&whole_success.mean),
             wall_time: mean(whole.iter().map(|m| m.wall_time).collect()),
             collapses,
+            holds,
             success,
             returns,
             demo_priority: raw(&|m| &m.demo_priority),

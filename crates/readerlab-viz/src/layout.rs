@@ -59,6 +59,7 @@ pub fn send(rec: &RecordingStream, kind: Kind, scene: ContainerLike) -> Result<(
             series("mean ρ̄", &[train::RHO_EXPERIENCE, train::RHO_DEMONSTRATION]),
             series("stability: demonstration share, |μ| and saturation", &[train::DEMO_SHARE, train::MEAN_ABS_MU, train::MU_SATURATION]),
             series("stability: Q̃ − replayed return", &[train::Q_MINUS_RETURN]),
+            series("policy learning rate (the policy hold)", &[train::POLICY_LEARNING_RATE]),
             TextDocumentView::new("run").with_origin(RUN_INFO).into(),
         ])
         .with_grid_columns(2)

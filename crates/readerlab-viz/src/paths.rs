@@ -39,6 +39,8 @@ pub mod train {
     pub const MEAN_ABS_MU: &str = "/train/stability/mean_abs_mu";
     pub const MU_SATURATION: &str = "/train/stability/mu_saturation";
     pub const Q_MINUS_RETURN: &str = "/train/stability/q_minus_return";
+    /// The policy's learning rate after the episode (it drops when the policy hold starts).
+    pub const POLICY_LEARNING_RATE: &str = "/train/policy_learning_rate";
     /// Mean replay priority of demonstration and of experience episodes after the episode's
     /// learning (the paper's priority figure: both series share the `/train/priority` view).
     pub const PRIORITY_DEMONSTRATION: &str = "/train/priority/demonstration";

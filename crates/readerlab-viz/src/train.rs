@@ -156,6 +156,7 @@ impl TrainingRecorder {
         if let Some(v) = row.experience_priority {
             scalar(train::PRIORITY_EXPERIENCE, v)?;
         }
+        scalar(train::POLICY_LEARNING_RATE, row.policy_learning_rate)?;
         Ok(())
     }
 }
