@@ -225,6 +225,8 @@ struct Progress {
     last_eval: Option<f64>,
     /// The episode of the first evaluation at or above `Collapse::HIGH` since the last collapse.
     learned_at: Option<u32>,
+    /// The policy's learning rate after the last episode (it changes when the policy hold starts).
+    policy_rate: Option<f64>,
     started: Instant,
     steps_at_start: u64,
     steps: u64,
@@ -232,7 +234,17 @@ struct Progress {
 
 impl Progress {
     fn new(quiet: bool) -> Self {
-        Progress { bar: None, quiet, recent: Default::default(), last_eval: None, learned_at: None, started: Instant::now(), steps_at_start: 0, steps: 0 }
+        Progress {
+            bar: None,
+            quiet,
+            recent: Default::default(),
+            last_eval: None,
+            learned_at: None,
+            policy_rate: None,
+            started: Instant::now(),
+            steps_at_start: 0,
+            steps: 0,
+        }
     }
 
     /// Say so when a learned task is lost (the stability issue's collapse, as the experiment
@@ -252,6 +264,17 @@ impl Progress {
             _ => {}
         }
         None
+    }
+
+    /// Say so when the policy hold lowers the policy's learning rate (docs/algorithm.md, Training
+    /// loop): the curve's pace changes there.
+    fn hold_notice(&mut self, episode: u32, rate: f64) -> Option<String> {
+        let before = self.policy_rate.replace(rate)?;
+        (before != rate).then(|| {
+            format!(
+                "episode {episode}: the recent evaluations reached policy_hold_success: the policy's learning rate is {rate:e} (was {before:e}) from now on"
+            )
+        })
     }
 
     fn finish(&self) {
@@ -292,13 +315,16 @@ impl Observer for Progress {
         if self.recent.len() > 20 {
             self.recent.pop_front();
         }
+        let mut notices = Vec::new();
         if let Some(eval) = row.eval_success {
             self.last_eval = Some(eval);
-            if let Some(warning) = self.collapse_warning(row.episode, eval) {
-                match &self.bar {
-                    Some(bar) => bar.suspend(|| eprintln!("{warning}")),
-                    None => eprintln!("{warning}"),
-                }
+            notices.extend(self.collapse_warning(row.episode, eval));
+        }
+        notices.extend(self.hold_notice(row.episode, row.policy_learning_rate));
+        for notice in notices {
+            match &self.bar {
+                Some(bar) => bar.suspend(|| eprintln!("{notice}")),
+                None => eprintln!("{notice}"),
             }
         }
         let rate = self.recent.iter().filter(|&&s| s).count() as f64 / self.recent.len() as f64;
@@ -319,6 +345,16 @@ impl Observer for Progress {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_policy_hold_is_announced_once_where_the_rate_changes() {
+        let mut progress = Progress::new(true);
+        let notices: Vec<(u32, String)> =
+            [(1, 1e-4), (2, 1e-4), (3, 1e-5), (4, 1e-5)].iter().filter_map(|&(e, r)| progress.hold_notice(e, r).map(|n| (e, n))).collect();
+        assert_eq!(notices.len(), 1, "{notices:?}");
+        assert_eq!(notices[0].0, 3);
+        assert!(notices[0].1.contains("1e-5 (was 1e-4)"), "{}", notices[0].1);
+    }
 
     #[test]
     fn a_collapse_is_flagged_once_and_again_after_relearning() {
