@@ -575,3 +575,25 @@ fn the_policy_hold_lowers_the_policy_rate_after_its_window_and_resumes_with_it()
     let _ = std::fs::remove_dir_all(&straight);
     let _ = std::fs::remove_dir_all(&resumed);
 }
+
+/// A hold that never starts changes nothing: on the tiny car (40 steps, never at the goal) a run
+/// with `policy_hold_success` set writes the same metrics and checkpoint as one without it, so
+/// a run of the steady preset with the hold is the preset's own run up to the hold.
+#[test]
+fn a_policy_hold_that_never_starts_leaves_the_run_bit_for_bit() {
+    let plain = tiny_scenario();
+    let with_hold = tiny_scenario_with(&["learner.policy_hold_success=0.5", "learner.policy_hold_window=1"]);
+    let demos = demos(&plain);
+    let (a, b) = (fresh_dir("no-hold"), fresh_dir("unstarted-hold"));
+    for (scenario, dir) in [(plain, &a), (with_hold, &b)] {
+        let mut trainer = Trainer::create(scenario, 5, dir, &demos).unwrap();
+        trainer.run(&mut readerlab_learn::train::Silent, &Arc::new(AtomicBool::new(false))).unwrap();
+        assert_eq!(trainer.policy_held_at(), None);
+    }
+    let evals: Vec<String> = metrics_without_time(&b).iter().skip(1).map(|l| l.split(',').nth(column("eval_success")).unwrap().to_string()).collect();
+    assert!(evals.iter().filter(|e| !e.is_empty()).all(|e| e == "0"), "the tiny car never reaches its goal: {evals:?}");
+    assert_eq!(metrics_without_time(&a), metrics_without_time(&b));
+    assert_eq!(checkpoint_bytes(&a), checkpoint_bytes(&b));
+    let _ = std::fs::remove_dir_all(&a);
+    let _ = std::fs::remove_dir_all(&b);
+}
