@@ -287,7 +287,7 @@ fn train_with_a_preset_records_its_values_and_set_wins() {
     assert!(output.status.success(), "{}", stderr(&output));
     let scenario = std::fs::read_to_string(dir.join("scenario.toml")).unwrap();
     let has = |line: &str| scenario.lines().any(|l| l == line);
-    assert!(has("mean_bound = \"tanh\"") && has("trust_region = 1.0"), "the preset's values are recorded: {scenario}");
+    assert!(has("mean_bound = \"tanh\"") && has("trust_region = 1.0") && has("policy_hold_success = 0.9"), "the preset's values are recorded: {scenario}");
     assert!(has("demo_share = 0.5"), "--set wins over the preset: {scenario}");
     assert!(has("pretrain_epochs = 2"), "{scenario}");
     let _ = std::fs::remove_dir_all(&dir);
