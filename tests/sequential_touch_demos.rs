@@ -70,3 +70,33 @@ fn expert_plays_the_same_motion_in_both_action_modes() {
     }
     assert_ne!(increment.actions, absolute.actions);
 }
+
+/// `demos.servo_goals = "direct"`: in absolute mode the expert asks for its inverse-kinematics
+/// goals at once and still succeeds; in increment mode an action can only step, so the set is
+/// the stepped one bit for bit.
+#[test]
+fn direct_servo_goals_succeed_in_absolute_mode_and_equal_stepped_in_increment_mode() {
+    use readerlab_scenario::{ActionMode, ServoGoals};
+    let set = |mode: ActionMode, goals: ServoGoals, count: u32| {
+        let config = TaskConfig::SequentialTouch(SequentialTouchConfig { action_mode: mode, ..SequentialTouchConfig::default() });
+        let demos = DemosConfig { count, servo_goals: goals, ..DemosConfig::default() };
+        readerlab_demos::record_set(&config, &demos).unwrap()
+    };
+    let direct = set(ActionMode::Absolute, ServoGoals::Direct, 100);
+    let successes = direct.iter().filter(|t| t.terminated).count();
+    assert!(successes >= 95, "direct goals: {successes} of 100 succeed");
+    let stepped = set(ActionMode::Absolute, ServoGoals::Stepped, 100);
+    assert_ne!(direct[0].actions, stepped[0].actions, "absolute mode: the actions are the goals, not steps towards them");
+    // The first action already asks for the far goal: it moves some joint's goal by more than one step.
+    let config = SequentialTouchConfig::default();
+    let start = SequentialTouch::new(config.clone()).unwrap();
+    let first_goal_jump = (0..6)
+        .map(|i| {
+            let [lo, hi] = start.world().model().limits()[i];
+            let goal = lo + (direct[0].actions[i] as f64 + 1.0) / 2.0 * (hi - lo);
+            (goal - config.initial_angles[i]).abs()
+        })
+        .fold(0.0, f64::max);
+    assert!(first_goal_jump > config.max_goal_step, "first goal jump {first_goal_jump} rad");
+    assert_eq!(set(ActionMode::Increment, ServoGoals::Direct, 8), set(ActionMode::Increment, ServoGoals::Stepped, 8));
+}

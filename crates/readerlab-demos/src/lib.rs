@@ -29,7 +29,7 @@ pub mod terminal;
 use std::path::Path;
 
 use rand::RngExt;
-use readerlab_scenario::{DemoSource, DemosConfig, TaskConfig};
+use readerlab_scenario::{DemoSource, DemosConfig, ServoGoals, TaskConfig};
 use readerlab_tasks::seeding::{self, Purpose, Rng};
 use readerlab_tasks::{Task, Trajectory};
 
@@ -112,11 +112,14 @@ pub fn demonstrator(task: &TaskConfig, demos: &DemosConfig) -> Result<Box<dyn De
                 demos.seed ^ 4,
             )))
         }
-        (DemoSource::Scripted, TaskConfig::SequentialTouch(_)) => Ok(noisy(Box::<sequential_touch::Expert>::default(), 5)),
+        (DemoSource::Scripted, TaskConfig::SequentialTouch(_)) => {
+            let direct = demos.servo_goals == ServoGoals::Direct;
+            Ok(noisy(Box::new(sequential_touch::Expert { direct, ..Default::default() }), 5))
+        }
         (DemoSource::Suboptimal, TaskConfig::SequentialTouch(_)) => {
             // A hesitant expert: half speed, noisy, and it reacts late.
             Ok(Box::new(Noisy::new(
-                Box::new(sequential_touch::Expert { speed: 0.5 }),
+                Box::new(sequential_touch::Expert { speed: 0.5, direct: false }),
                 demos.noise.max(0.3),
                 demos.reaction_delay.max(2) as usize,
                 demos.seed ^ 6,

@@ -13,15 +13,19 @@ use crate::Demonstrator;
 /// joint angles that put its tip at the ball's centre and move that arm's servo goals towards
 /// them, at `speed` (a fraction of the largest goal step). The other arm returns towards its
 /// initial pose, out of the way. The goals move the same way in either `action_mode`; only the
-/// action that asks for them differs.
+/// action that asks for them differs. With `direct` (`demos.servo_goals = "direct"`) each action
+/// asks for the solution itself instead of a step towards it: in absolute mode the goals jump
+/// there at once and only the servos' speed limit paces the arm, so the demonstrated action is
+/// where the arm should go, not where it is plus a step (`speed` is then not used).
 #[derive(Clone, Copy, Debug)]
 pub struct Expert {
     pub speed: f64,
+    pub direct: bool,
 }
 
 impl Default for Expert {
     fn default() -> Self {
-        Expert { speed: 1.0 }
+        Expert { speed: 1.0, direct: false }
     }
 }
 
@@ -51,6 +55,9 @@ impl Demonstrator for Expert {
                 let b = 3 * side.index();
                 desired[b..b + 3].copy_from_slice(&angles);
             }
+        }
+        if self.direct {
+            return touch.action_from_goals(&desired);
         }
         let step = config.max_goal_step * self.speed;
         let increments: [f64; 6] =

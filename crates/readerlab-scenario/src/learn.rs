@@ -15,6 +15,19 @@ pub enum DemoSource {
     Suboptimal,
 }
 
+/// How the SequentialTouch demonstrator asks for its servo goals (`demos.servo_goals`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ServoGoals {
+    /// Each step moves every goal at most `task.max_goal_step` towards its inverse-kinematics
+    /// solution, in either action mode (the same motion in both).
+    Stepped,
+    /// Each action asks for the inverse-kinematics solution itself, as near as the action mode
+    /// allows: with absolute goals at once (the servos' speed limit paces the arm), with
+    /// increments one step of `max_goal_step`, which is `Stepped`.
+    Direct,
+}
+
 /// `[demos]`: the demonstration buffer's contents.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -30,6 +43,8 @@ pub struct DemosConfig {
     pub reaction_delay: u32,
     /// Mountain car, sub-optimal demonstrator: full swings around the start before going up.
     pub suboptimal_circles: u32,
+    /// SequentialTouch, scripted demonstrator: how it asks for its servo goals.
+    pub servo_goals: ServoGoals,
     /// A recorded set (`readerlab demos record`) to take the first `count` episodes from instead
     /// of running a demonstrator; relative to the scenario file's folder.
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -38,7 +53,16 @@ pub struct DemosConfig {
 
 impl Default for DemosConfig {
     fn default() -> Self {
-        DemosConfig { source: DemoSource::Scripted, count: 1, seed: 1_000_000, noise: 0.0, reaction_delay: 0, suboptimal_circles: 3, path: None }
+        DemosConfig {
+            source: DemoSource::Scripted,
+            count: 1,
+            seed: 1_000_000,
+            noise: 0.0,
+            reaction_delay: 0,
+            suboptimal_circles: 3,
+            servo_goals: ServoGoals::Stepped,
+            path: None,
+        }
     }
 }
 

@@ -19,7 +19,7 @@ mod task;
 use std::path::{Path, PathBuf};
 
 pub use error::ScenarioError;
-pub use learn::{Algorithm, DemoSource, DemoWeight, DemosConfig, LearnerConfig, MeanBound, ObservationNormMode, TraceRatio, TrainConfig};
+pub use learn::{Algorithm, DemoSource, DemoWeight, DemosConfig, LearnerConfig, MeanBound, ObservationNormMode, ServoGoals, TraceRatio, TrainConfig};
 pub use overrides::Override;
 pub use preset::Preset;
 pub use task::{
@@ -94,6 +94,12 @@ impl Scenario {
         let mut demos: DemosConfig = resolve(&demos_defaults, document.remove("demos"), "demos").map_err(|(k, m)| key_error(&k, m))?;
         demos.validate().map_err(|(k, m)| key_error(&format!("demos.{k}"), m))?;
         check_demos(&mut demos, file).map_err(|(k, m)| key_error(k, m))?;
+        if demos.servo_goals == ServoGoals::Direct && !(matches!(task, TaskConfig::SequentialTouch(_)) && demos.source == DemoSource::Scripted) {
+            return Err(key_error(
+                "demos.servo_goals",
+                "expected \"stepped\": \"direct\" is for the SequentialTouch task's scripted demonstrator (task.kind = \"sequential-touch\", demos.source = \"scripted\")".into(),
+            ));
+        }
         let learner: LearnerConfig = resolve(&LearnerConfig::paper_for(kind), document.remove("learner"), "learner").map_err(|(k, m)| key_error(&k, m))?;
         learner.validate().map_err(|(k, m)| key_error(&format!("learner.{k}"), m))?;
         let train: TrainConfig = resolve(&TrainConfig::paper_for(kind), document.remove("train"), "train").map_err(|(k, m)| key_error(&k, m))?;

@@ -423,6 +423,28 @@ impl SequentialTouch {
         }
     }
 
+    /// The action that asks for these servo goals as nearly as the action mode allows: in
+    /// absolute mode the goals themselves (clipped to the joints' limits), in increment mode one
+    /// step of at most `max_goal_step` towards them.
+    pub fn action_from_goals(&self, wanted: &[f64; 6]) -> Vec<f32> {
+        match self.config.action_mode {
+            ActionMode::Increment => {
+                let goals = self.world.goals();
+                let increments: [f64; 6] = std::array::from_fn(|i| ((wanted[i] - goals[i]) / self.config.max_goal_step).clamp(-1.0, 1.0));
+                self.action_from_increments(&increments)
+            }
+            ActionMode::Absolute => {
+                let limits = self.world.model().limits();
+                (0..6)
+                    .map(|i| {
+                        let [lo, hi] = limits[i];
+                        (2.0 * (wanted[i].clamp(lo, hi) - lo) / (hi - lo) - 1.0).clamp(-1.0, 1.0) as f32
+                    })
+                    .collect()
+            }
+        }
+    }
+
     /// The servo goals an action asks for (clipped to [-1, 1] first).
     fn goals_for_action(&self, action: &[f32]) -> [f64; 6] {
         let goals = self.world.goals();
