@@ -270,6 +270,16 @@ fn train_writes_a_run_folder_that_resumes_and_evaluates() {
     assert_eq!(lines[3]["summary"], true);
     assert_eq!(lines[3]["trained_episodes"], 4);
     assert_eq!(lines[0]["length"], 30);
+    assert_eq!(lines[3]["policy"], "mean");
+
+    // `--sample` acts as training explores: other returns than the mean's, the same ones again
+    // from the same seed.
+    let sampled = readerlab(&["eval", out, "--episodes", "3", "--sample"], "");
+    assert!(sampled.status.success(), "{}", stderr(&sampled));
+    let sampled_lines = stdout_lines(&sampled);
+    assert_eq!(sampled_lines[3]["policy"], "sample");
+    assert!((0..3).any(|i| sampled_lines[i]["return"] != lines[i]["return"]), "sampled actions change the returns: {sampled_lines:?}");
+    assert_eq!(stdout_lines(&readerlab(&["eval", out, "--episodes", "3", "--sample"], "")), sampled_lines);
     let _ = std::fs::remove_dir_all(&dir);
 }
 

@@ -658,9 +658,20 @@ fn truncate_metrics(path: &Path, rows: u64) -> Result<(), String> {
     readerlab_io::write_atomic(path, out.as_bytes()).map_err(|e| format!("{}: {e}", path.display()))
 }
 
-/// Evaluate the policy saved in a run folder (or its `checkpoint/` folder) with the mean
-/// action: `episodes` episodes from resets drawn from the evaluation stream of `seed`.
-pub fn evaluate_saved(path: &Path, episodes: u32, seed: u64) -> Result<(Scenario, u32, Vec<Trajectory>), TrainError> {
+/// How [`evaluate_saved`] acts.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum EvalPolicy {
+    /// The policy's mean action (what training's evaluations use).
+    Mean,
+    /// Actions sampled from the policy's Gaussian, as training's exploring episodes act (the
+    /// noise from the exploration stream of the evaluation's seed). On SequentialTouch the two
+    /// differ by tens of points (docs/results/stability.md), so both are worth a look.
+    Sample,
+}
+
+/// Evaluate the policy saved in a run folder (or its `checkpoint/` folder): `episodes` episodes
+/// from resets drawn from the evaluation stream of `seed`, acting as `policy` says.
+pub fn evaluate_saved(path: &Path, episodes: u32, seed: u64, policy: EvalPolicy) -> Result<(Scenario, u32, Vec<Trajectory>), TrainError> {
     let run = if path.join("state.json").exists() { path.parent().unwrap_or(Path::new(".")).to_path_buf() } else { path.to_path_buf() };
     let resume_error = |message: String| TrainError::Resume { path: run.clone(), message };
     let scenario = Scenario::load(&run.join("scenario.toml"), &[]).map_err(|e| resume_error(e.to_string()))?;
@@ -669,9 +680,13 @@ pub fn evaluate_saved(path: &Path, episodes: u32, seed: u64) -> Result<(Scenario
     let mut learner = Learner::for_task(&scenario.learner, task.spec(), checkpoint.state.seed);
     checkpoint.restore(&mut learner).map_err(resume_error)?;
     let mut actor = Actor::new(learner.behaviour());
+    let mut noise = stream(seed, Purpose::Exploration);
     let trajectories = evaluation_seeds(seed, episodes)
         .into_iter()
-        .map(|s| actor.greedy(learner.behaviour(), task.as_mut(), s))
+        .map(|s| match policy {
+            EvalPolicy::Mean => actor.greedy(learner.behaviour(), task.as_mut(), s),
+            EvalPolicy::Sample => actor.explore(learner.behaviour(), task.as_mut(), s, &mut noise).map(|(trajectory, _)| trajectory),
+        })
         .collect::<Result<Vec<_>, _>>()
         .map_err(|source| TrainError::Task { episode: checkpoint.state.episode, source })?;
     Ok((scenario, checkpoint.state.episode, trajectories))

@@ -255,10 +255,7 @@ fn direct_servo_goals_are_for_the_touch_expert_only() {
     let touch = "[task]\nkind = \"sequential-touch\"\n[demos]\nservo_goals = \"direct\"\n";
     assert_eq!(parse(touch).unwrap().demos.servo_goals, readerlab_scenario::ServoGoals::Direct);
     assert_eq!(parse("[task]\nkind = \"sequential-touch\"\n").unwrap().demos.servo_goals, readerlab_scenario::ServoGoals::Stepped);
-    for text in [
-        "[task]\nkind = \"sequential-reach\"\n[demos]\nservo_goals = \"direct\"\n".to_string(),
-        format!("{touch}source = \"suboptimal\"\n"),
-    ] {
+    for text in ["[task]\nkind = \"sequential-reach\"\n[demos]\nservo_goals = \"direct\"\n".to_string(), format!("{touch}source = \"suboptimal\"\n")] {
         let (key, message) = key_error(&text);
         assert_eq!(key, "demos.servo_goals");
         assert!(message.contains("stepped") && message.contains("scripted"), "{message}");

@@ -4,13 +4,15 @@ use std::path::PathBuf;
 
 use serde_json::json;
 
+use readerlab_learn::train::EvalPolicy;
 use readerlab_viz::EpisodeRecorder;
 
 use crate::commands::record::{RecordArgs, run_text};
 use crate::{CommandResult, failure::Failure};
 
-/// Evaluate a run's policy (its last checkpoint) acting with the mean action. Prints one JSON
-/// line per episode, then a summary line with the mean return and the success rate.
+/// Evaluate a run's policy (its last checkpoint) acting with the mean action (or, with
+/// `--sample`, with actions sampled as in training). Prints one JSON line per episode, then a
+/// summary line with the mean return and the success rate.
 #[derive(clap::Args)]
 pub struct Args {
     /// A run folder, or its checkpoint folder.
@@ -21,6 +23,10 @@ pub struct Args {
     /// Seed of the evaluation resets.
     #[arg(long, allow_hyphen_values = true, value_parser = crate::commands::parse_seed, default_value_t = 0)]
     seed: u64,
+    /// Act with actions sampled from the policy's Gaussian, as training's exploring episodes do,
+    /// instead of its mean (the noise is drawn from the seed too).
+    #[arg(long)]
+    sample: bool,
     #[command(flatten)]
     recording: RecordArgs,
 }
@@ -31,7 +37,8 @@ pub fn run(args: Args) -> CommandResult {
     }
     // Opened first, so a bad recording path is refused before the evaluation runs.
     let recording = args.recording.open("readerlab eval")?;
-    let (scenario, trained, trajectories) = readerlab_learn::train::evaluate_saved(&args.run, args.episodes, args.seed).map_err(Failure::input)?;
+    let policy = if args.sample { EvalPolicy::Sample } else { EvalPolicy::Mean };
+    let (scenario, trained, trajectories) = readerlab_learn::train::evaluate_saved(&args.run, args.episodes, args.seed, policy).map_err(Failure::input)?;
     if let Some(recording) = recording {
         let mut recorder = EpisodeRecorder::new(recording, &scenario.task, &run_text(&scenario, args.seed)).map_err(Failure::internal)?;
         let seeds = readerlab_learn::train::evaluation_seeds(args.seed, args.episodes);
@@ -50,7 +57,7 @@ pub fn run(args: Args) -> CommandResult {
     let n = trajectories.len() as f64;
     crate::out!(
         "{}",
-        json!({"summary": true, "task": scenario.task.kind(), "trained_episodes": trained, "episodes": trajectories.len(), "mean_return": total / n, "success_rate": successes as f64 / n, "seed": args.seed})
+        json!({"summary": true, "task": scenario.task.kind(), "trained_episodes": trained, "episodes": trajectories.len(), "mean_return": total / n, "success_rate": successes as f64 / n, "seed": args.seed, "policy": if args.sample { "sample" } else { "mean" }})
     );
     Ok(())
 }
