@@ -280,6 +280,9 @@ mod tests {
         assert_eq!(kept(&[0.1, 0.5, 0.8]), 0.0, "never learned: 0, which no at_least passes");
         assert!((kept(&[0.0, 1.0]) - 100.0).abs() < 1e-9);
         assert!(kept(&[nan, nan]).is_nan());
+        // Over all evaluations, early ones as much as late ones.
+        assert!((r.eval_auc - 40.0).abs() < 1e-9);
+        assert!(RunStats::of(&[0.0; 2], &[nan; 2], &[0.0; 2], 2).eval_auc.is_nan());
         // Windowed success %: 0, 0, 50, 100.
         assert_eq!((r.auc, r.best_success, r.final_success, r.final_return, r.mean_return), (37.5, 100.0, 100.0, 3.5, 2.5));
         // A lucky first episode is not a best window.

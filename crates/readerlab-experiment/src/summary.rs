@@ -21,6 +21,8 @@ pub struct RunStats {
     /// The lowest evaluation success % from the first evaluation at ≥ 90% on (0 when none
     /// reached 90%; NaN without evaluations).
     pub kept_eval_success: f64,
+    /// Mean evaluation success % over all evaluations (NaN without evaluations).
+    pub eval_auc: f64,
 }
 
 impl RunStats {
@@ -51,6 +53,10 @@ impl RunStats {
                     evaluations.iter().position(|&v| v >= 0.9).map_or(0.0, |first| 100.0 * evaluations[first..].iter().copied().fold(f64::INFINITY, f64::min))
                 }
             },
+            eval_auc: {
+                let evaluations: Vec<f64> = eval_success.iter().copied().filter(|v| v.is_finite()).collect();
+                if evaluations.is_empty() { f64::NAN } else { 100.0 * evaluations.iter().sum::<f64>() / evaluations.len() as f64 }
+            },
             best_success: smoothed
                 .iter()
                 .skip((window.max(1) - 1).min(smoothed.len().saturating_sub(1)))
@@ -69,6 +75,7 @@ impl RunStats {
             Measure::BestSuccess => self.best_success,
             Measure::FinalEvalSuccess => self.final_eval_success,
             Measure::KeptEvalSuccess => self.kept_eval_success,
+            Measure::EvalAuc => self.eval_auc,
         }
     }
 }

@@ -155,6 +155,9 @@ pub enum Measure {
     /// evaluation reached 90%): whether a run keeps what it learned (the stability issue's
     /// acceptance, "never below 80% after the first evaluation at 90%", is `at_least = 80`).
     KeptEvalSuccess,
+    /// Mean evaluation success % over all of a run's evaluations: how soon and how well the
+    /// policy's mean succeeds (on SequentialTouch it lags the exploring episodes by hundreds).
+    EvalAuc,
 }
 
 impl Measure {
@@ -167,6 +170,7 @@ impl Measure {
             Measure::BestSuccess => "best windowed success %",
             Measure::FinalEvalSuccess => "final evaluation success %",
             Measure::KeptEvalSuccess => "lowest evaluation success % after the first at 90%",
+            Measure::EvalAuc => "mean evaluation success % over all evaluations",
         }
     }
 }
