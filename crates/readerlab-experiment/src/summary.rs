@@ -34,6 +34,7 @@ impl RunStats {
             let n = v.len().min(window);
             if n == 0 { f64::NAN } else { v[v.len() - n..].iter().sum::<f64>() / n as f64 }
         };
+        let evaluations: Vec<f64> = eval_success.iter().copied().filter(|v| v.is_finite()).collect();
         RunStats {
             auc: area_per_episode(&smoothed),
             final_success: 100.0 * tail(success),
@@ -46,17 +47,13 @@ impl RunStats {
                 if last.is_empty() { f64::NAN } else { 100.0 * last.iter().sum::<f64>() / last.len() as f64 }
             },
             kept_eval_success: {
-                let evaluations: Vec<f64> = eval_success.iter().copied().filter(|v| v.is_finite()).collect();
                 if evaluations.is_empty() {
                     f64::NAN
                 } else {
                     evaluations.iter().position(|&v| v >= 0.9).map_or(0.0, |first| 100.0 * evaluations[first..].iter().copied().fold(f64::INFINITY, f64::min))
                 }
             },
-            eval_auc: {
-                let evaluations: Vec<f64> = eval_success.iter().copied().filter(|v| v.is_finite()).collect();
-                if evaluations.is_empty() { f64::NAN } else { 100.0 * evaluations.iter().sum::<f64>() / evaluations.len() as f64 }
-            },
+            eval_auc: { if evaluations.is_empty() { f64::NAN } else { 100.0 * evaluations.iter().sum::<f64>() / evaluations.len() as f64 } },
             best_success: smoothed
                 .iter()
                 .skip((window.max(1) - 1).min(smoothed.len().saturating_sub(1)))

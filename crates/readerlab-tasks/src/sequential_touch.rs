@@ -415,8 +415,7 @@ impl SequentialTouch {
                 (0..6)
                     .map(|i| {
                         let [lo, hi] = limits[i];
-                        let goal = (goals[i] + self.config.max_goal_step * increments[i].clamp(-1.0, 1.0)).clamp(lo, hi);
-                        (2.0 * (goal - lo) / (hi - lo) - 1.0).clamp(-1.0, 1.0) as f32
+                        absolute_action(goals[i] + self.config.max_goal_step * increments[i].clamp(-1.0, 1.0), lo, hi)
                     })
                     .collect()
             }
@@ -438,7 +437,7 @@ impl SequentialTouch {
                 (0..6)
                     .map(|i| {
                         let [lo, hi] = limits[i];
-                        (2.0 * (wanted[i].clamp(lo, hi) - lo) / (hi - lo) - 1.0).clamp(-1.0, 1.0) as f32
+                        absolute_action(wanted[i], lo, hi)
                     })
                     .collect()
             }
@@ -701,4 +700,10 @@ impl Task for SequentialTouch {
 /// `-1` for a clear bit, `1` for a set one: the eight corners of a box from 0..8.
 fn sign(bit: usize) -> f64 {
     if bit == 0 { -1.0 } else { 1.0 }
+}
+
+/// The absolute-mode action that asks for servo goal `goal` of a joint with limits `lo..hi`
+/// (the goal clipped to them first): [`SequentialTouch::goals_for_action`]'s inverse.
+fn absolute_action(goal: f64, lo: f64, hi: f64) -> f32 {
+    (2.0 * (goal.clamp(lo, hi) - lo) / (hi - lo) - 1.0).clamp(-1.0, 1.0) as f32
 }
