@@ -83,6 +83,8 @@ pub struct Rdpgfd<F> {
     /// What the networks see of an observation (identity unless `observation_norm` asks).
     pub obs_norm: ObservationNorm,
     pub batch: RdpgBatch<F>,
+    /// Off during the value warm-up ([`LearningAlgorithm::set_policy_updates`]).
+    policy_updates: bool,
     observation_size: usize,
     action_size: usize,
 }
@@ -116,6 +118,7 @@ impl<F: Float> Rdpgfd<F> {
             action_range,
             obs_norm: ObservationNorm::identity(),
             batch: RdpgBatch::default(),
+            policy_updates: true,
             observation_size,
             action_size,
         }
@@ -150,7 +153,9 @@ impl<F: Float> Rdpgfd<F> {
                 return Err(LearnError::NonFinite { which, value });
             }
         }
-        self.policy_optimizer.step(self.policy.params_mut());
+        if self.policy_updates {
+            self.policy_optimizer.step(self.policy.params_mut());
+        }
         self.critic_optimizer.step(self.critic.params_mut());
         let beta = F::from_f64(self.config.target_update_ratio);
         self.target_critic.soft_update_from(&self.critic, beta).expect("the target critic has the critic's shape");
@@ -330,6 +335,10 @@ impl LearningAlgorithm for Rdpgfd<f32> {
 
     fn set_policy_learning_rate(&mut self, rate: f64) {
         self.policy_optimizer.config.lr = rate;
+    }
+
+    fn set_policy_updates(&mut self, on: bool) {
+        self.policy_updates = on;
     }
 
     fn learning_step(&mut self, replay: &mut JointReplay, rng: &mut dyn Rng) -> Result<StepStats, LearnError> {

@@ -181,6 +181,9 @@ pub struct Reader<F> {
     /// after the other on the calling thread, 2 or more runs them concurrently. It changes the
     /// speed only, never the results; it is not part of the learned state (the caller sets it).
     pub threads: usize,
+    /// Off during the value warm-up ([`LearningAlgorithm::set_policy_updates`]); set by the
+    /// training loop before every step from its step count, so not part of the learned state.
+    policy_updates: bool,
     observation_size: usize,
     action_size: usize,
     pub batch: BatchWorkspace<F>,
@@ -249,6 +252,7 @@ impl<F: Float> Reader<F> {
             cloning_term,
             obs_norm,
             threads: 1,
+            policy_updates: true,
             observation_size,
             action_size,
             batch,
@@ -420,7 +424,9 @@ impl<F: Float> Reader<F> {
                 return Err(LearnError::NonFinite { which, value });
             }
         }
-        self.policy_optimizer.step(self.policy.params_mut());
+        if self.policy_updates {
+            self.policy_optimizer.step(self.policy.params_mut());
+        }
         self.value_optimizer.step(self.srdn.params_mut());
         let beta = F::from_f64(self.config.target_update_ratio);
         self.target.soft_update_from(&self.srdn, beta).expect("the target SRDN has the online SRDN's shape");
@@ -892,6 +898,10 @@ impl LearningAlgorithm for Reader<f32> {
 
     fn set_policy_learning_rate(&mut self, rate: f64) {
         self.policy_optimizer.config.lr = rate;
+    }
+
+    fn set_policy_updates(&mut self, on: bool) {
+        self.policy_updates = on;
     }
 
     fn learning_step(&mut self, replay: &mut JointReplay, rng: &mut dyn Rng) -> Result<StepStats, LearnError> {

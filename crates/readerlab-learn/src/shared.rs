@@ -226,6 +226,11 @@ pub trait LearningAlgorithm {
     fn policy_learning_rate(&self) -> f64;
     fn set_policy_learning_rate(&mut self, rate: f64);
 
+    /// Whether a learning step applies its policy update (the value warm-up turns it off,
+    /// docs/algorithm.md, Training loop): when off, the step updates the value side alone and
+    /// the policy (with its optimiser state and average) stays exactly as it is.
+    fn set_policy_updates(&mut self, on: bool);
+
     /// Threads for the learning step, where the algorithm can use them (it never changes the
     /// results).
     fn set_threads(&mut self, _threads: usize) {}

@@ -402,6 +402,10 @@ impl Trainer {
             let mut sum = StepStats::default();
             let steps = self.scenario.learner.learning_steps;
             for _ in 0..steps {
+                // The value warm-up (docs/algorithm.md, Training loop): read from the step count,
+                // which the checkpoint keeps, so a resumed run warms up exactly as long.
+                let warm = self.learning_steps >= u64::from(self.scenario.learner.value_warmup_steps);
+                self.learner.algorithm_mut().set_policy_updates(warm);
                 let stats = self.learner.learning_step(&mut self.replay, &mut self.streams.replay).map_err(|source| TrainError::Learning {
                     episode: self.episode,
                     step: self.learning_steps + 1,

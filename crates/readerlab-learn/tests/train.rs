@@ -597,3 +597,38 @@ fn a_policy_hold_that_never_starts_leaves_the_run_bit_for_bit() {
     let _ = std::fs::remove_dir_all(&a);
     let _ = std::fs::remove_dir_all(&b);
 }
+
+/// The value warm-up (docs/algorithm.md, Training loop): learning starts after episode 2 with 3
+/// steps per episode, so `value_warmup_steps = 6` covers episodes 3 and 4. After episode 4 the
+/// policy and its optimiser are byte for byte what they were before learning started while the
+/// value network has learned; after the run the policy has learned too; and a run stopped in
+/// the middle of the warm-up resumes bit for bit.
+#[test]
+fn the_value_warm_up_leaves_the_policy_alone_for_its_steps_and_resumes_bit_for_bit() {
+    let warm = tiny_scenario_with(&["learner.value_warmup_steps=6"]);
+    let demos = demos(&warm);
+    let file = |dir: &Path, name: &str| std::fs::read(dir.join("checkpoint").join(name)).unwrap();
+    let stopped_after = |scenario: &Scenario, episode: u32, name: &str| {
+        let dir = fresh_dir(name);
+        let stop = Arc::new(AtomicBool::new(false));
+        Trainer::create(scenario.clone(), 4, &dir, &demos).unwrap().run(&mut StopAfter(episode, stop.clone()), &stop).unwrap();
+        dir
+    };
+    let before = stopped_after(&tiny_scenario(), 2, "warm-before");
+    let warmed = stopped_after(&warm, 4, "warm-warmed");
+    for name in ["policy.safetensors", "policy_adam.safetensors"] {
+        assert!(file(&before, name) == file(&warmed, name), "{name} changed during the warm-up");
+    }
+    assert!(file(&before, "srdn.safetensors") != file(&warmed, "srdn.safetensors"), "the value network learns during the warm-up");
+
+    let straight = fresh_dir("warm-straight");
+    Trainer::create(warm.clone(), 4, &straight, &demos).unwrap().run(&mut readerlab_learn::train::Silent, &Arc::new(AtomicBool::new(false))).unwrap();
+    assert!(file(&warmed, "policy.safetensors") != file(&straight, "policy.safetensors"), "the policy learns after the warm-up");
+    let resumed = stopped_after(&warm, 3, "warm-resumed");
+    Trainer::resume(&resumed).unwrap().run(&mut readerlab_learn::train::Silent, &Arc::new(AtomicBool::new(false))).unwrap();
+    assert_eq!(metrics_without_time(&straight), metrics_without_time(&resumed));
+    assert_eq!(checkpoint_bytes(&straight), checkpoint_bytes(&resumed));
+    for dir in [before, warmed, straight, resumed] {
+        let _ = std::fs::remove_dir_all(dir);
+    }
+}

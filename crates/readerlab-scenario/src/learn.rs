@@ -185,6 +185,11 @@ pub struct LearnerConfig {
     pub policy_hold_window: usize,
     /// The policy's learning rate once held.
     pub policy_hold_learning_rate: f64,
+    /// The value warm-up, beyond the paper (docs/algorithm.md, Training loop,
+    /// `value_warmup_steps`): the run's first this many learning steps update the value network
+    /// (and its target) but not the policy, so that a pre-trained policy meets a critic fitted
+    /// to its own episodes and the demonstrations instead of a random one. 0: none (the paper).
+    pub value_warmup_steps: u32,
     /// α of the average policy the trust region keeps, `θ̄ ← α·θ̄ + (1 − α)·θ` after every
     /// policy update (ACER: 0.99). Read only when `trust_region` > 0.
     pub average_policy_decay: f64,
@@ -243,6 +248,7 @@ impl LearnerConfig {
             policy_hold_success: 0.0,
             policy_hold_window: 4,
             policy_hold_learning_rate: 1e-5,
+            value_warmup_steps: 0,
             average_policy_decay: 0.99,
             reward_scale: 1.0,
             priority_exponent: 0.3,
@@ -323,6 +329,11 @@ impl LearnerConfig {
         ] {
             check((1..=largest).contains(&v), key, format!("expected 1 to {largest}, found {v}"))?;
         }
+        check(
+            self.value_warmup_steps <= 100_000_000,
+            "value_warmup_steps",
+            format!("expected 0 to 100000000 learning steps, found {}", self.value_warmup_steps),
+        )?;
         Ok(())
     }
 }
