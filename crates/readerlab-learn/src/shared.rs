@@ -227,8 +227,9 @@ pub trait LearningAlgorithm {
     fn set_policy_learning_rate(&mut self, rate: f64);
 
     /// Whether a learning step applies its policy update (the value warm-up turns it off,
-    /// docs/algorithm.md, Training loop): when off, the step updates the value side alone and
-    /// the policy (with its optimiser state and average) stays exactly as it is.
+    /// docs/algorithm.md, Training loop): when off, the step skips the policy's optimiser step,
+    /// so the policy and its Adam state stay exactly as they are; the value side, and whatever
+    /// tracks the policy (READER's average policy, RDPGfD's target policy), update as usual.
     fn set_policy_updates(&mut self, on: bool);
 
     /// Threads for the learning step, where the algorithm can use them (it never changes the
