@@ -46,6 +46,19 @@ fn bundled_scenarios_spell_out_the_defaults() {
     }
 }
 
+/// The reach task before its calibration keeps the default's name and everything but the
+/// demonstrations' noise, so that the runs made on it stay its runs (an experiment compares
+/// resolved scenarios) and the two files cannot drift apart unnoticed.
+#[test]
+fn clean_reach_is_the_default_with_noiseless_demonstrations() {
+    let default = Scenario::load(&bundled("sequential_reach.toml"), &[]).unwrap();
+    let clean = Scenario::load(&bundled("sequential_reach_clean.toml"), &[]).unwrap();
+    assert_eq!(default.demos.noise, 0.2);
+    assert_eq!(clean.demos.noise, 0.0);
+    let noisy = Scenario::load(&bundled("sequential_reach_clean.toml"), &["demos.noise=0.2".parse().unwrap()]).unwrap();
+    assert_eq!(noisy, default);
+}
+
 #[test]
 fn minimal_task_table_takes_the_kinds_defaults() {
     let s = parse("[task]\nkind = \"po-mountain-car-continuous\"\n").unwrap();
@@ -290,12 +303,14 @@ fn bundled_experiments_load_with_their_findings() {
     }
     assert!(claims >= 20, "{claims} findings");
     // Beyond the set (longer budgets, fewer seeds), the task calibrations and the set as it was
-    // run before the calibration (wide/): they load and state findings too.
+    // run before the calibrations (wide/ for touch, clean/ for reach): they load and state
+    // findings too.
     let extended = toml_files(&dir.join("extended"));
     let calibration = toml_files(&dir.join("calibration"));
     let wide = toml_files(&dir.join("wide"));
-    assert!(!extended.is_empty() && !calibration.is_empty() && !wide.is_empty());
-    for file in extended.iter().chain(&calibration).chain(&wide) {
+    let clean = toml_files(&dir.join("clean"));
+    assert!(!extended.is_empty() && !calibration.is_empty() && !wide.is_empty() && !clean.is_empty());
+    for file in extended.iter().chain(&calibration).chain(&wide).chain(&clean) {
         for quick in [false, true] {
             let e = readerlab_scenario::experiment::Experiment::load(file, quick).unwrap_or_else(|err| panic!("{err}"));
             assert!(!e.findings.is_empty(), "{}: no [[finding]]", file.display());
