@@ -257,8 +257,8 @@ fn train_writes_a_run_folder_that_resumes_and_evaluates() {
     let again = readerlab(&args, "");
     assert_input_error(&again, &["already holds a run", "--resume"]);
 
-    // Resume with a larger budget is not possible (the budget is the scenario's); resume of a
-    // finished run does nothing and succeeds.
+    // Resume of a finished run does nothing and succeeds (`--episodes` raises the budget: the
+    // next test).
     let resumed = readerlab(&["train", "--resume", out, "--quiet"], "");
     assert!(resumed.status.success(), "{}", stderr(&resumed));
     assert_eq!(std::fs::read_to_string(dir.join("metrics.csv")).unwrap().lines().count(), 5);
@@ -284,6 +284,52 @@ fn train_writes_a_run_folder_that_resumes_and_evaluates() {
 }
 
 /// `--preset` lays the bundled preset's learner keys over the scenario, a `--set` after it wins,
+/// A finished run whose budget is raised (`--resume DIR --episodes N`) trains on to N and is
+/// then, byte for byte, the run trained to N from the start: the same scenario file, networks,
+/// optimisers, replay and metrics (but for the wall time). The budget is never lowered.
+#[test]
+fn a_run_extended_to_a_longer_budget_is_the_run_trained_to_it() {
+    let base = std::env::temp_dir().join(format!("readerlab-cli-extend-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&base);
+    let (short, long) = (base.join("short"), base.join("long"));
+    let train = |dir: &std::path::Path, episodes: &str| {
+        let budget = format!("train.episodes={episodes}");
+        let mut args =
+            vec!["train", "scenarios/po_mountain_car.toml", "--seed", "3", "--demos", "1", "--out", dir.to_str().unwrap(), "--quiet", "--set", &budget];
+        args.extend_from_slice(TINY);
+        let output = readerlab(&args, "");
+        assert!(output.status.success(), "{}", stderr(&output));
+    };
+    train(&short, "4");
+    train(&long, "7");
+    let scenario_before = std::fs::read(short.join("scenario.toml")).unwrap();
+    let lowered = readerlab(&["train", "--resume", short.to_str().unwrap(), "--episodes", "3", "--quiet"], "");
+    assert_input_error(&lowered, &["budget is 4 episodes", "not lowered to 3"]);
+    assert_eq!(std::fs::read(short.join("scenario.toml")).unwrap(), scenario_before, "a refused change leaves the file as it was");
+    let extended = readerlab(&["train", "--resume", short.to_str().unwrap(), "--episodes", "7", "--quiet"], "");
+    assert!(extended.status.success(), "{}", stderr(&extended));
+    assert!(stderr(&extended).contains("budget raised from 4 to 7 episodes"), "{}", stderr(&extended));
+    assert_eq!(std::fs::read_to_string(short.join("scenario.toml")).unwrap(), std::fs::read_to_string(long.join("scenario.toml")).unwrap());
+    for file in ["policy.safetensors", "srdn.safetensors", "target_srdn.safetensors", "policy_adam.safetensors", "value_adam.safetensors", "replay.bin"] {
+        assert!(
+            std::fs::read(short.join("checkpoint").join(file)).unwrap() == std::fs::read(long.join("checkpoint").join(file)).unwrap(),
+            "checkpoint/{file} differs"
+        );
+    }
+    let without_wall_time = |dir: &std::path::Path| -> Vec<String> {
+        let text = std::fs::read_to_string(dir.join("metrics.csv")).unwrap();
+        let header: Vec<&str> = text.lines().next().unwrap().split(',').collect();
+        let wall = header.iter().position(|c| *c == "wall_time_s").unwrap();
+        text.lines().map(|line| line.split(',').enumerate().filter(|(i, _)| *i != wall).map(|(_, v)| v).collect::<Vec<_>>().join(",")).collect()
+    };
+    let rows = without_wall_time(&short);
+    assert_eq!(rows.len(), 8);
+    assert_eq!(rows, without_wall_time(&long));
+    // `--episodes` belongs to a resume.
+    assert_input_error(&readerlab(&["train", "scenarios/po_mountain_car.toml", "--episodes", "7"], ""), &["--episodes", "--resume RUN_DIR", "train.episodes"]);
+    let _ = std::fs::remove_dir_all(&base);
+}
+
 /// and the run folder records the values (so the run resumes without the preset).
 #[test]
 fn train_with_a_preset_records_its_values_and_set_wins() {
@@ -491,6 +537,28 @@ fn an_experiment_runs_its_grid_skips_finished_runs_and_writes_its_report() {
     assert_eq!(std::fs::read(copied.join("metrics.csv")).unwrap(), std::fs::read(source.join("metrics.csv")).unwrap());
     let computed = runs.join("experiments/other/more_steps_demos.count_2/seed-1");
     assert!(computed.join("metrics.csv").is_file() && !computed.join("reused-from.txt").exists());
+    // The same READER run with a longer budget trains on from that finished run (its networks and
+    // replay are there) instead of starting again: its first 4 episodes are the source's.
+    let longer = runs.join("longer.toml");
+    std::fs::write(
+        &longer,
+        format!(
+            "[experiment]\nname = \"longer\"\nscenario = {:?}\nseeds = [1]\nepisodes = 7\n[grid]\n\"demos.count\" = [2]\n[[setting]]\nlabel = \"READER\"\n{reader_set}\n[[finding]]\nclaim = \"c\"\nsetting = \"READER\"\nat_least = 0\n",
+            scenario.display().to_string()
+        ),
+    )
+    .unwrap();
+    let output = readerlab(&["experiment", longer.to_str().unwrap(), "--runs", &runs_arg], "");
+    assert!(output.status.success(), "{}", stderr(&output));
+    let extended = runs.join("experiments/longer/reader_demos.count_2/seed-1");
+    // From that run or its copy in `other` (the same 4 episodes, the tie going to the first path).
+    let note = std::fs::read_to_string(extended.join("extended-from.txt")).unwrap();
+    assert!(note.starts_with(&copied.display().to_string()) && note.contains("shorter budget"), "{note}");
+    assert!(!extended.join("reused-from.txt").exists(), "an extended run is not a copy");
+    let (mine, theirs) = (std::fs::read_to_string(extended.join("metrics.csv")).unwrap(), std::fs::read_to_string(source.join("metrics.csv")).unwrap());
+    assert_eq!(mine.lines().count(), 8, "{mine}");
+    assert!(mine.starts_with(&theirs), "the first episodes are the source's rows");
+    assert!(std::fs::read_to_string(extended.join("scenario.toml")).unwrap().contains("episodes = 7"));
     // The file changed after its runs finished: they are not passed off as the new setting's.
     let changed = runs.join("tiny-changed.toml");
     let text = tiny.replace("../../../scenarios/po_mountain_car.toml", &scenario.display().to_string()).replacen(

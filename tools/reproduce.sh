@@ -60,7 +60,8 @@ for f in scenarios/experiments/*.toml scenarios/experiments/extended/*.toml scen
   total=$(printf '%s\n' "$list" | grep -c .)
   finished=$(printf '%s\n' "$list" | grep -c $'\tFinished\t' || true)
   # Runs copied from another experiment's (reused-from.txt) cost nothing here: not summed; nor
-  # are interrupted runs (one in progress would count its time so far).
+  # are interrupted runs (one in progress would count its time so far). An extended run
+  # (extended-from.txt) counts its whole time, the episodes of the run it started from included.
   copied=0 seconds=0
   while read -r dir; do
     if [ -f "$dir/reused-from.txt" ]; then

@@ -10,7 +10,7 @@
 # save: every *finished* run of the files (per `readerlab experiment FILE --list`) is copied from
 #   <runs>/experiments/<name>/<setting>/seed-<s>/ to <archive>/<name>/<setting>/seed-<s>/, keeping
 #   what describes it (scenario.toml with its version and seed header, metrics.csv,
-#   pretraining.csv, reused-from.txt, checkpoint/state.json) and leaving out the networks and the
+#   pretraining.csv, reused-from.txt or extended-from.txt, checkpoint/state.json) and leaving out the networks and the
 #   replay buffer, which are large and which a finished run no longer needs. Interrupted runs are
 #   not archived: resuming one needs its whole checkpoint.
 # park: every *interrupted* run of the files is copied whole (its checkpoint with the networks,
@@ -61,7 +61,7 @@ copy_record() {
   local from=$1 to=$2 name
   rm -rf "$to.partial"
   mkdir -p "$to.partial/checkpoint"
-  for name in scenario.toml metrics.csv pretraining.csv reused-from.txt; do
+  for name in scenario.toml metrics.csv pretraining.csv reused-from.txt extended-from.txt; do
     if [ -f "$from/$name" ]; then cp "$from/$name" "$to.partial/$name"; fi
   done
   if [ -f "$from/checkpoint/state.json" ]; then

@@ -170,10 +170,76 @@ pub fn find_same_run(experiments: &Path, scenario: &readerlab_scenario::Scenario
     })
 }
 
+/// A finished run under `experiments` that is this run cut short: the same version, seed and
+/// resolved scenario but for a smaller `train.episodes`, with its whole checkpoint (networks,
+/// optimisers, replay; the record in docs/results keeps only state.json) so that it can train
+/// on. Nothing in a run depends on its budget but where it stops, so the longest such run,
+/// extended ([`extend`]), becomes the run `scenario` describes without retraining its episodes.
+pub fn find_shorter_run(experiments: &Path, scenario: &readerlab_scenario::Scenario, seed: u64, except: &Path) -> Option<PathBuf> {
+    let header = format!("# readerlab {}; seed {seed};", env!("CARGO_PKG_VERSION"));
+    let seed_dir = format!("seed-{seed}");
+    let mut best: Option<(u32, PathBuf)> = None;
+    for experiment in std::fs::read_dir(experiments).ok()?.flatten() {
+        for setting in std::fs::read_dir(experiment.path()).into_iter().flatten().flatten() {
+            let dir = setting.path().join(&seed_dir);
+            let file = dir.join("scenario.toml");
+            if dir == except || !dir.join("checkpoint/replay.bin").is_file() || !std::fs::read_to_string(&file).is_ok_and(|t| t.starts_with(&header)) {
+                continue;
+            }
+            let Ok(mut other) = readerlab_scenario::Scenario::load(&file, &[]) else { continue };
+            let episodes = other.train.episodes;
+            other.train.episodes = scenario.train.episodes;
+            let longer = best.as_ref().is_none_or(|(e, d)| episodes > *e || (episodes == *e && dir < *d));
+            if episodes < scenario.train.episodes
+                && &other == scenario
+                && longer
+                && status(&Run { setting: 0, seed, dir: dir.clone() }, episodes) == Status::Finished
+            {
+                best = Some((episodes, dir));
+            }
+        }
+    }
+    best.map(|(_, dir)| dir)
+}
+
 /// Copy the finished run `from` into the new run folder `to` (through `<to>.partial` and a
 /// rename, so an interrupted copy leaves nothing that looks finished), with `reused-from.txt`
 /// saying where it came from.
 pub fn adopt(from: &Path, to: &Path) -> std::io::Result<()> {
+    copy_run(
+        from,
+        to,
+        "reused-from.txt",
+        &format!("{}\nThe same scenario and seed: this run is a copy of that finished run, not recomputed.\n", from.display()),
+        |_| Ok(()),
+    )
+}
+
+/// Copy the finished shorter run `from` ([`find_shorter_run`]) into the new run folder `to` and
+/// let `raise` raise the copy's budget before it takes `to`'s place (so a copy cut off half-way
+/// never passes for either run), with `extended-from.txt` saying where its first episodes came
+/// from. The copy is then an interrupted run of `to`'s setting: resuming it trains the rest.
+pub fn extend(from: &Path, to: &Path, raise: impl FnOnce(&Path) -> std::io::Result<()>) -> std::io::Result<()> {
+    copy_run(
+        from,
+        to,
+        "extended-from.txt",
+        &format!(
+            "{}\nThe same scenario and seed with a shorter budget: this run's first episodes are a copy of that finished run, the rest trained on from its checkpoint.\n",
+            from.display()
+        ),
+        |partial| {
+            // The copy is not a copy of a run of this setting: only the note above says where it came from.
+            match std::fs::remove_file(partial.join("reused-from.txt")) {
+                Err(e) if e.kind() != std::io::ErrorKind::NotFound => return Err(e),
+                _ => {}
+            }
+            raise(partial)
+        },
+    )
+}
+
+fn copy_run(from: &Path, to: &Path, note_file: &str, note: &str, finish: impl FnOnce(&Path) -> std::io::Result<()>) -> std::io::Result<()> {
     fn copy_tree(from: &Path, to: &Path) -> std::io::Result<()> {
         std::fs::create_dir_all(to)?;
         for entry in std::fs::read_dir(from)? {
@@ -192,10 +258,8 @@ pub fn adopt(from: &Path, to: &Path) -> std::io::Result<()> {
         std::fs::remove_dir_all(&partial)?;
     }
     copy_tree(from, &partial)?;
-    std::fs::write(
-        partial.join("reused-from.txt"),
-        format!("{}\nThe same scenario and seed: this run is a copy of that finished run, not recomputed.\n", from.display()),
-    )?;
+    std::fs::write(partial.join(note_file), note)?;
+    finish(&partial)?;
     if to.exists() {
         std::fs::remove_dir_all(to)?;
     }

@@ -22,7 +22,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
 use rand_chacha::ChaCha8Rng;
-use readerlab_scenario::{ObservationNormMode, Scenario};
+use readerlab_scenario::{ObservationNormMode, Override, Scenario};
 use readerlab_tasks::seeding::{Purpose, stream};
 use readerlab_tasks::{Task, Trajectory};
 
@@ -513,6 +513,34 @@ const SCENARIO_HEADER_END: &str = "resolved scenario of this run (every default 
 pub fn recorded_seed(scenario_text: &str) -> Option<u64> {
     let first = scenario_text.lines().next()?.strip_prefix("# readerlab ")?;
     first.split("; ").find_map(|part| part.strip_prefix("seed ")).and_then(|s| s.parse().ok())
+}
+
+/// Raise the episode budget of the run in `dir` to `episodes`, so that `--resume` trains on to it.
+/// Nothing in a run depends on its budget but where it stops (episodes, their learning steps and
+/// every random stream are drawn the same whatever the budget), so a run of N episodes extended
+/// to M is, bit for bit, the run trained to M from the start. Only `train.episodes` of the run's
+/// `scenario.toml` changes (its first line, with the version and seed that made it, is kept);
+/// the file is rewritten atomically. Returns the budget it had. A budget below the one the run
+/// has is refused: its later episodes are already trained.
+pub fn extend_budget(dir: &Path, episodes: u32) -> Result<u32, TrainError> {
+    let path = dir.join("scenario.toml");
+    let text = std::fs::read_to_string(&path).map_err(|e| io_error(&path, e))?;
+    let current = Scenario::load(&path, &[]).map_err(|e| TrainError::Config(e.to_string()))?;
+    let old = current.train.episodes;
+    if episodes < old {
+        return Err(TrainError::Config(format!(
+            "{}: the run's budget is {old} episodes; it can be raised, not lowered to {episodes} (train a new run for a shorter one)",
+            dir.display()
+        )));
+    }
+    let raised: Override = format!("train.episodes={episodes}").parse().map_err(|e: String| TrainError::Config(e))?;
+    let scenario = Scenario::load(&path, &[raised]).map_err(|e| TrainError::Config(e.to_string()))?;
+    let header =
+        text.lines().next().filter(|line| line.starts_with("# readerlab ")).ok_or_else(|| {
+            TrainError::Config(format!("{}: the first line does not record the readerlab version and seed that made the run", path.display()))
+        })?;
+    readerlab_io::write_atomic(&path, format!("{header}\n{}", scenario.to_toml()).as_bytes()).map_err(|e| io_error(&path, e))?;
+    Ok(old)
 }
 
 /// Remove what a run writes before its first checkpoint (its scenario, metrics and cloning

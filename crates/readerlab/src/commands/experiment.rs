@@ -7,7 +7,7 @@ use std::sync::Mutex;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 use indicatif::{ProgressBar, ProgressStyle};
-use readerlab_experiment::{Run, Status, adopt, check_scenario, find_same_run, lock, plan, prepare, root, status, train_args};
+use readerlab_experiment::{Run, Status, adopt, check_scenario, extend, find_same_run, find_shorter_run, lock, plan, prepare, root, status, train_args};
 use readerlab_scenario::experiment::Experiment;
 
 use crate::{CommandResult, failure::Failure};
@@ -134,14 +134,23 @@ fn carry_out(binary: &Path, experiment: &Experiment, run: &Run, root: &Path) -> 
         return Ok(Carried::Done);
     }
     prepare(run, state).map_err(|e| format!("{}: {e}", run.dir.display()))?;
+    let mut state = state;
     if state == Status::New
         && let Some(experiments) = root.parent()
         && let Ok(scenario) = experiment.scenario_for(setting)
-        && let Some(same) = find_same_run(experiments, &scenario, run.seed, experiment.episodes, &run.dir)
     {
-        return adopt(&same, &run.dir)
-            .map(|()| Carried::Done)
-            .map_err(|e| format!("cannot copy the finished run {} into {}: {e}", same.display(), run.dir.display()));
+        if let Some(same) = find_same_run(experiments, &scenario, run.seed, experiment.episodes, &run.dir) {
+            return adopt(&same, &run.dir)
+                .map(|()| Carried::Done)
+                .map_err(|e| format!("cannot copy the finished run {} into {}: {e}", same.display(), run.dir.display()));
+        }
+        // The same run with a shorter budget trains on instead of starting again.
+        if let Some(shorter) = find_shorter_run(experiments, &scenario, run.seed, &run.dir) {
+            let raise =
+                |copy: &Path| readerlab_learn::train::extend_budget(copy, experiment.episodes).map(|_| ()).map_err(|e| std::io::Error::other(e.to_string()));
+            extend(&shorter, &run.dir, raise).map_err(|e| format!("cannot extend the finished run {} into {}: {e}", shorter.display(), run.dir.display()))?;
+            state = status(run, experiment.episodes);
+        }
     }
     let logs = root.join("logs");
     std::fs::create_dir_all(&logs).map_err(|e| format!("{}: {e}", logs.display()))?;

@@ -45,6 +45,10 @@ pub struct Args {
     /// Continue the run in this folder from its last checkpoint.
     #[arg(long, value_name = "RUN_DIR", conflicts_with_all = ["scenario", "out", "demos", "preset", "overrides"])]
     resume: Option<PathBuf>,
+    /// With --resume: raise the run's episode budget to N first, so that a finished run trains on
+    /// (bit for bit the run trained to N from the start).
+    #[arg(long, value_name = "N")]
+    episodes: Option<u32>,
     /// No progress bar; one line per evaluation instead.
     #[arg(long)]
     quiet: bool,
@@ -65,6 +69,15 @@ pub fn run(args: Args) -> CommandResult {
     }
     // Checked before a run folder is made, so a bad recording path leaves nothing behind.
     let recording = args.recording.open("readerlab train")?;
+    if args.episodes.is_some() && args.resume.is_none() {
+        return Err(Failure::input("--episodes raises the budget of a run being resumed: add --resume RUN_DIR (a new run takes --set train.episodes=N)"));
+    }
+    if let (Some(dir), Some(episodes)) = (&args.resume, args.episodes) {
+        let old = readerlab_learn::train::extend_budget(dir, episodes).map_err(Failure::input)?;
+        if old != episodes {
+            eprintln!("{}: budget raised from {old} to {episodes} episodes", dir.display());
+        }
+    }
     let mut trainer = match &args.resume {
         Some(dir) => resume(dir)?,
         None => create(&args)?,
