@@ -149,57 +149,55 @@ pub fn check_scenario(run: &Run, scenario: &readerlab_scenario::Scenario) -> Res
 /// determined by scenario and seed, so its results are the ones this run would compute: the
 /// READER run with 64 demonstrations, for one, appears in five of the touch experiment files.
 pub fn find_same_run(experiments: &Path, scenario: &readerlab_scenario::Scenario, seed: u64, episodes: u32, except: &Path) -> Option<PathBuf> {
-    let header = format!("# readerlab {}; seed {seed};", env!("CARGO_PKG_VERSION"));
-    let seed_dir = format!("seed-{seed}");
-    let mut candidates: Vec<PathBuf> = Vec::new();
-    for experiment in std::fs::read_dir(experiments).ok()?.flatten() {
-        for setting in std::fs::read_dir(experiment.path()).into_iter().flatten().flatten() {
-            let dir = setting.path().join(&seed_dir);
-            if dir.join("scenario.toml").is_file() && dir != except {
-                candidates.push(dir);
-            }
-        }
-    }
-    candidates.sort();
-    candidates.into_iter().find(|dir| {
-        let file = dir.join("scenario.toml");
-        let same_header = std::fs::read_to_string(&file).is_ok_and(|text| text.starts_with(&header));
-        same_header
-            && status(&Run { setting: 0, seed, dir: dir.clone() }, episodes) == Status::Finished
-            && readerlab_scenario::Scenario::load(&file, &[]).is_ok_and(|other| &other == scenario)
+    runs_of_seed(experiments, seed, except).into_iter().find(|dir| {
+        status(&Run { setting: 0, seed, dir: dir.clone() }, episodes) == Status::Finished
+            && readerlab_scenario::Scenario::load(&dir.join("scenario.toml"), &[]).is_ok_and(|other| &other == scenario)
     })
 }
 
 /// A finished run under `experiments` that is this run cut short: the same version, seed and
 /// resolved scenario but for a smaller `train.episodes`, with its whole checkpoint (networks,
 /// optimisers, replay; the record in docs/results keeps only state.json) so that it can train
-/// on. Nothing in a run depends on its budget but where it stops, so the longest such run,
-/// extended ([`extend`]), becomes the run `scenario` describes without retraining its episodes.
+/// on. Nothing in a run depends on its budget but where it stops, so the longest such run (the
+/// first by path among equals), extended ([`extend`]), becomes the run `scenario` describes
+/// without retraining its episodes.
 pub fn find_shorter_run(experiments: &Path, scenario: &readerlab_scenario::Scenario, seed: u64, except: &Path) -> Option<PathBuf> {
-    let header = format!("# readerlab {}; seed {seed};", env!("CARGO_PKG_VERSION"));
-    let seed_dir = format!("seed-{seed}");
     let mut best: Option<(u32, PathBuf)> = None;
-    for experiment in std::fs::read_dir(experiments).ok()?.flatten() {
-        for setting in std::fs::read_dir(experiment.path()).into_iter().flatten().flatten() {
-            let dir = setting.path().join(&seed_dir);
-            let file = dir.join("scenario.toml");
-            if dir == except || !dir.join("checkpoint/replay.bin").is_file() || !std::fs::read_to_string(&file).is_ok_and(|t| t.starts_with(&header)) {
-                continue;
-            }
-            let Ok(mut other) = readerlab_scenario::Scenario::load(&file, &[]) else { continue };
-            let episodes = other.train.episodes;
-            other.train.episodes = scenario.train.episodes;
-            let longer = best.as_ref().is_none_or(|(e, d)| episodes > *e || (episodes == *e && dir < *d));
-            if episodes < scenario.train.episodes
-                && &other == scenario
-                && longer
-                && status(&Run { setting: 0, seed, dir: dir.clone() }, episodes) == Status::Finished
-            {
-                best = Some((episodes, dir));
-            }
+    for dir in runs_of_seed(experiments, seed, except) {
+        if !dir.join("checkpoint/replay.bin").is_file() {
+            continue;
+        }
+        let Ok(mut other) = readerlab_scenario::Scenario::load(&dir.join("scenario.toml"), &[]) else { continue };
+        let episodes = other.train.episodes;
+        other.train.episodes = scenario.train.episodes;
+        if episodes < scenario.train.episodes
+            && best.as_ref().is_none_or(|(e, _)| episodes > *e)
+            && &other == scenario
+            && status(&Run { setting: 0, seed, dir: dir.clone() }, episodes) == Status::Finished
+        {
+            best = Some((episodes, dir));
         }
     }
     best.map(|(_, dir)| dir)
+}
+
+/// Every run folder `<experiments>/<name>/<setting>/seed-<seed>/` but `except` whose scenario
+/// file's header names this readerlab version and `seed` (a run of another version may differ),
+/// sorted by path.
+fn runs_of_seed(experiments: &Path, seed: u64, except: &Path) -> Vec<PathBuf> {
+    let header = format!("# readerlab {}; seed {seed};", env!("CARGO_PKG_VERSION"));
+    let seed_dir = format!("seed-{seed}");
+    let mut runs: Vec<PathBuf> = Vec::new();
+    for experiment in std::fs::read_dir(experiments).into_iter().flatten().flatten() {
+        for setting in std::fs::read_dir(experiment.path()).into_iter().flatten().flatten() {
+            let dir = setting.path().join(&seed_dir);
+            if dir != except && std::fs::read_to_string(dir.join("scenario.toml")).is_ok_and(|text| text.starts_with(&header)) {
+                runs.push(dir);
+            }
+        }
+    }
+    runs.sort();
+    runs
 }
 
 /// Copy the finished run `from` into the new run folder `to` (through `<to>.partial` and a

@@ -533,6 +533,9 @@ pub fn extend_budget(dir: &Path, episodes: u32) -> Result<u32, TrainError> {
             dir.display()
         )));
     }
+    if episodes == old {
+        return Ok(old);
+    }
     let raised: Override = format!("train.episodes={episodes}").parse().map_err(|e: String| TrainError::Config(e))?;
     let scenario = Scenario::load(&path, &[raised]).map_err(|e| TrainError::Config(e.to_string()))?;
     let header =

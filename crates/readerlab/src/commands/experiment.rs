@@ -129,12 +129,11 @@ fn carry_out(binary: &Path, experiment: &Experiment, run: &Run, root: &Path) -> 
         }
     };
     // Read again under the lock: another process may have finished it meanwhile.
-    let state = status(run, experiment.episodes);
+    let mut state = status(run, experiment.episodes);
     if state == Status::Finished {
         return Ok(Carried::Done);
     }
     prepare(run, state).map_err(|e| format!("{}: {e}", run.dir.display()))?;
-    let mut state = state;
     if state == Status::New
         && let Some(experiments) = root.parent()
         && let Ok(scenario) = experiment.scenario_for(setting)
