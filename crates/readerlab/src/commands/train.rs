@@ -173,6 +173,9 @@ fn create(args: &Args) -> Result<Trainer, Failure> {
         overrides.push(format!("demos.count={n}").parse::<Override>().map_err(Failure::internal)?);
     }
     let scenario = load_scenario(path, &overrides)?;
+    if let Some(warning) = unbounded_actor_warning(&scenario.learner) {
+        eprintln!("{warning}");
+    }
     let (task, demos) = readerlab_demos::task_and_demonstrations(&scenario.task, &scenario.demos).map_err(Failure::input)?;
     let name = if scenario.meta.name.is_empty() {
         path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "run".into())
@@ -181,6 +184,18 @@ fn create(args: &Args) -> Result<Trainer, Failure> {
     };
     let dir = args.out.clone().unwrap_or_else(|| PathBuf::from("runs").join(format!("{name}-{}-{}", args.seed, timestamp())));
     Trainer::create_with_task(scenario, args.seed, &dir, task, &demos).map_err(Failure::input)
+}
+
+/// RDPGfD's deterministic actor without a bound follows its critic's slope past the action
+/// bounds and the critic extrapolates (docs/algorithm.md, RDPGfD, "The actor's output bound"):
+/// say so when a run is started that way, since the scenario files write `mean_bound = "none"`
+/// for READER's sake.
+fn unbounded_actor_warning(learner: &readerlab_scenario::LearnerConfig) -> Option<String> {
+    (learner.algorithm == readerlab_scenario::Algorithm::Rdpgfd && learner.mean_bound == readerlab_scenario::MeanBound::None).then(|| {
+        "warning: RDPGfD with learner.mean_bound = \"none\": its deterministic actor is unbounded and tends to run past the action bounds \
+         (on SequentialTouch its critic diverges); add --set learner.mean_bound=tanh for the bounded actor the experiment files use"
+            .to_string()
+    })
 }
 
 /// UTC time as YYYYMMDD-HHMMSS, for run-folder names.
@@ -358,6 +373,18 @@ impl Observer for Progress {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn an_unbounded_rdpgfd_actor_is_warned_about_and_nothing_else_is() {
+        use readerlab_scenario::{Algorithm, LearnerConfig, MeanBound};
+        let mut learner = LearnerConfig::paper_for("sequential_touch");
+        assert_eq!(unbounded_actor_warning(&learner), None, "READER's unbounded mean is the paper's");
+        learner.algorithm = Algorithm::Rdpgfd;
+        let warning = unbounded_actor_warning(&learner).expect("an unbounded RDPGfD actor is warned about");
+        assert!(warning.contains("learner.mean_bound=tanh"), "{warning}");
+        learner.mean_bound = MeanBound::Tanh;
+        assert_eq!(unbounded_actor_warning(&learner), None);
+    }
 
     #[test]
     fn the_policy_hold_is_announced_once_where_the_rate_changes() {
