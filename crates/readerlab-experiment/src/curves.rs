@@ -54,8 +54,9 @@ pub fn read_metrics(path: &Path) -> Result<RunMetrics, String> {
         m.demo_priority.push(number(demo)?);
         m.experience_priority.push(number(experience)?);
         m.wall_time = number(wall)?;
-        if let Some(c) = rate {
-            let r = number(c)?;
+        // Rows written before the column existed (a run resumed by a later readerlab) are empty:
+        // the rate is only compared where it was recorded.
+        if let Some(r) = rate.map(number).transpose()?.filter(|r| !r.is_nan()) {
             let first = *first_rate.get_or_insert(r);
             if m.policy_held_at.is_none() && r != first {
                 m.policy_held_at = Some(i + 1);
@@ -170,6 +171,10 @@ mod tests {
         assert_eq!(read_metrics(&path).unwrap().policy_held_at, Some(3));
         std::fs::write(&path, rows(&["0.0001"; 4])).unwrap();
         assert_eq!(read_metrics(&path).unwrap().policy_held_at, None, "never held");
+        std::fs::write(&path, rows(&["", "", "0.0001", "0.0001"])).unwrap();
+        assert_eq!(read_metrics(&path).unwrap().policy_held_at, None, "a run resumed by a readerlab that records the rate");
+        std::fs::write(&path, rows(&["", "0.0001", "0.0001", "0.00001"])).unwrap();
+        assert_eq!(read_metrics(&path).unwrap().policy_held_at, Some(4));
         std::fs::write(&path, rows(&[])).unwrap();
         assert_eq!(read_metrics(&path).unwrap().policy_held_at, None, "a file from before the column");
         let _ = std::fs::remove_dir_all(&dir);
