@@ -19,6 +19,13 @@ pub struct RunMetrics {
     /// learning rate: the first row whose `policy_learning_rate` differs from the first row's
     /// (None without a hold, or in files from before the column).
     pub policy_held_at: Option<usize>,
+    /// The stability signals (README, `metrics.csv`): the policy mean's distance from the
+    /// action range's centre in half-ranges, the share of mean elements beyond 95% of it, and
+    /// the critic's `Q̃` minus the replayed return. NaN where a row has none (before learning,
+    /// or files from before the columns).
+    pub mean_abs_mu: Vec<f64>,
+    pub mu_saturation: Vec<f64>,
+    pub q_minus_return: Vec<f64>,
 }
 
 /// Read a run's metrics.
@@ -32,6 +39,8 @@ pub fn read_metrics(path: &Path) -> Result<RunMetrics, String> {
     // Optional: a table of training episodes alone is still a run's record.
     let eval = header.iter().position(|c| *c == "eval_success");
     let rate = header.iter().position(|c| *c == "policy_learning_rate");
+    let optional = |name: &str| header.iter().position(|c| *c == name);
+    let (abs_mu, saturation, bias) = (optional("mean_abs_mu"), optional("mu_saturation"), optional("q_minus_return"));
     let mut first_rate = None;
     let mut m = RunMetrics::default();
     for (i, line) in lines.enumerate() {
@@ -47,10 +56,11 @@ pub fn read_metrics(path: &Path) -> Result<RunMetrics, String> {
         };
         m.returns.push(number(ret)?);
         m.success.push(number(success)?);
-        m.eval_success.push(match eval {
-            Some(c) => number(c)?,
-            None => f64::NAN,
-        });
+        let maybe = |c: Option<usize>| c.map_or(Ok(f64::NAN), number);
+        m.eval_success.push(maybe(eval)?);
+        m.mean_abs_mu.push(maybe(abs_mu)?);
+        m.mu_saturation.push(maybe(saturation)?);
+        m.q_minus_return.push(maybe(bias)?);
         m.demo_priority.push(number(demo)?);
         m.experience_priority.push(number(experience)?);
         m.wall_time = number(wall)?;
@@ -95,6 +105,14 @@ pub fn moving_mean(values: &[f64], window: usize) -> Vec<f64> {
             if finite.is_empty() { f64::NAN } else { finite.iter().sum::<f64>() / finite.len() as f64 }
         })
         .collect()
+}
+
+/// The mean of the finite values among the `count` episodes up to and including `episode`
+/// (1-based), NaN when there are none: a signal around an event such as a [`Collapse`].
+pub fn mean_up_to(values: &[f64], episode: usize, count: usize) -> f64 {
+    let end = episode.min(values.len());
+    let finite: Vec<f64> = values[end.saturating_sub(count)..end].iter().copied().filter(|v| v.is_finite()).collect();
+    if finite.is_empty() { f64::NAN } else { finite.iter().sum::<f64>() / finite.len() as f64 }
 }
 
 /// Mean and standard error over runs at every episode.
@@ -177,6 +195,28 @@ mod tests {
         assert_eq!(read_metrics(&path).unwrap().policy_held_at, Some(4));
         std::fs::write(&path, rows(&[])).unwrap();
         assert_eq!(read_metrics(&path).unwrap().policy_held_at, None, "a file from before the column");
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    #[test]
+    fn the_stability_signals_are_read_where_recorded() {
+        let dir = std::env::temp_dir().join(format!("readerlab-curves-signals-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("metrics.csv");
+        let text = "episode,return,success,demo_priority,experience_priority,wall_time_s,mean_abs_mu,mu_saturation,q_minus_return\n\
+                    1,0,0,,,0.1,,,\n\
+                    2,0,0,,,0.2,0.5,0.1,-3\n\
+                    3,0,0,,,0.3,2.5,0.7,40\n";
+        std::fs::write(&path, text).unwrap();
+        let m = read_metrics(&path).unwrap();
+        assert!(m.mean_abs_mu[0].is_nan() && m.eval_success.iter().all(|v| v.is_nan()));
+        assert_eq!((m.mean_abs_mu[2], m.mu_saturation[1], m.q_minus_return[2]), (2.5, 0.1, 40.0));
+        assert_eq!(mean_up_to(&m.mean_abs_mu, 3, 2), 1.5);
+        assert_eq!(mean_up_to(&m.mean_abs_mu, 3, 50), 1.5, "the empty first row is skipped");
+        assert_eq!(mean_up_to(&m.mean_abs_mu, 99, 1), 2.5, "an episode past the end is the end");
+        assert!(mean_up_to(&m.mean_abs_mu, 1, 1).is_nan());
+        std::fs::write(&path, "episode,return,success,demo_priority,experience_priority,wall_time_s\n1,0,0,,,0.1\n").unwrap();
+        assert!(read_metrics(&path).unwrap().q_minus_return[0].is_nan(), "a file from before the columns");
         let _ = std::fs::remove_dir_all(&dir);
     }
 

@@ -212,6 +212,7 @@ mod tests {
             auc: 0.0,
             wall_time: 0.0,
             collapses: Vec::new(),
+            signals: Vec::new(),
             holds: Vec::new(),
         }
     }

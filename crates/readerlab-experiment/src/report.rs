@@ -10,7 +10,7 @@ use readerlab_scenario::experiment::{Experiment, Metric};
 use crate::curves::{Collapse, Curve};
 use crate::findings;
 use crate::plot::{Figure, Line};
-use crate::summary::SettingSummary;
+use crate::summary::{SeenCollapse, SettingSummary, Signals};
 
 /// Write the experiment's figures (`<name>.png/.svg` of its metric, `<name>-priority.png/.svg`)
 /// and `<name>.md` into `out`. `reference` adds horizontal lines (the demonstrations' return).
@@ -97,24 +97,54 @@ pub fn write(experiment: &Experiment, summaries: &[SettingSummary], reference: &
     for (label, value) in reference {
         let _ = writeln!(md, "\n{label}: {value:.2}");
     }
-    let collapsed: Vec<(&str, u64, Collapse)> = summaries.iter().flat_map(|s| s.collapses.iter().map(move |&(seed, c)| (s.label.as_str(), seed, c))).collect();
+    let collapsed: Vec<(&str, &SeenCollapse)> = summaries.iter().flat_map(|s| s.collapses.iter().map(move |c| (s.label.as_str(), c))).collect();
+    let cell = |v: f64, digits: usize| if v.is_finite() { format!("{v:.digits$}") } else { "—".into() };
     if !collapsed.is_empty() {
         let _ = writeln!(md, "\n## Collapses\n");
         let _ = writeln!(
             md,
-            "Runs whose evaluation success (the policy's mean action) reached {:.0}% and later fell to {:.0}% or less: the task was learned, then lost.\n",
+            "Runs whose evaluation success (the policy's mean action) reached {:.0}% and later fell to {:.0}% or less: the task was learned, then lost. Beside each evaluation, the policy mean's distance from the action range's centre in half-ranges (`mean_abs_mu`, 1 = at a bound), averaged over the {} episodes up to it.\n",
             100.0 * Collapse::HIGH,
-            100.0 * Collapse::LOW
+            100.0 * Collapse::LOW,
+            SeenCollapse::BEFORE
         );
         let _ = writeln!(
             md,
-            "| setting | seed | first evaluation ≥ {:.0}% (episode) | first later evaluation ≤ {:.0}% (episode) |",
+            "| setting | seed | first evaluation ≥ {:.0}% (episode) | first later evaluation ≤ {:.0}% (episode) | mean \\|μ\\| before the first | mean \\|μ\\| before the second |",
             100.0 * Collapse::HIGH,
             100.0 * Collapse::LOW
         );
+        let _ = writeln!(md, "|---|---|---|---|---|---|");
+        for (label, c) in collapsed {
+            let _ = writeln!(
+                md,
+                "| {label} | {} | {} | {} | {} | {} |",
+                c.seed,
+                c.collapse.learned_at,
+                c.collapse.lost_at,
+                cell(c.abs_mu_when_learned, 2),
+                cell(c.abs_mu_when_lost, 2)
+            );
+        }
+    }
+    if summaries.iter().any(|s| s.signals.iter().any(|(_, g)| g.recorded())) {
+        let _ = writeln!(md, "\n## Policy mean and critic bias\n");
+        let _ = writeln!(
+            md,
+            "Each finished run's stability signals (README, `metrics.csv`), averaged over its last {window} episodes, by seed: the policy mean's distance from the action range's centre in half-ranges (1 = at a bound; far beyond 1 the mean lies outside the range, where the task clips every action), the share of the mean's elements beyond 95% of the half-range, and the critic's `Q̃` minus the replayed discounted return on experience steps.\n"
+        );
+        let _ = writeln!(md, "| setting | mean \\|μ\\| | elements beyond 95% (%) | `Q̃` − return |");
         let _ = writeln!(md, "|---|---|---|---|");
-        for (label, seed, c) in collapsed {
-            let _ = writeln!(md, "| {label} | {seed} | {} | {} |", c.learned_at, c.lost_at);
+        for s in summaries.iter().filter(|s| s.signals.iter().any(|(_, g)| g.recorded())) {
+            let by_seed = |f: &dyn Fn(&Signals) -> String| s.signals.iter().map(|(seed, g)| format!("{seed}: {}", f(g))).collect::<Vec<_>>().join(" · ");
+            let _ = writeln!(
+                md,
+                "| {} | {} | {} | {} |",
+                s.label,
+                by_seed(&|g| cell(g.mean_abs_mu, 2)),
+                by_seed(&|g| cell(100.0 * g.mu_saturation, 0)),
+                by_seed(&|g| cell(g.q_minus_return, 0))
+            );
         }
     }
     let held: Vec<(&str, u64, usize)> = summaries.iter().flat_map(|s| s.holds.iter().map(move |&(seed, e)| (s.label.as_str(), seed, e))).collect();

@@ -4,7 +4,7 @@
 
 use readerlab_scenario::experiment::{Experiment, Measure};
 
-use crate::curves::{Collapse, Curve, RunMetrics, area_per_episode, first_reaching, mean_and_stderr, moving_mean, read_metrics};
+use crate::curves::{Collapse, Curve, RunMetrics, area_per_episode, first_reaching, mean_and_stderr, mean_up_to, moving_mean, read_metrics};
 use crate::{Run, Status, status};
 
 /// One run's numbers, as the measures name them.
@@ -77,6 +77,42 @@ impl RunStats {
     }
 }
 
+/// A run's stability signals (README, `metrics.csv`) as means over the last window of
+/// episodes: NaN where the run did not record them.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Signals {
+    pub mean_abs_mu: f64,
+    /// Share (0 to 1) of the mean's elements beyond 95% of the half-range.
+    pub mu_saturation: f64,
+    pub q_minus_return: f64,
+}
+
+impl Signals {
+    fn of(m: &RunMetrics, window: usize) -> Signals {
+        let last = |v: &[f64]| mean_up_to(v, v.len(), window);
+        Signals { mean_abs_mu: last(&m.mean_abs_mu), mu_saturation: last(&m.mu_saturation), q_minus_return: last(&m.q_minus_return) }
+    }
+
+    pub fn recorded(&self) -> bool {
+        self.mean_abs_mu.is_finite() || self.q_minus_return.is_finite()
+    }
+}
+
+/// A [`Collapse`] of one run, with the policy mean's extent (`mean_abs_mu`) over the
+/// episodes before each of its two evaluations, to tell a mean that left the action range.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SeenCollapse {
+    pub seed: u64,
+    pub collapse: Collapse,
+    pub abs_mu_when_learned: f64,
+    pub abs_mu_when_lost: f64,
+}
+
+impl SeenCollapse {
+    /// Episodes averaged before each evaluation.
+    pub const BEFORE: usize = 50;
+}
+
 /// One setting's numbers.
 #[derive(Clone, Debug)]
 pub struct SettingSummary {
@@ -105,8 +141,10 @@ pub struct SettingSummary {
     pub auc: f64,
     pub wall_time: f64,
     /// Runs (finished or not) whose evaluation success fell from at least 90% to at most 10%:
-    /// the seed and where.
-    pub collapses: Vec<(u64, Collapse)>,
+    /// the seed, where, and the policy mean's extent then.
+    pub collapses: Vec<SeenCollapse>,
+    /// Each finished run's seed and stability signals over its last window.
+    pub signals: Vec<(u64, Signals)>,
     /// Runs (finished or not) whose policy hold started (docs/algorithm.md, Training loop): the
     /// seed and the episode.
     pub holds: Vec<(u64, usize)>,
@@ -123,6 +161,7 @@ pub fn summarise(experiment: &Experiment, runs: &[Run]) -> Result<Vec<SettingSum
         let mine: Vec<&Run> = runs.iter().filter(|r| r.setting == i).collect();
         let (mut all, mut is_finished): (Vec<RunMetrics>, Vec<bool>) = (Vec::new(), Vec::new());
         let mut collapses = Vec::new();
+        let mut signals = Vec::new();
         let mut holds = Vec::new();
         let mut finished = 0;
         for run in &mine {
@@ -131,13 +170,20 @@ pub fn summarise(experiment: &Experiment, runs: &[Run]) -> Result<Vec<SettingSum
             if s != Status::New && path.exists() {
                 let m = read_metrics(&path)?;
                 if let Some(c) = Collapse::find(&m.eval_success) {
-                    collapses.push((run.seed, c));
+                    let abs_mu = |episode| mean_up_to(&m.mean_abs_mu, episode, SeenCollapse::BEFORE);
+                    collapses.push(SeenCollapse {
+                        seed: run.seed,
+                        collapse: c,
+                        abs_mu_when_learned: abs_mu(c.learned_at),
+                        abs_mu_when_lost: abs_mu(c.lost_at),
+                    });
                 }
                 if let Some(episode) = m.policy_held_at {
                     holds.push((run.seed, episode));
                 }
                 if s == Status::Finished {
                     finished += 1;
+                    signals.push((run.seed, Signals::of(&m, window)));
                 }
                 all.push(m);
                 is_finished.push(s == Status::Finished);
@@ -174,6 +220,7 @@ pub fn summarise(experiment: &Experiment, runs: &[Run]) -> Result<Vec<SettingSum
             auc: area_per_episode(&whole_success.mean),
             wall_time: mean(whole.iter().map(|m| m.wall_time).collect()),
             collapses,
+            signals,
             holds,
             success,
             returns,
@@ -241,6 +288,57 @@ mod tests {
         assert_eq!((b.finished, b.per_run.len()), (0, 0));
         assert!(b.final_success.is_nan() && b.wall_time.is_nan() && b.auc.is_nan() && b.to_50.is_none());
         assert_eq!(b.success.mean, vec![100.0]);
+        let _ = std::fs::remove_dir_all(&root);
+    }
+
+    #[test]
+    fn collapses_and_signals_carry_the_policy_mean_into_the_report() {
+        let root = std::env::temp_dir().join(format!("readerlab-signals-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&root);
+        let experiment = Experiment {
+            file: root.join("e.toml"),
+            name: "e".into(),
+            description: String::new(),
+            scenario: root.join("s.toml"),
+            seeds: vec![0, 1],
+            episodes: 4,
+            metric: Metric::Success,
+            window: 2,
+            demonstration_line: false,
+            settings: vec![Setting { label: "a".into(), slug: "a".into(), overrides: Vec::new() }],
+            quick: false,
+            findings: Vec::new(),
+        };
+        // Seed 0 learns (evaluation 1.0 at episode 2) with its mean inside the range, then loses
+        // the task (0.0 at episode 4) with the mean beyond it; seed 1 predates the columns.
+        let header = "episode,return,success,eval_success,demo_priority,experience_priority,wall_time_s,mean_abs_mu,mu_saturation,q_minus_return";
+        let lost = [(1, "", "", "", ""), (2, "1", "0.5", "0", "10"), (3, "", "3", "0.5", "200"), (4, "0", "5", "1", "400")];
+        let mut csv = format!("{header}\n");
+        for (e, eval, mu, sat, bias) in lost {
+            csv.push_str(&format!("{e},0,0,{eval},,1,1,{mu},{sat},{bias}\n"));
+        }
+        let run = |seed: u64| Run { setting: 0, seed, dir: root.join(format!("a/seed-{seed}")) };
+        for (seed, text) in [
+            (0, csv),
+            (1, "episode,return,success,demo_priority,experience_priority,wall_time_s\n1,0,0,,1,1\n2,0,0,,1,1\n3,0,0,,1,1\n4,0,0,,1,1\n".to_string()),
+        ] {
+            let dir = run(seed).dir;
+            std::fs::create_dir_all(dir.join("checkpoint")).unwrap();
+            std::fs::write(dir.join("checkpoint/state.json"), "{\"episode\": 4}").unwrap();
+            std::fs::write(dir.join("metrics.csv"), text).unwrap();
+        }
+        let s = summarise(&experiment, &[run(0), run(1)]).unwrap();
+        let a = &s[0];
+        assert_eq!(
+            a.collapses,
+            vec![SeenCollapse { seed: 0, collapse: Collapse { learned_at: 2, lost_at: 4 }, abs_mu_when_learned: 0.5, abs_mu_when_lost: 17.0 / 6.0 }]
+        );
+        assert_eq!(a.signals[0], (0, Signals { mean_abs_mu: 4.0, mu_saturation: 0.75, q_minus_return: 300.0 }));
+        assert!(!a.signals[1].1.recorded(), "a run from before the columns");
+        let md_path = crate::report::write(&experiment, &s, &[], &root).unwrap().pop().unwrap();
+        let md = std::fs::read_to_string(md_path).unwrap();
+        assert!(md.contains("| a | 0 | 2 | 4 | 0.50 | 2.83 |"), "{md}");
+        assert!(md.contains("| a | 0: 4.00 · 1: — | 0: 75 · 1: — | 0: 300 · 1: — |"), "{md}");
         let _ = std::fs::remove_dir_all(&root);
     }
 }
