@@ -103,27 +103,28 @@ pub fn write(experiment: &Experiment, summaries: &[SettingSummary], reference: &
         let _ = writeln!(md, "\n## Collapses\n");
         let _ = writeln!(
             md,
-            "Runs whose evaluation success (the policy's mean action) reached {:.0}% and later fell to {:.0}% or less: the task was learned, then lost. Beside each evaluation, the policy mean's distance from the action range's centre in half-ranges (`mean_abs_mu`, 1 = at a bound), averaged over the {} episodes up to it.\n",
+            "Runs whose evaluation success (the policy's mean action) reached {:.0}% and later fell to {:.0}% or less: the task was learned, then lost. Beside each evaluation, the policy mean's distance from the action range's centre in half-ranges (`mean_abs_mu`, 1 = at a bound), averaged over the {} episodes up to it, and the mean evaluation success after the loss: one poor evaluation amid good ones is noise or a passing loss, a low mean a lasting one.\n",
             100.0 * Collapse::HIGH,
             100.0 * Collapse::LOW,
             SeenCollapse::BEFORE
         );
         let _ = writeln!(
             md,
-            "| setting | seed | first evaluation ≥ {:.0}% (episode) | first later evaluation ≤ {:.0}% (episode) | mean \\|μ\\| before the first | mean \\|μ\\| before the second |",
+            "| setting | seed | first evaluation ≥ {:.0}% (episode) | first later evaluation ≤ {:.0}% (episode) | mean \\|μ\\| before the first | mean \\|μ\\| before the second | evaluation success after (%) |",
             100.0 * Collapse::HIGH,
             100.0 * Collapse::LOW
         );
-        let _ = writeln!(md, "|---|---|---|---|---|---|");
+        let _ = writeln!(md, "|---|---|---|---|---|---|---|");
         for (label, c) in collapsed {
             let _ = writeln!(
                 md,
-                "| {label} | {} | {} | {} | {} | {} |",
+                "| {label} | {} | {} | {} | {} | {} | {} |",
                 c.seed,
                 c.collapse.learned_at,
                 c.collapse.lost_at,
                 cell(c.abs_mu_when_learned, 2),
-                cell(c.abs_mu_when_lost, 2)
+                cell(c.abs_mu_when_lost, 2),
+                cell(c.eval_success_after, 0)
             );
         }
     }

@@ -99,13 +99,18 @@ impl Signals {
 }
 
 /// A [`Collapse`] of one run, with the policy mean's extent (`mean_abs_mu`) over the
-/// episodes before each of its two evaluations, to tell a mean that left the action range.
+/// episodes before each of its two evaluations, to tell a mean that left the action range, and
+/// the evaluations after the loss, to tell a lasting loss from one poor evaluation (with 10
+/// episodes, a policy that succeeds half the time evaluates at 1 in 10 or less about once in
+/// a hundred evaluations).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SeenCollapse {
     pub seed: u64,
     pub collapse: Collapse,
     pub abs_mu_when_learned: f64,
     pub abs_mu_when_lost: f64,
+    /// Mean evaluation success (%) over the evaluations after the loss (NaN when none).
+    pub eval_success_after: f64,
 }
 
 impl SeenCollapse {
@@ -176,6 +181,7 @@ pub fn summarise(experiment: &Experiment, runs: &[Run]) -> Result<Vec<SettingSum
                         collapse: c,
                         abs_mu_when_learned: abs_mu(c.learned_at),
                         abs_mu_when_lost: abs_mu(c.lost_at),
+                        eval_success_after: 100.0 * area_per_episode(&m.eval_success[c.lost_at.min(m.eval_success.len())..]),
                     });
                 }
                 if let Some(episode) = m.policy_held_at {
@@ -301,7 +307,7 @@ mod tests {
             description: String::new(),
             scenario: root.join("s.toml"),
             seeds: vec![0, 1],
-            episodes: 4,
+            episodes: 6,
             metric: Metric::Success,
             window: 2,
             demonstration_line: false,
@@ -310,9 +316,16 @@ mod tests {
             findings: Vec::new(),
         };
         // Seed 0 learns (evaluation 1.0 at episode 2) with its mean inside the range, then loses
-        // the task (0.0 at episode 4) with the mean beyond it; seed 1 predates the columns.
+        // the task (0.0 from episode 4 on) with the mean beyond it; seed 1 predates the columns.
         let header = "episode,return,success,eval_success,demo_priority,experience_priority,wall_time_s,mean_abs_mu,mu_saturation,q_minus_return";
-        let lost = [(1, "", "", "", ""), (2, "1", "0.5", "0", "10"), (3, "", "3", "0.5", "200"), (4, "0", "5", "1", "400")];
+        let lost = [
+            (1, "", "", "", ""),
+            (2, "1", "0.5", "0", "10"),
+            (3, "", "3", "0.5", "200"),
+            (4, "0", "5", "1", "400"),
+            (5, "0", "5", "1", "400"),
+            (6, "0", "5", "1", "400"),
+        ];
         let mut csv = format!("{header}\n");
         for (e, eval, mu, sat, bias) in lost {
             csv.push_str(&format!("{e},0,0,{eval},,1,1,{mu},{sat},{bias}\n"));
@@ -324,21 +337,27 @@ mod tests {
         ] {
             let dir = run(seed).dir;
             std::fs::create_dir_all(dir.join("checkpoint")).unwrap();
-            std::fs::write(dir.join("checkpoint/state.json"), "{\"episode\": 4}").unwrap();
+            std::fs::write(dir.join("checkpoint/state.json"), "{\"episode\": 6}").unwrap();
             std::fs::write(dir.join("metrics.csv"), text).unwrap();
         }
         let s = summarise(&experiment, &[run(0), run(1)]).unwrap();
         let a = &s[0];
         assert_eq!(
             a.collapses,
-            vec![SeenCollapse { seed: 0, collapse: Collapse { learned_at: 2, lost_at: 4 }, abs_mu_when_learned: 0.5, abs_mu_when_lost: 17.0 / 6.0 }]
+            vec![SeenCollapse {
+                seed: 0,
+                collapse: Collapse { learned_at: 2, lost_at: 4 },
+                abs_mu_when_learned: 0.5,
+                abs_mu_when_lost: 17.0 / 6.0,
+                eval_success_after: 0.0
+            }]
         );
-        assert_eq!(a.signals[0], (0, Signals { mean_abs_mu: 4.0, mu_saturation: 0.75, q_minus_return: 300.0 }));
+        assert_eq!(a.signals[0], (0, Signals { mean_abs_mu: 5.0, mu_saturation: 1.0, q_minus_return: 400.0 }));
         assert!(!a.signals[1].1.recorded(), "a run from before the columns");
         let md_path = crate::report::write(&experiment, &s, &[], &root).unwrap().pop().unwrap();
         let md = std::fs::read_to_string(md_path).unwrap();
-        assert!(md.contains("| a | 0 | 2 | 4 | 0.50 | 2.83 |"), "{md}");
-        assert!(md.contains("| a | 0: 4.00 · 1: — | 0: 75 · 1: — | 0: 300 · 1: — |"), "{md}");
+        assert!(md.contains("| a | 0 | 2 | 4 | 0.50 | 2.83 | 0 |"), "{md}");
+        assert!(md.contains("| a | 0: 5.00 · 1: — | 0: 100 · 1: — | 0: 400 · 1: — |"), "{md}");
         let _ = std::fs::remove_dir_all(&root);
     }
 }
