@@ -243,6 +243,24 @@ mod tests {
     use readerlab_scenario::experiment::{Metric, Setting};
     use std::path::Path;
 
+    /// Seeds 0 and 1, a window of 2 episodes, one setting per label.
+    fn experiment(root: &Path, labels: &[&str], episodes: u32) -> Experiment {
+        Experiment {
+            file: root.join("e.toml"),
+            name: "e".into(),
+            description: String::new(),
+            scenario: root.join("s.toml"),
+            seeds: vec![0, 1],
+            episodes,
+            metric: Metric::Success,
+            window: 2,
+            demonstration_line: false,
+            settings: labels.iter().map(|&l| Setting { label: l.into(), slug: l.into(), overrides: Vec::new() }).collect(),
+            quick: false,
+            findings: Vec::new(),
+        }
+    }
+
     fn write_run(dir: &Path, episode: u32, rows: &[(f64, f64, f64)]) {
         std::fs::create_dir_all(dir.join("checkpoint")).unwrap();
         std::fs::write(dir.join("checkpoint/state.json"), format!("{{\"episode\": {episode}}}")).unwrap();
@@ -257,21 +275,7 @@ mod tests {
     fn the_table_takes_finished_runs_only_and_the_curves_every_run() {
         let root = std::env::temp_dir().join(format!("readerlab-summarise-{}", std::process::id()));
         let _ = std::fs::remove_dir_all(&root);
-        let setting = |label: &str| Setting { label: label.into(), slug: label.into(), overrides: Vec::new() };
-        let experiment = Experiment {
-            file: root.join("e.toml"),
-            name: "e".into(),
-            description: String::new(),
-            scenario: root.join("s.toml"),
-            seeds: vec![0, 1],
-            episodes: 4,
-            metric: Metric::Success,
-            window: 2,
-            demonstration_line: false,
-            settings: vec![setting("a"), setting("b")],
-            quick: false,
-            findings: Vec::new(),
-        };
+        let experiment = experiment(&root, &["a", "b"], 4);
         let run = |setting: usize, seed: u64| Run { setting, seed, dir: root.join(format!("{setting}/seed-{seed}")) };
         // Setting a: one finished run that always succeeds, one interrupted after two failures.
         write_run(&run(0, 0).dir, 4, &[(1.0, 1.0, 10.0), (2.0, 1.0, 20.0), (3.0, 1.0, 30.0), (4.0, 1.0, 40.0)]);
@@ -301,20 +305,7 @@ mod tests {
     fn collapses_and_signals_carry_the_policy_mean_into_the_report() {
         let root = std::env::temp_dir().join(format!("readerlab-signals-{}", std::process::id()));
         let _ = std::fs::remove_dir_all(&root);
-        let experiment = Experiment {
-            file: root.join("e.toml"),
-            name: "e".into(),
-            description: String::new(),
-            scenario: root.join("s.toml"),
-            seeds: vec![0, 1],
-            episodes: 6,
-            metric: Metric::Success,
-            window: 2,
-            demonstration_line: false,
-            settings: vec![Setting { label: "a".into(), slug: "a".into(), overrides: Vec::new() }],
-            quick: false,
-            findings: Vec::new(),
-        };
+        let experiment = experiment(&root, &["a"], 6);
         // Seed 0 learns (evaluation 1.0 at episode 2) with its mean inside the range, then loses
         // the task (0.0 from episode 4 on) with the mean beyond it; seed 1 predates the columns.
         let header = "episode,return,success,eval_success,demo_priority,experience_priority,wall_time_s,mean_abs_mu,mu_saturation,q_minus_return";
