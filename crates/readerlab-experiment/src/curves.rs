@@ -111,8 +111,7 @@ pub fn moving_mean(values: &[f64], window: usize) -> Vec<f64> {
 /// (1-based), NaN when there are none: a signal around an event such as a [`Collapse`].
 pub fn mean_up_to(values: &[f64], episode: usize, count: usize) -> f64 {
     let end = episode.min(values.len());
-    let finite: Vec<f64> = values[end.saturating_sub(count)..end].iter().copied().filter(|v| v.is_finite()).collect();
-    if finite.is_empty() { f64::NAN } else { finite.iter().sum::<f64>() / finite.len() as f64 }
+    area_per_episode(&values[end.saturating_sub(count)..end])
 }
 
 /// Mean and standard error over runs at every episode.
