@@ -38,6 +38,30 @@ pub struct Outcome {
     pub test: String,
     pub numbers: String,
     pub verdict: Verdict,
+    /// The settings the verdict rests on that still lack planned runs, as "`label` n of N runs":
+    /// a verdict on part of the seeds can change when the rest finish.
+    pub incomplete: Vec<String>,
+}
+
+impl Outcome {
+    /// The verdict as the report prints it: marked provisional while runs it rests on are missing.
+    pub fn verdict_text(&self) -> String {
+        let decided = matches!(self.verdict, Verdict::Holds | Verdict::DoesNotHold);
+        if decided && !self.incomplete.is_empty() {
+            format!("{} (provisional: {})", self.verdict.text(), self.incomplete.join(", "))
+        } else {
+            self.verdict.text().to_string()
+        }
+    }
+}
+
+/// The settings among `used` with fewer finished runs than planned.
+fn incomplete(summaries: &[SettingSummary], used: &[usize]) -> Vec<String> {
+    used.iter()
+        .map(|&i| &summaries[i])
+        .filter(|s| s.finished < s.seeds)
+        .map(|s| format!("`{}` {} of {} runs", s.label, s.finished, s.seeds))
+        .collect()
 }
 
 /// Mean and standard error (`s/√n`; 0 for one value) of the finite values.
@@ -83,7 +107,22 @@ fn compare(a: &SettingSummary, b: &SettingSummary, measure: Measure, holds: impl
 /// demonstrations' mean return, where the experiment draws it.
 pub fn check(finding: &Finding, summaries: &[SettingSummary], demonstration: Option<f64>) -> Outcome {
     let measure = finding.measure;
-    let outcome = |test: String, numbers: String, verdict: Verdict| Outcome { claim: finding.claim.clone(), test, numbers, verdict };
+    // The priority figure is one run in the paper, so its test needs no more; the others rest on
+    // every planned seed of the settings they compare.
+    let used: Vec<usize> = match &finding.test {
+        FindingTest::Better { better, worse } => vec![*better, *worse],
+        FindingTest::NoWorse { setting, than } => vec![*setting, *than],
+        FindingTest::Alike { settings } => settings.clone(),
+        FindingTest::Level { setting, .. } => vec![*setting],
+        FindingTest::PriorityConverges { .. } => Vec::new(),
+    };
+    let outcome = |test: String, numbers: String, verdict: Verdict| Outcome {
+        claim: finding.claim.clone(),
+        test,
+        numbers,
+        verdict,
+        incomplete: incomplete(summaries, &used),
+    };
     match &finding.test {
         FindingTest::Better { better, worse } => {
             let (a, b) = (&summaries[*better], &summaries[*worse]);
@@ -243,6 +282,26 @@ mod tests {
         let o = check(&finding(FindingTest::Better { better: 0, worse: 1 }), &none, None);
         assert_eq!(o.verdict, Verdict::NotEnoughRuns);
         assert!(o.numbers.contains("a no finished runs") && !o.numbers.contains("NaN") && !o.numbers.contains("difference"), "{}", o.numbers);
+    }
+
+    #[test]
+    fn verdicts_on_part_of_the_seeds_are_provisional() {
+        let mut s = [summary("a", &[49.0, 50.0, 51.0]), summary("b", &[39.0, 40.0, 41.0]), summary("c", &[48.0, 50.0])];
+        let o = check(&finding(FindingTest::Better { better: 0, worse: 1 }), &s, None);
+        assert_eq!(o.verdict_text(), "holds", "every planned run finished");
+        s[1].seeds = 5;
+        let o = check(&finding(FindingTest::Better { better: 0, worse: 1 }), &s, None);
+        assert_eq!(o.verdict_text(), "holds (provisional: `b` 3 of 5 runs)");
+        let o = check(&finding(FindingTest::Alike { settings: vec![0, 1, 2] }), &s, None);
+        assert_eq!(o.verdict, Verdict::DoesNotHold);
+        assert_eq!(o.verdict_text(), "does not hold (provisional: `b` 3 of 5 runs)", "only the settings lacking runs are named");
+        s[0].finished = 1;
+        s[0].seeds = 5;
+        let o = check(&finding(FindingTest::Better { better: 0, worse: 1 }), &s[..], None);
+        assert_eq!(o.verdict_text(), "holds (provisional: `a` 1 of 5 runs, `b` 3 of 5 runs)");
+        s[0].per_run.truncate(1);
+        let o = check(&finding(FindingTest::Better { better: 0, worse: 1 }), &s, None);
+        assert_eq!(o.verdict_text(), "not enough runs", "undecided verdicts need no mark");
     }
 
     #[test]

@@ -165,14 +165,14 @@ pub fn write(experiment: &Experiment, summaries: &[SettingSummary], reference: &
         let _ = writeln!(md, "\n## The paper's findings\n");
         let _ = writeln!(
             md,
-            "Each claim of docs/algorithm.md (\"What the paper reports\") that this experiment addresses, tested on the finished runs above: per-run numbers, mean ± standard error over runs; a difference counts when it exceeds two standard errors of the difference.\n"
+            "Each claim of docs/algorithm.md (\"What the paper reports\") that this experiment addresses, tested on the finished runs above: per-run numbers, mean ± standard error over runs; a difference counts when it exceeds two standard errors of the difference. A verdict resting on a setting whose planned runs have not all finished is marked provisional: it can change when they do.\n"
         );
         let _ = writeln!(md, "| claim | test | numbers | verdict |");
         let _ = writeln!(md, "|---|---|---|---|");
         for finding in &experiment.findings {
             let demonstration = (!reference.is_empty()).then(|| reference.iter().map(|r| r.1).sum::<f64>() / reference.len() as f64);
             let o = findings::check(finding, summaries, demonstration);
-            let _ = writeln!(md, "| {} | {} | {} | **{}** |", o.claim, o.test, o.numbers, o.verdict.text());
+            let _ = writeln!(md, "| {} | {} | {} | **{}** |", o.claim, o.test, o.numbers, o.verdict_text());
         }
     }
     let report = stem.with_extension("md");
