@@ -57,11 +57,7 @@ impl Outcome {
 
 /// The settings among `used` with fewer finished runs than planned.
 fn incomplete(summaries: &[SettingSummary], used: &[usize]) -> Vec<String> {
-    used.iter()
-        .map(|&i| &summaries[i])
-        .filter(|s| s.finished < s.seeds)
-        .map(|s| format!("`{}` {} of {} runs", s.label, s.finished, s.seeds))
-        .collect()
+    used.iter().map(|&i| &summaries[i]).filter(|s| s.finished < s.seeds).map(|s| format!("`{}` {} of {} runs", s.label, s.finished, s.seeds)).collect()
 }
 
 /// Mean and standard error (`s/√n`; 0 for one value) of the finite values.
