@@ -6,11 +6,15 @@
 //! (`<root>/<setting>/seed-<s>/`), so a finished run is skipped, an interrupted one resumes from
 //! its checkpoint, and the local and the Slurm engine produce the same folders.
 
+pub mod cost;
 pub mod curves;
 pub mod findings;
 pub mod plot;
 pub mod report;
 pub mod summary;
+
+#[cfg(test)]
+mod testing;
 
 use std::path::{Path, PathBuf};
 

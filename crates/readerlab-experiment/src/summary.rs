@@ -240,36 +240,7 @@ pub fn summarise(experiment: &Experiment, runs: &[Run]) -> Result<Vec<SettingSum
 #[cfg(test)]
 mod tests {
     use super::*;
-    use readerlab_scenario::experiment::{Metric, Setting};
-    use std::path::Path;
-
-    /// Seeds 0 and 1, a window of 2 episodes, one setting per label.
-    fn experiment(root: &Path, labels: &[&str], episodes: u32) -> Experiment {
-        Experiment {
-            file: root.join("e.toml"),
-            name: "e".into(),
-            description: String::new(),
-            scenario: root.join("s.toml"),
-            seeds: vec![0, 1],
-            episodes,
-            metric: Metric::Success,
-            window: 2,
-            demonstration_line: false,
-            settings: labels.iter().map(|&l| Setting { label: l.into(), slug: l.into(), overrides: Vec::new() }).collect(),
-            quick: false,
-            findings: Vec::new(),
-        }
-    }
-
-    fn write_run(dir: &Path, episode: u32, rows: &[(f64, f64, f64)]) {
-        std::fs::create_dir_all(dir.join("checkpoint")).unwrap();
-        std::fs::write(dir.join("checkpoint/state.json"), format!("{{\"episode\": {episode}}}")).unwrap();
-        let mut csv = String::from("episode,return,success,demo_priority,experience_priority,wall_time_s\n");
-        for (i, (ret, success, wall)) in rows.iter().enumerate() {
-            csv.push_str(&format!("{i},{ret},{success},,1.0,{wall}\n"));
-        }
-        std::fs::write(dir.join("metrics.csv"), csv).unwrap();
-    }
+    use crate::testing::{experiment, write_run};
 
     #[test]
     fn the_table_takes_finished_runs_only_and_the_curves_every_run() {

@@ -43,7 +43,8 @@ pub struct Args {
     /// Carry out only run INDEX of the plan (what each Slurm array task does).
     #[arg(long, value_name = "INDEX", conflicts_with = "slurm")]
     run: Option<usize>,
-    /// List the runs and their status, then stop.
+    /// List the runs and their status, then stop; on stderr, what the unfinished runs will take at
+    /// the wall time of their setting's finished runs.
     #[arg(long, conflicts_with_all = ["slurm", "run", "report_only"])]
     list: bool,
 }
@@ -57,6 +58,14 @@ pub fn run(args: Args) -> CommandResult {
         for (i, r) in runs.iter().enumerate() {
             crate::out!("{i}\t{}\t{}\tseed {}\t{}", status(r, experiment.episodes), experiment.settings[r.setting].label, r.seed, r.dir.display());
         }
+        // The total goes to stderr: the listing stays one tab-separated line per run for scripts.
+        let is_copy = |r: &Run| {
+            root.parent()
+                .zip(experiment.scenario_for(&experiment.settings[r.setting]).ok())
+                .is_some_and(|(experiments, scenario)| find_same_run(experiments, &scenario, r.seed, experiment.episodes, &r.dir).is_some())
+        };
+        let left = readerlab_experiment::cost::remaining(&experiment, &runs, is_copy).map_err(Failure::input)?;
+        eprintln!("{}", left.describe());
         return Ok(());
     }
     if let Some(index) = args.run {
