@@ -6,7 +6,7 @@
 
 use rand::Rng;
 use readerlab_nn::PolicyState;
-use readerlab_nn::gaussian::{NormalStream, log_density};
+use readerlab_nn::gaussian::NormalStream;
 use readerlab_tasks::{StepError, Task, Trajectory};
 
 use crate::episode::Episode;
@@ -63,7 +63,7 @@ impl Actor {
                 *a = (self.mu[i] as f64 + sigma * normals.next(rng)) as f32;
                 self.mu64[i] = self.mu[i] as f64;
             }
-            log_mu.push(log_density(&self.action, &self.mu64, variance));
+            log_mu.push(behaviour.density.log_density(&self.action, &self.mu64, variance));
             self.action.clone()
         })?;
         let episode = Episode::from_rollout(trajectory.clone(), log_mu);

@@ -30,8 +30,8 @@ use crate::episode::Episode;
 use crate::normalize::ObservationNorm;
 use crate::replay::{EpisodeHandle, JointReplay, Sample};
 use crate::shared::{
-    ActionRange, Behaviour, CheckpointFile, LearnError, LearningAlgorithm, MeanExtent, MeanMap, StepStats, adam_config, gather_padded, load_network,
-    load_optimizer, net_config, resize,
+    ActionRange, Behaviour, CheckpointFile, LearnError, LearningAlgorithm, MeanExtent, MeanMap, PolicyDensity, StepStats, adam_config, gather_padded,
+    load_network, load_optimizer, net_config, resize,
 };
 use crate::targets::episode_priority;
 
@@ -322,7 +322,14 @@ impl LearningAlgorithm for Rdpgfd<f32> {
     }
 
     fn behaviour(&self) -> Behaviour<'_> {
-        Behaviour { policy: &self.policy, mean_map: &self.mean_map, obs_norm: &self.obs_norm, variance: self.config.action_variance }
+        // Its replay keeps no behaviour densities worth more than the Gaussian's: it traces nothing.
+        Behaviour {
+            policy: &self.policy,
+            mean_map: &self.mean_map,
+            obs_norm: &self.obs_norm,
+            variance: self.config.action_variance,
+            density: &PolicyDensity::Gaussian,
+        }
     }
 
     fn observation_norm_mut(&mut self) -> &mut ObservationNorm {

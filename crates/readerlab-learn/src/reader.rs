@@ -31,7 +31,7 @@
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use readerlab_nn::gaussian::{NormalStream, log_density, log_density_of_squared};
+use readerlab_nn::gaussian::{NormalStream, log_density_of_squared};
 use readerlab_nn::split::BatchSplit;
 use readerlab_nn::{Adam, Float, Network, Policy, PolicyReplica, Srdn, SrdnReplica};
 use readerlab_scenario::LearnerConfig;
@@ -40,8 +40,8 @@ use crate::episode::Episode;
 use crate::normalize::ObservationNorm;
 use crate::replay::{EpisodeHandle, JointReplay, Sample};
 use crate::shared::{
-    ActionRange, Behaviour, CheckpointFile, LearnError, LearningAlgorithm, MeanExtent, MeanMap, StepStats, adam_config, gather_padded, load_network,
-    load_optimizer, net_config, resize,
+    ActionRange, Behaviour, CheckpointFile, LearnError, LearningAlgorithm, MeanExtent, MeanMap, PolicyDensity, StepStats, adam_config, gather_padded,
+    load_network, load_optimizer, net_config, resize,
 };
 use crate::targets::{DemoWeight, EpisodeTargets, Source, TargetInputs, TargetParams, TraceRatio, critic_bias_against_returns};
 
@@ -145,6 +145,7 @@ struct Shared<'a, F> {
     average: Option<&'a Policy<F>>,
     mean_map: &'a MeanMap,
     cloning_term: &'a CloningTerm,
+    density: &'a PolicyDensity,
     obs_norm: &'a ObservationNorm,
     config: &'a LearnerConfig,
     obs_dim: usize,
@@ -175,6 +176,8 @@ pub struct Reader<F> {
     action_range: ActionRange,
     /// The option `demo_bc_weight` and its targets' bounds.
     cloning_term: CloningTerm,
+    /// The log-density of stored actions (option `log_density`).
+    pub density: PolicyDensity,
     /// What the networks see of an observation (identity unless `observation_norm` asks).
     pub obs_norm: ObservationNorm,
     /// Threads the [`PARTS`] parts of a learning step run on: 1 (the default) runs them one
@@ -231,6 +234,7 @@ impl<F: Float> Reader<F> {
         let action_range = ActionRange::new(action_low, action_high);
         let mean_map = MeanMap::new(config.mean_bound, &action_range);
         let cloning_term = CloningTerm::new(&config, &action_range);
+        let density = PolicyDensity::new(config.log_density, &action_range);
         let batch = BatchWorkspace {
             samples: Vec::new(),
             parts: (0..PARTS).map(|_| PartWorkspace::new(&policy, &srdn)).collect(),
@@ -250,6 +254,7 @@ impl<F: Float> Reader<F> {
             mean_map,
             action_range,
             cloning_term,
+            density,
             obs_norm,
             threads: 1,
             policy_updates: true,
@@ -333,9 +338,10 @@ impl<F: Float> Reader<F> {
         W: Fn(&mut PartWorkspace<F>, &Shared<'_, F>, &[Sample]) + Sync,
     {
         let threads = self.threads;
-        let Reader { config, policy, srdn, target, average, mean_map, cloning_term, obs_norm, observation_size, action_size, batch, .. } = self;
+        let Reader { config, policy, srdn, target, average, mean_map, cloning_term, density, obs_norm, observation_size, action_size, batch, .. } = self;
         let average = average.as_ref();
-        let shared = Shared { policy, srdn, target, average, mean_map, cloning_term, obs_norm, config, obs_dim: *observation_size, act_dim: *action_size };
+        let shared =
+            Shared { policy, srdn, target, average, mean_map, cloning_term, density, obs_norm, config, obs_dim: *observation_size, act_dim: *action_size };
         let samples = &batch.samples[..];
         run_parts(threads, &mut batch.parts, |part| work(part, &shared, samples));
     }
@@ -652,7 +658,7 @@ impl<F: Float> PartWorkspace<F> {
                 for (m, &x) in mu64.iter_mut().zip(&self.mu[(t * b + j) * act_dim..(t * b + j + 1) * act_dim]) {
                     *m = x.to_f64();
                 }
-                s.log_pi.push(log_density(episode.action(t), &mu64, variance));
+                s.log_pi.push(shared.density.log_density(episode.action(t), &mu64, variance));
             }
             let source = match (episode.is_demo(), episode.behaviour_log_probs()) {
                 (false, Some(log_mu)) => Source::Experience { log_mu },
@@ -690,7 +696,7 @@ impl<F: Float> PartWorkspace<F> {
 
     /// [`batch_loss`] of the part (docs/algorithm.md, Losses), kept in `critic_loss`, `policy_loss`.
     fn loss(&mut self, shared: &Shared<'_, F>) {
-        (self.critic_loss, self.policy_loss) = batch_loss(self, shared.act_dim, shared.config.action_variance, shared.cloning_term);
+        (self.critic_loss, self.policy_loss) = batch_loss(self, shared.act_dim, shared.config.action_variance, shared.cloning_term, shared.density);
         if shared.average.is_some() {
             self.apply_trust_region(shared);
         }
@@ -783,7 +789,13 @@ where
 ///
 /// Fills `d_mu`, `d_v`, `d_q` (zero at padded steps) and returns `(critic, policy)`. The
 /// batch's losses are the sums over its parts ([`Reader::batch_loss`]).
-pub fn batch_loss<F: Float>(batch: &mut PartWorkspace<F>, action_size: usize, variance: f64, cloning_term: &CloningTerm) -> (f64, f64) {
+pub fn batch_loss<F: Float>(
+    batch: &mut PartWorkspace<F>,
+    action_size: usize,
+    variance: f64,
+    cloning_term: &CloningTerm,
+    density: &PolicyDensity,
+) -> (f64, f64) {
     let (rows, b) = (batch.rows, batch.columns);
     resize(&mut batch.d_mu, rows * b * action_size);
     resize(&mut batch.d_v, rows * b);
@@ -815,12 +827,23 @@ pub fn batch_loss<F: Float>(batch: &mut PartWorkspace<F>, action_size: usize, va
             // demonstration step, ã the action clipped to the cloning term's bounds,
             // ∂/∂μ = −2·λ·w·(ã − μ).
             let cloning = if batch.is_demo[j] { cloning_term.weight * w } else { 0.0 };
-            let (mut squared, mut cloning_squared) = (0.0, 0.0);
+            // option `log_density = "clipped"`: a clipped element contributes its log-mass
+            // beyond the bound and that mass's derivative in μ instead.
+            let (mut squared, mut inside, mut tails, mut cloning_squared) = (0.0, 0, 0.0, 0.0);
             for i in 0..action_size {
                 let (taken, mu) = (batch.taken[at + i].to_f64(), batch.mu[at + i].to_f64());
-                let diff = taken - mu;
-                squared += diff * diff;
-                let gradient = -coefficient * diff / variance;
+                let gradient = match density.tail(i, taken, mu, variance) {
+                    Some((log_mass, d_log_mass)) => {
+                        tails += log_mass;
+                        -coefficient * d_log_mass
+                    }
+                    None => {
+                        let diff = taken - mu;
+                        squared += diff * diff;
+                        inside += 1;
+                        -coefficient * diff / variance
+                    }
+                };
                 batch.d_mu[at + i] = F::from_f64(if cloning > 0.0 {
                     let towards = cloning_term.target(i, taken) - mu;
                     cloning_squared += towards * towards;
@@ -829,7 +852,7 @@ pub fn batch_loss<F: Float>(batch: &mut PartWorkspace<F>, action_size: usize, va
                     gradient
                 });
             }
-            let log_pi = log_density_of_squared(squared, action_size, variance);
+            let log_pi = log_density_of_squared(squared, inside, variance) + tails;
             policy -= coefficient * log_pi;
             if cloning > 0.0 {
                 policy += cloning * cloning_squared;
@@ -885,7 +908,7 @@ impl LearningAlgorithm for Reader<f32> {
     }
 
     fn behaviour(&self) -> Behaviour<'_> {
-        Behaviour { policy: &self.policy, mean_map: &self.mean_map, obs_norm: &self.obs_norm, variance: self.config.action_variance }
+        Behaviour { policy: &self.policy, mean_map: &self.mean_map, obs_norm: &self.obs_norm, variance: self.config.action_variance, density: &self.density }
     }
 
     fn observation_norm_mut(&mut self) -> &mut ObservationNorm {

@@ -4,8 +4,8 @@
 //! sits below every algorithm file, so none of them imports another's.
 
 use rand::Rng;
-use readerlab_nn::{Adam, AdamConfig, Float, NetConfig, Network, NnError, ParamLayout, Policy, Widths};
-use readerlab_scenario::{LearnerConfig, MeanBound};
+use readerlab_nn::{Adam, AdamConfig, Float, NetConfig, Network, NnError, ParamLayout, Policy, Widths, gaussian};
+use readerlab_scenario::{LearnerConfig, LogDensity, MeanBound};
 
 use crate::episode::Episode;
 use crate::normalize::ObservationNorm;
@@ -92,6 +92,56 @@ impl MeanExtent {
         }
         let n = self.elements as f64;
         (self.sum / n, self.saturated as f64 / n)
+    }
+}
+
+/// The policy's log-density of a stored action (docs/algorithm.md, Networks, option
+/// `log_density`): the Gaussian's, or with each element the task clips (at or beyond a bound)
+/// given the Gaussian's mass beyond that bound. The actor's behaviour `log μ` and the learner's
+/// `log π` both come from here, so that `ρ = π/μ` is exactly 1 for an unchanged policy.
+#[derive(Clone, Debug, PartialEq)]
+pub enum PolicyDensity {
+    Gaussian,
+    Clipped { low: Vec<f64>, high: Vec<f64> },
+}
+
+impl PolicyDensity {
+    pub fn new(mode: LogDensity, range: &ActionRange) -> Self {
+        match mode {
+            LogDensity::Gaussian => PolicyDensity::Gaussian,
+            LogDensity::Clipped => PolicyDensity::Clipped {
+                low: range.centre.iter().zip(&range.half).map(|(c, h)| c - h).collect(),
+                high: range.centre.iter().zip(&range.half).map(|(c, h)| c + h).collect(),
+            },
+        }
+    }
+
+    /// Element `i`'s log-probability and its derivative in μ when the task clips it (`a` at or
+    /// beyond a bound); `None` where the Gaussian density applies.
+    pub fn tail(&self, i: usize, a: f64, mu: f64, variance: f64) -> Option<(f64, f64)> {
+        match self {
+            PolicyDensity::Gaussian => None,
+            PolicyDensity::Clipped { low, high } => gaussian::clipped_tail(a, mu, variance.sqrt(), low[i], high[i]),
+        }
+    }
+
+    /// `log π(a|μ)`: the Gaussian density's log over the elements inside the bounds plus the
+    /// clipped elements' log-masses.
+    pub fn log_density(&self, action: &[f32], mu: &[f64], variance: f64) -> f64 {
+        if *self == PolicyDensity::Gaussian {
+            return gaussian::log_density(action, mu, variance);
+        }
+        let (mut squared, mut inside, mut tails) = (0.0, 0, 0.0);
+        for (i, (&a, &m)) in action.iter().zip(mu).enumerate() {
+            match self.tail(i, a as f64, m, variance) {
+                Some((log_mass, _)) => tails += log_mass,
+                None => {
+                    squared += (a as f64 - m).powi(2);
+                    inside += 1;
+                }
+            }
+        }
+        gaussian::log_density_of_squared(squared, inside, variance) + tails
     }
 }
 
@@ -192,6 +242,7 @@ pub struct Behaviour<'a> {
     pub mean_map: &'a MeanMap,
     pub obs_norm: &'a ObservationNorm,
     pub variance: f64,
+    pub density: &'a PolicyDensity,
 }
 
 /// A learning algorithm as the training loop, the actor and the checkpoints see it. READER
@@ -253,6 +304,27 @@ pub fn load_optimizer(adam: &mut Adam<f32>, layout: &ParamLayout, file: Checkpoi
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn clipped_densities_replace_only_the_clipped_elements() {
+        let range = ActionRange::new(&[-1.0, 0.0, -2.0], &[1.0, 1.0, 2.0]);
+        let clipped = PolicyDensity::new(LogDensity::Clipped, &range);
+        let (mu, variance) = ([0.2, 0.9, -1.5], 0.1);
+        // Inside every bound: the Gaussian's density, bit for bit.
+        let inside = [0.5f32, 0.3, 1.9];
+        assert_eq!(clipped.log_density(&inside, &mu, variance).to_bits(), gaussian::log_density(&inside, &mu, variance).to_bits());
+        assert_eq!(PolicyDensity::new(LogDensity::Gaussian, &range), PolicyDensity::Gaussian);
+        // The second element past its upper bound 1, the third at its lower bound −2: their
+        // masses beyond the bound, the first element's density.
+        let action = [0.5f32, 1.4, -2.0];
+        let sigma = variance.sqrt();
+        let want = gaussian::log_density(&action[..1], &mu[..1], variance)
+            + gaussian::log_normal_cdf((0.9 - 1.0) / sigma)
+            + gaussian::log_normal_cdf((-2.0 + 1.5) / sigma);
+        assert!((clipped.log_density(&action, &mu, variance) - want).abs() < 1e-12);
+        assert_eq!(clipped.tail(0, 0.5, 0.2, variance), None);
+        assert_eq!(PolicyDensity::Gaussian.tail(1, 1.4, 0.9, variance), None, "the paper's density clips nothing");
+    }
 
     #[test]
     fn the_mean_extent_is_in_half_ranges_of_each_dimension() {

@@ -7,9 +7,9 @@
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use readerlab_learn::reader::{CloningTerm, PARTS, Reader, batch_loss};
-use readerlab_learn::shared::ActionRange;
+use readerlab_learn::shared::{ActionRange, PolicyDensity};
 use readerlab_learn::{Episode, EpisodeParts, JointReplay, ReplayConfig};
-use readerlab_scenario::{LearnerConfig, MeanBound};
+use readerlab_scenario::{LearnerConfig, LogDensity, MeanBound};
 
 const OBS: usize = 3;
 const ACT: usize = 2;
@@ -114,6 +114,13 @@ fn complete_reader_loss_gradient_with_tanh_mean() {
 }
 
 #[test]
+fn complete_reader_loss_gradient_with_clipped_action_densities() {
+    // Actions are drawn in ±1.5 against bounds of ±1: about a third of the elements are clipped.
+    check_with(LearnerConfig { log_density: LogDensity::Clipped, ..config(MeanBound::None) }, 7, 1);
+    check_with(LearnerConfig { log_density: LogDensity::Clipped, ..config(MeanBound::Tanh) }, 8, 2);
+}
+
+#[test]
 fn complete_reader_loss_gradient_with_the_demonstrations_cloning_term() {
     check_with(LearnerConfig { demo_bc_weight: 0.7, ..config(MeanBound::Tanh) }, 4, 2);
 }
@@ -138,8 +145,8 @@ fn the_cloning_term_is_its_definition_with_clipped_targets() {
     let mut reader = prepared(config, &mut rng, 1);
     let (mut clipped, mut demo_steps) = (0, 0);
     for part in &mut reader.batch.parts {
-        let (_, paper) = batch_loss(part, ACT, 0.1, &without);
-        let (_, total) = batch_loss(part, ACT, 0.1, &with);
+        let (_, paper) = batch_loss(part, ACT, 0.1, &without, &PolicyDensity::Gaussian);
+        let (_, total) = batch_loss(part, ACT, 0.1, &with, &PolicyDensity::Gaussian);
         let mut slow = 0.0;
         for j in (0..part.columns).filter(|&j| part.is_demo[j]) {
             for t in 0..part.steps[j] {
@@ -155,4 +162,45 @@ fn the_cloning_term_is_its_definition_with_clipped_targets() {
         assert!((total - paper - slow).abs() <= 1e-9 * slow.abs().max(1.0), "{total} - {paper} vs {slow}");
     }
     assert!(demo_steps > 0 && clipped > 0, "the batch has demonstration steps with clipped targets");
+}
+
+/// The clipped-action policy loss, the slow way: −Σ w·ρ̄·(Q_target − V)·log π, with log π the
+/// Gaussian's log-density of each element inside the bounds and `log Φ` of the standardised
+/// distance past the bound for each element at or beyond one.
+#[test]
+fn the_clipped_policy_loss_is_its_definition() {
+    let config = LearnerConfig { log_density: LogDensity::Clipped, ..config(MeanBound::None) };
+    let range = ActionRange::new(&[-1.0; ACT], &[1.0; ACT]);
+    let density = PolicyDensity::new(LogDensity::Clipped, &range);
+    let cloning = CloningTerm::new(&config, &range);
+    let mut rng = ChaCha8Rng::seed_from_u64(9);
+    let mut reader = prepared(config, &mut rng, 1);
+    let sigma = 0.1f64.sqrt();
+    let (mut clipped, mut inside) = (0, 0);
+    for part in &mut reader.batch.parts {
+        let (_, policy) = batch_loss(part, ACT, 0.1, &cloning, &density);
+        let mut slow = 0.0;
+        for j in 0..part.columns {
+            for t in 0..part.steps[j] {
+                let cell = t * part.columns + j;
+                let mut log_pi = 0.0;
+                for i in 0..ACT {
+                    let (a, mu) = (part.taken[cell * ACT + i], part.mu[cell * ACT + i]);
+                    log_pi += if a >= 1.0 {
+                        clipped += 1;
+                        readerlab_nn::gaussian::log_normal_cdf((mu - 1.0) / sigma)
+                    } else if a <= -1.0 {
+                        clipped += 1;
+                        readerlab_nn::gaussian::log_normal_cdf((-1.0 - mu) / sigma)
+                    } else {
+                        inside += 1;
+                        -(a - mu).powi(2) / 0.2 - 0.5 * (std::f64::consts::TAU * 0.1).ln()
+                    };
+                }
+                slow -= part.weights[j] * part.rho_bar[cell] * (part.q_target[cell] - part.baseline[cell]) * log_pi;
+            }
+        }
+        assert!((policy - slow).abs() <= 1e-9 * slow.abs().max(1.0), "{policy} vs {slow}");
+    }
+    assert!(clipped > 0 && inside > 0, "the batch has clipped and unclipped elements ({clipped}, {inside})");
 }

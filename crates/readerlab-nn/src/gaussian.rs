@@ -120,6 +120,45 @@ pub fn log_density_of_squared(squared: f64, dim: usize, variance: f64) -> f64 {
     -squared / (2.0 * variance) - 0.5 * dim as f64 * (std::f64::consts::TAU * variance).ln()
 }
 
+/// `log Φ(x)`, the standard normal distribution function's logarithm, accurate in both tails:
+/// from `erfc` (of the upper tail above 0) down to x = −20 (Φ ≈ 3e−89), below that from the asymptotic series
+/// `Φ(x) = φ(x)/(−x)·(1 − 1/x² + 3/x⁴ − 15/x⁶ + 105/x⁸ − …)` (relative error under 1e−10 there).
+pub fn log_normal_cdf(x: f64) -> f64 {
+    if x > 0.0 {
+        // Φ near 1: from the small upper tail, without the rounding of 1 − tail.
+        (-0.5 * libm::erfc(x / std::f64::consts::SQRT_2)).ln_1p()
+    } else if x > -20.0 {
+        (0.5 * libm::erfc(-x / std::f64::consts::SQRT_2)).ln()
+    } else {
+        let r = 1.0 / (x * x);
+        let series = 1.0 - r * (1.0 - r * (3.0 - r * (15.0 - r * 105.0)));
+        -0.5 * x * x - (-x).ln() - 0.5 * std::f64::consts::TAU.ln() + series.ln()
+    }
+}
+
+/// `d log Φ(x)/dx = φ(x)/Φ(x)`, from the logarithms (no 0/0 far in the lower tail, where it
+/// approaches −x).
+pub fn d_log_normal_cdf(x: f64) -> f64 {
+    (-0.5 * x * x - 0.5 * std::f64::consts::TAU.ln() - log_normal_cdf(x)).exp()
+}
+
+/// The log-probability of one action element that the task clips to `[low, high]`, and its
+/// derivative in μ, when the element is at or beyond a bound (docs/algorithm.md, Networks,
+/// option `log_density = "clipped"`): every sample beyond a bound becomes the bound, so the
+/// element's probability is the Gaussian's mass beyond it, `Φ((μ − high)/σ)` or
+/// `Φ((low − μ)/σ)`. `None` inside the bounds, where the density is the Gaussian's.
+pub fn clipped_tail(a: f64, mu: f64, sigma: f64, low: f64, high: f64) -> Option<(f64, f64)> {
+    if a >= high {
+        let x = (mu - high) / sigma;
+        Some((log_normal_cdf(x), d_log_normal_cdf(x) / sigma))
+    } else if a <= low {
+        let x = (low - mu) / sigma;
+        Some((log_normal_cdf(x), -d_log_normal_cdf(x) / sigma))
+    } else {
+        None
+    }
+}
+
 /// Standard normal draws, one at a time, from pairs of [`standard_normal_pair`]: the second of
 /// a pair is kept for the next draw. A stream made fresh for each action vector draws exactly
 /// what a loop over the vector's elements would.

@@ -243,6 +243,62 @@ fn lstm_gradients_full_batch() {
 // Gaussian
 
 #[test]
+fn normal_distribution_function_in_both_tails() {
+    use readerlab_nn::gaussian::{d_log_normal_cdf, log_normal_cdf};
+    // log Φ(x) from mpmath at 30 digits, on both sides of the switch to the series at −20.
+    for (x, want) in [
+        (0.0, 0.5f64.ln()),
+        (5.0, -2.866_516_129_637_636e-7),
+        (-1.0, -1.841_021_645_009_263_5),
+        (-10.0, -53.231_285_150_512_47),
+        (-19.99, -203.716_707_717_208_4),
+        (-20.01, -204.117_702_778_659_93),
+        (-40.0, -804.608_442_013_753_8),
+    ] {
+        let got = log_normal_cdf(x);
+        assert!((got - want).abs() <= 1e-12 * want.abs().max(1e-6), "log Φ({x}) = {got}, want {want}");
+    }
+    // Its derivative φ/Φ against a central difference, including across the switch.
+    for x in [-45.0, -20.0, -5.0, 0.0, 3.0] {
+        let h = 1e-5;
+        let numeric = (log_normal_cdf(x + h) - log_normal_cdf(x - h)) / (2.0 * h);
+        assert!((d_log_normal_cdf(x) - numeric).abs() < 1e-6 * numeric.abs().max(1e-3), "x = {x}: {} vs {numeric}", d_log_normal_cdf(x));
+    }
+}
+
+#[test]
+fn clipped_tails_are_the_mass_beyond_the_bound() {
+    use readerlab_nn::gaussian::clipped_tail;
+    let (sigma, low, high) = (0.5, -1.0, 1.0);
+    assert_eq!(clipped_tail(0.3, 0.9, sigma, low, high), None, "inside the bounds: the density");
+    // Beyond the upper bound: P(a ≥ 1) for μ = 0.9, σ = 0.5, by the midpoint rule.
+    let (mu, n, top) = (0.9f64, 200_000, 6.0);
+    let step = (top - high) / n as f64;
+    let mass: f64 = (0..n)
+        .map(|k| {
+            let a = high + (k as f64 + 0.5) * step;
+            (-(a - mu).powi(2) / (2.0 * sigma * sigma)).exp() / (sigma * std::f64::consts::TAU.sqrt()) * step
+        })
+        .sum();
+    let (log_p, _) = clipped_tail(1.7, mu, sigma, low, high).unwrap();
+    assert!((log_p.exp() - mass).abs() < 1e-9, "{} vs {mass}", log_p.exp());
+    assert_eq!(clipped_tail(1.0, mu, sigma, low, high), clipped_tail(1.7, mu, sigma, low, high), "at the bound is beyond it");
+    // The lower bound mirrors the upper one, and the derivatives in μ are the central differences.
+    let (upper, lower) = (clipped_tail(1.2, 0.4, sigma, low, high).unwrap(), clipped_tail(-1.2, -0.4, sigma, low, high).unwrap());
+    assert!((upper.0 - lower.0).abs() < 1e-15 && (upper.1 + lower.1).abs() < 1e-12);
+    for (a, mu) in [(1.2, 0.4), (-1.3, 0.2), (1.0, 3.0), (-1.0, -4.0), (2.0, -6.0)] {
+        let h = 1e-6;
+        let at = |m: f64| clipped_tail(a, m, sigma, low, high).unwrap().0;
+        let numeric = (at(mu + h) - at(mu - h)) / (2.0 * h);
+        let analytic = clipped_tail(a, mu, sigma, low, high).unwrap().1;
+        assert!((analytic - numeric).abs() < 1e-6 * numeric.abs().max(1e-3), "a = {a}, μ = {mu}: {analytic} vs {numeric}");
+    }
+    // Far beyond the bound the element is clipped for certain: no pull on μ.
+    let (log_p, d) = clipped_tail(1.5, 4.0, sigma, low, high).unwrap();
+    assert!(log_p.abs() < 1e-8 && d.abs() < 1e-7, "6σ beyond: {log_p} {d}");
+}
+
+#[test]
 fn gaussian_log_density_and_gradient() {
     let g = FixedGaussian::new(0.1, 3);
     let a = [0.3, -0.2, 1.0];

@@ -97,6 +97,18 @@ pub enum DemoWeight {
     One,
 }
 
+/// How the policy's log-density treats the task's clipping of actions (docs/algorithm.md,
+/// Networks, option `log_density`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum LogDensity {
+    /// The Gaussian's density at the sampled action, as drawn (the paper).
+    Gaussian,
+    /// An element at or beyond a bound, which the task clips to the bound, has the Gaussian's
+    /// mass beyond that bound as its probability (the clipped-action policy gradient).
+    Clipped,
+}
+
 /// How the policy's mean is produced (docs/algorithm.md, "Observed with an independent implementation").
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
@@ -154,6 +166,7 @@ pub struct LearnerConfig {
     /// The policy-gradient weight of a demonstration step.
     pub demo_weight: DemoWeight,
     pub mean_bound: MeanBound,
+    pub log_density: LogDensity,
     /// Observation scaling before the networks (`"none"`: the paper).
     pub observation_norm: ObservationNormMode,
     /// Clip the global gradient norm of each network to this (0: no clipping).
@@ -239,6 +252,7 @@ impl LearnerConfig {
             trace_ratio: TraceRatio::Plain,
             demo_weight: DemoWeight::Density,
             mean_bound: MeanBound::None,
+            log_density: LogDensity::Gaussian,
             observation_norm: ObservationNormMode::None,
             max_grad_norm: 0.0,
             demo_share: 0.0,

@@ -19,7 +19,9 @@ mod task;
 use std::path::{Path, PathBuf};
 
 pub use error::ScenarioError;
-pub use learn::{Algorithm, DemoSource, DemoWeight, DemosConfig, LearnerConfig, MeanBound, ObservationNormMode, ServoGoals, TraceRatio, TrainConfig};
+pub use learn::{
+    Algorithm, DemoSource, DemoWeight, DemosConfig, LearnerConfig, LogDensity, MeanBound, ObservationNormMode, ServoGoals, TraceRatio, TrainConfig,
+};
 pub use overrides::Override;
 pub use preset::Preset;
 pub use task::{
