@@ -531,6 +531,10 @@ pub struct TaskKind {
     pub gamma: f64,
     pub learning_steps: u32,
     pub episodes: u32,
+    /// Whether the reward depends on an action beyond the value the task clips it to (the
+    /// mountain car's action cost is of the action as given, as Gymnasium's): there the
+    /// clipped log-density (`learner.log_density = "clipped"`) ignores a real difference.
+    pub reward_sees_unclipped_action: bool,
 }
 
 /// Every task kind a scenario may name.
@@ -543,6 +547,7 @@ pub const TASK_KINDS: &[TaskKind] = &[
         gamma: 0.99,
         learning_steps: 160,
         episodes: 150,
+        reward_sees_unclipped_action: true,
     },
     TaskKind {
         name: "po-mountain-car-continuous",
@@ -552,6 +557,7 @@ pub const TASK_KINDS: &[TaskKind] = &[
         gamma: 0.99,
         learning_steps: 160,
         episodes: 150,
+        reward_sees_unclipped_action: true,
     },
     TaskKind {
         name: "sequential-reach",
@@ -561,6 +567,7 @@ pub const TASK_KINDS: &[TaskKind] = &[
         gamma: 0.995,
         learning_steps: 40,
         episodes: 400,
+        reward_sees_unclipped_action: false,
     },
     TaskKind {
         name: "sequential-touch",
@@ -573,6 +580,7 @@ pub const TASK_KINDS: &[TaskKind] = &[
         gamma: 0.99,
         learning_steps: 100,
         episodes: 1000,
+        reward_sees_unclipped_action: false,
     },
 ];
 

@@ -173,7 +173,7 @@ fn create(args: &Args) -> Result<Trainer, Failure> {
         overrides.push(format!("demos.count={n}").parse::<Override>().map_err(Failure::internal)?);
     }
     let scenario = load_scenario(path, &overrides)?;
-    if let Some(warning) = unbounded_actor_warning(&scenario.learner) {
+    for warning in [unbounded_actor_warning(&scenario.learner), clipped_density_warning(&scenario)].into_iter().flatten() {
         eprintln!("{warning}");
     }
     let (task, demos) = readerlab_demos::task_and_demonstrations(&scenario.task, &scenario.demos).map_err(Failure::input)?;
@@ -195,6 +195,19 @@ fn unbounded_actor_warning(learner: &readerlab_scenario::LearnerConfig) -> Optio
         "warning: RDPGfD with learner.mean_bound = \"none\": its deterministic actor is unbounded and tends to run past the action bounds \
          (on SequentialTouch its critic diverges); add --set learner.mean_bound=tanh for the bounded actor the experiment files use"
             .to_string()
+    })
+}
+
+/// The clipped log-density treats every sample past a bound as the bound (docs/algorithm.md,
+/// Networks, `log_density`), which a task whose reward sees the unclipped action contradicts.
+fn clipped_density_warning(scenario: &readerlab_scenario::Scenario) -> Option<String> {
+    let kind = scenario.task.kind();
+    let sees = readerlab_scenario::task_kind(kind).is_some_and(|k| k.reward_sees_unclipped_action);
+    (scenario.learner.log_density == readerlab_scenario::LogDensity::Clipped && sees).then(|| {
+        format!(
+            "warning: learner.log_density = \"clipped\" on {kind}: its reward depends on the action as given, not only on the clipped action \
+             the task executes, so the clipped log-density ignores part of the reward (use \"gaussian\" there)"
+        )
     })
 }
 
@@ -384,6 +397,20 @@ mod tests {
         assert!(warning.contains("learner.mean_bound=tanh"), "{warning}");
         learner.mean_bound = MeanBound::Tanh;
         assert_eq!(unbounded_actor_warning(&learner), None);
+    }
+
+    #[test]
+    fn a_clipped_density_is_warned_about_where_the_reward_sees_the_unclipped_action() {
+        let load = |file: &str| {
+            readerlab_scenario::Scenario::load(std::path::Path::new(&format!("{}/../../scenarios/{file}", env!("CARGO_MANIFEST_DIR"))), &[]).unwrap()
+        };
+        let (mut car, mut touch) = (load("po_mountain_car.toml"), load("sequential_touch.toml"));
+        assert_eq!((clipped_density_warning(&car), clipped_density_warning(&touch)), (None, None), "the paper's density");
+        car.learner.log_density = readerlab_scenario::LogDensity::Clipped;
+        touch.learner.log_density = readerlab_scenario::LogDensity::Clipped;
+        let warning = clipped_density_warning(&car).expect("the mountain car's action cost sees the unclipped action");
+        assert!(warning.contains("po-mountain-car-continuous") && warning.contains("\"gaussian\""), "{warning}");
+        assert_eq!(clipped_density_warning(&touch), None, "touch executes only the clipped goals");
     }
 
     #[test]
