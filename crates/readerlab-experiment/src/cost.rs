@@ -29,8 +29,9 @@ pub fn remaining(experiment: &Experiment, runs: &[Run], is_copy: impl Fn(&Run) -
     let episodes = experiment.episodes;
     let mut per_setting = vec![(0.0, 0usize); experiment.settings.len()];
     let mut left = Remaining { runs: runs.len(), ..Remaining::default() };
-    for run in runs {
-        if status(run, episodes) == Status::Finished {
+    let statuses: Vec<Status> = runs.iter().map(|run| status(run, episodes)).collect();
+    for (run, &state) in runs.iter().zip(&statuses) {
+        if state == Status::Finished {
             left.finished += 1;
             let path = run.dir.join("metrics.csv");
             // A finished run's record may lack its metrics (an older archive): it prices nothing.
@@ -43,8 +44,8 @@ pub fn remaining(experiment: &Experiment, runs: &[Run], is_copy: impl Fn(&Run) -
             }
         }
     }
-    for run in runs {
-        let done = match status(run, episodes) {
+    for (run, &state) in runs.iter().zip(&statuses) {
+        let done = match state {
             Status::Finished => continue,
             Status::Interrupted { episode } => f64::from(episode) / f64::from(episodes.max(1)),
             Status::New if is_copy(run) => {
