@@ -140,15 +140,22 @@ fn sequential_reach(rng: &mut ChaCha8Rng) -> String {
 fn sequential_touch(rng: &mut ChaCha8Rng) -> String {
     let mut t = Table::new("sequential-touch");
     t.integer(rng, "time_limit", 1, 200);
-    // The substep must divide the control period: draw the count of substeps instead.
+    // The substep must divide the control period: draw the substep and the count of substeps.
+    // Its bounds are 1/60 s and gravity × substep² <= 0.02 m (the longest rapier integrates),
+    // drawn up to and just past them.
+    let gravity = number(rng, 0.0, 1000.0);
+    if let Some(g) = gravity {
+        t.raw("gravity", format!("{g:?}"));
+    }
     if rng.random() {
-        let period = number(rng, 1e-3, 1.0).unwrap_or(0.2);
-        let substeps = number(rng, 1.0, 10_000.0).unwrap_or(48.0).round().max(1.0);
-        t.raw("control_period", format!("{period:?}"));
-        t.raw("substep", format!("{:?}", period / substeps));
+        let g = gravity.unwrap_or(9.81);
+        let longest = if g > 0.0 { (1.0 / 60.0f64).min((0.02 / g).sqrt()) } else { 1.0 / 60.0 };
+        let substep = number(rng, 1e-5, longest).unwrap_or(1.0 / 240.0);
+        let substeps = number(rng, 1.0, 10_000.0).unwrap_or(48.0).round().clamp(1.0, (60.0 / substep).floor().max(1.0));
+        t.raw("control_period", format!("{:?}", substep * substeps));
+        t.raw("substep", format!("{substep:?}"));
     }
     for (key, lo, hi) in [
-        ("gravity", 0.0, 1000.0),
         ("servo_stiffness", 1e-6, 1e4),
         ("servo_damping", 0.0, 1e3),
         ("max_goal_step", 1e-6, 2.0 * std::f64::consts::PI),

@@ -30,8 +30,8 @@ pub fn remaining(experiment: &Experiment, runs: &[Run], is_copy: impl Fn(&Run) -
     let mut per_setting = vec![(0.0, 0usize); experiment.settings.len()];
     let mut left = Remaining { runs: runs.len(), ..Remaining::default() };
     let statuses: Vec<Status> = runs.iter().map(|run| status(run, episodes)).collect();
-    for (run, &state) in runs.iter().zip(&statuses) {
-        if state == Status::Finished {
+    for (run, state) in runs.iter().zip(&statuses) {
+        if *state == Status::Finished {
             left.finished += 1;
             let path = run.dir.join("metrics.csv");
             // A finished run's record may lack its metrics (an older archive): it prices nothing.
@@ -44,15 +44,16 @@ pub fn remaining(experiment: &Experiment, runs: &[Run], is_copy: impl Fn(&Run) -
             }
         }
     }
-    for (run, &state) in runs.iter().zip(&statuses) {
+    for (run, state) in runs.iter().zip(&statuses) {
         let done = match state {
             Status::Finished => continue,
-            Status::Interrupted { episode } => f64::from(episode) / f64::from(episodes.max(1)),
+            Status::Interrupted { episode } => f64::from(*episode) / f64::from(episodes.max(1)),
             Status::New if is_copy(run) => {
                 left.copies += 1;
                 continue;
             }
-            Status::New => 0.0,
+            // A damaged run is refused until repaired; priced as one to train afresh.
+            Status::New | Status::Damaged(_) => 0.0,
         };
         match per_setting[run.setting] {
             (_, 0) => left.unpriced += 1,

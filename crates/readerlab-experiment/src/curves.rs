@@ -28,52 +28,33 @@ pub struct RunMetrics {
     pub q_minus_return: Vec<f64>,
 }
 
-/// Read a run's metrics.
+/// Read a run's metrics (through the run folder's one table, `readerlab_run::metrics`, which
+/// checks the file whole).
 pub fn read_metrics(path: &Path) -> Result<RunMetrics, String> {
-    let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
-    let mut lines = text.lines();
-    let header: Vec<&str> = lines.next().ok_or_else(|| format!("{}: empty file", path.display()))?.split(',').collect();
-    let column = |name: &str| header.iter().position(|c| *c == name).ok_or_else(|| format!("{}: no column `{name}`", path.display()));
-    let (ret, success, demo, experience, wall) =
-        (column("return")?, column("success")?, column("demo_priority")?, column("experience_priority")?, column("wall_time_s")?);
-    // Optional: a table of training episodes alone is still a run's record.
-    let eval = header.iter().position(|c| *c == "eval_success");
-    let rate = header.iter().position(|c| *c == "policy_learning_rate");
-    let optional = |name: &str| header.iter().position(|c| *c == name);
-    let (abs_mu, saturation, bias) = (optional("mean_abs_mu"), optional("mu_saturation"), optional("q_minus_return"));
-    let mut first_rate = None;
-    let mut m = RunMetrics::default();
-    for (i, line) in lines.enumerate() {
-        let cells: Vec<&str> = line.split(',').collect();
-        if cells.len() != header.len() {
-            return Err(format!("{}: row {} has {} values, the header {}", path.display(), i + 1, cells.len(), header.len()));
-        }
-        let number = |c: usize| -> Result<f64, String> {
-            if cells[c].is_empty() {
-                return Ok(f64::NAN);
-            }
-            cells[c].parse().map_err(|_| format!("{}: row {}, column `{}`: `{}` is not a number", path.display(), i + 1, header[c], cells[c]))
-        };
-        m.returns.push(number(ret)?);
-        m.success.push(number(success)?);
-        let maybe = |c: Option<usize>| c.map_or(Ok(f64::NAN), number);
-        m.eval_success.push(maybe(eval)?);
-        m.mean_abs_mu.push(maybe(abs_mu)?);
-        m.mu_saturation.push(maybe(saturation)?);
-        m.q_minus_return.push(maybe(bias)?);
-        m.demo_priority.push(number(demo)?);
-        m.experience_priority.push(number(experience)?);
-        m.wall_time = number(wall)?;
-        // Rows written before the column existed (a run resumed by a later readerlab) are empty:
-        // the rate is only compared where it was recorded.
-        if let Some(r) = rate.map(number).transpose()?.filter(|r| !r.is_nan()) {
-            let first = *first_rate.get_or_insert(r);
-            if m.policy_held_at.is_none() && r != first {
-                m.policy_held_at = Some(i + 1);
-            }
-        }
-    }
-    Ok(m)
+    use readerlab_run::Metric;
+    let table = readerlab_run::MetricsTable::read(path).map_err(|e| e.to_string())?;
+    let nan = |v: Vec<Option<f64>>| -> Vec<f64> { v.into_iter().map(|x| x.unwrap_or(f64::NAN)).collect() };
+    let required = |m: Metric| table.require(m, path).map(nan).map_err(|e| e.to_string());
+    // The record's files all have these; the rest may predate their columns (NaN then).
+    let (returns, success) = (required(Metric::Return)?, required(Metric::Success)?);
+    let (demo_priority, experience_priority, wall) = (required(Metric::DemoPriority)?, required(Metric::ExperiencePriority)?, required(Metric::WallTime)?);
+    // Rows written before the rate's column existed (a run resumed by a later readerlab) are
+    // empty: the rate is only compared where it was recorded.
+    let rates = table.values(Metric::PolicyLearningRate);
+    let recorded: Vec<(usize, f64)> = rates.iter().enumerate().filter(|(_, r)| !r.is_nan()).map(|(i, &r)| (i, r)).collect();
+    let policy_held_at = recorded.first().and_then(|&(_, first)| recorded.iter().find(|&&(_, r)| r != first)).map(|&(i, _)| i + 1);
+    Ok(RunMetrics {
+        wall_time: wall.last().copied().unwrap_or(f64::NAN),
+        returns,
+        success,
+        eval_success: table.values(Metric::EvalSuccess),
+        demo_priority,
+        experience_priority,
+        policy_held_at,
+        mean_abs_mu: table.values(Metric::MeanAbsMu),
+        mu_saturation: table.values(Metric::MuSaturation),
+        q_minus_return: table.values(Metric::QMinusReturn),
+    })
 }
 
 /// A learned task lost (issue "stability"): the first evaluation at or above `HIGH` and the

@@ -28,26 +28,8 @@ pub struct Run {
     pub dir: PathBuf,
 }
 
-/// Where a run stands.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Status {
-    /// Its checkpoint has the whole episode budget.
-    Finished,
-    /// It has a checkpoint short of the budget: resume it.
-    Interrupted { episode: u32 },
-    /// Nothing usable yet (a folder without a checkpoint is started afresh).
-    New,
-}
-
-impl std::fmt::Display for Status {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match self {
-            Status::Finished => f.write_str("Finished"),
-            Status::Interrupted { episode } => write!(f, "Interrupted at episode {episode}"),
-            Status::New => f.write_str("New"),
-        }
-    }
-}
+/// Where a run stands (the run folder's own reading of its checkpoint state).
+pub use readerlab_run::Status;
 
 /// The folder an experiment's runs go into: `<runs>/experiments/<name>` (`-quick` for the quick
 /// variant).
@@ -69,17 +51,7 @@ pub fn plan(experiment: &Experiment, root: &Path) -> Vec<Run> {
 
 /// Read a run's checkpoint state to see whether it finished.
 pub fn status(run: &Run, episodes: u32) -> Status {
-    for dir in ["checkpoint", "checkpoint.old"] {
-        let state = run.dir.join(dir).join("state.json");
-        if let Ok(text) = std::fs::read_to_string(&state)
-            && let Ok(value) = serde_json::from_str::<serde_json::Value>(&text)
-            && let Some(episode) = value.get("episode").and_then(|e| e.as_u64())
-        {
-            let episode = episode as u32;
-            return if episode >= episodes { Status::Finished } else { Status::Interrupted { episode } };
-        }
-    }
-    Status::New
+    readerlab_run::status(&run.dir, episodes)
 }
 
 /// The `readerlab` arguments that carry out a run: `train --resume DIR` for an interrupted run,
@@ -104,9 +76,13 @@ pub fn train_args(experiment: &Experiment, setting: &Setting, run: &Run, status:
 }
 
 /// Make a run's folder ready for [`train_args`]: a folder that holds no checkpoint (a run
-/// killed before its first one) is removed so that the run starts afresh.
-pub fn prepare(run: &Run, status: Status) -> std::io::Result<()> {
-    if status == Status::New && run.dir.exists() {
+/// killed before its first one) is removed so that the run starts afresh; a folder whose
+/// checkpoint is damaged or lost is refused, never removed (that would lose the run).
+pub fn prepare(run: &Run, status: &Status) -> std::io::Result<()> {
+    if let Status::Damaged(why) = status {
+        return Err(std::io::Error::other(format!("{why}; the experiment leaves this run alone until it is repaired or moved away")));
+    }
+    if *status == Status::New && run.dir.exists() {
         std::fs::remove_dir_all(&run.dir)?;
     }
     if let Some(parent) = run.dir.parent() {

@@ -172,7 +172,7 @@ pub fn summarise(experiment: &Experiment, runs: &[Run]) -> Result<Vec<SettingSum
         for run in &mine {
             let s = status(run, experiment.episodes);
             let path = run.dir.join("metrics.csv");
-            if s != Status::New && path.exists() {
+            if matches!(s, Status::Finished | Status::Interrupted { .. }) && path.exists() {
                 let m = read_metrics(&path)?;
                 if let Some(c) = Collapse::find(&m.eval_success) {
                     let abs_mu = |episode| mean_up_to(&m.mean_abs_mu, episode, SeenCollapse::BEFORE);
@@ -298,8 +298,7 @@ mod tests {
             (1, "episode,return,success,demo_priority,experience_priority,wall_time_s\n1,0,0,,1,1\n2,0,0,,1,1\n3,0,0,,1,1\n4,0,0,,1,1\n".to_string()),
         ] {
             let dir = run(seed).dir;
-            std::fs::create_dir_all(dir.join("checkpoint")).unwrap();
-            std::fs::write(dir.join("checkpoint/state.json"), "{\"episode\": 6}").unwrap();
+            crate::testing::write_state(&dir, 6);
             std::fs::write(dir.join("metrics.csv"), text).unwrap();
         }
         let s = summarise(&experiment, &[run(0), run(1)]).unwrap();

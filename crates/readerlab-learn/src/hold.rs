@@ -7,43 +7,11 @@
 //! act with the mean. On SequentialTouch the noisy training episodes succeed long before the mean
 //! does, so a test on them would slow the policy before it has learned. Why a window: one
 //! evaluation of 10 episodes reaches 90% by chance on tasks the policy has not learned.
+//!
+//! The hold's memory is checkpointed with the run's counters, so its type lives with them in
+//! `readerlab_run::state`.
 
-use serde::{Deserialize, Serialize};
-
-/// What the hold remembers between evaluations; checkpointed with the run's counters.
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
-pub struct PolicyHold {
-    /// The last evaluations' success rates, oldest first, at most the window.
-    recent: Vec<f64>,
-    /// The episode whose evaluation started the hold.
-    held_at: Option<u32>,
-}
-
-impl PolicyHold {
-    /// Add the evaluation after `episode` with success rate `success`; true when this evaluation
-    /// starts the hold: the mean of the last `window` rates (all of them present) is at least
-    /// `threshold`. A hold, once started, stays.
-    pub fn observe(&mut self, episode: u32, success: f64, threshold: f64, window: usize) -> bool {
-        if self.held_at.is_some() {
-            return false;
-        }
-        self.recent.push(success);
-        if self.recent.len() > window {
-            self.recent.drain(..self.recent.len() - window);
-        }
-        let full = self.recent.len() == window;
-        if full && self.recent.iter().sum::<f64>() / window as f64 >= threshold {
-            self.held_at = Some(episode);
-            return true;
-        }
-        false
-    }
-
-    /// The episode whose evaluation started the hold, if it has started.
-    pub fn held_at(&self) -> Option<u32> {
-        self.held_at
-    }
-}
+pub use readerlab_run::PolicyHold;
 
 #[cfg(test)]
 mod tests {

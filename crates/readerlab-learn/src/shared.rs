@@ -20,32 +20,9 @@ pub enum LearnError {
     NonFinite { which: &'static str, value: f64 },
 }
 
-/// Summary of one learning step, for metrics.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
-pub struct StepStats {
-    pub critic_loss: f64,
-    pub policy_loss: f64,
-    /// Mean `|Q_target − Q̃|` over the batch's steps.
-    pub mean_abs_td: f64,
-    /// Mean truncated policy weight `ρ̄` over experience steps and over demonstration steps.
-    pub mean_rho_experience: f64,
-    pub mean_rho_demonstration: f64,
-    pub policy_grad_norm: f64,
-    pub value_grad_norm: f64,
-    /// Demonstration episodes in the batch.
-    pub demonstrations: usize,
-    /// The stability signals (docs/results/stability.md): the demonstrations' share of the
-    /// batch's episodes; the policy mean's distance from the action range's centre in
-    /// half-ranges, `|μ − c| / h` averaged over the batch's steps and action elements (1 is at
-    /// a bound), and the share of those elements beyond [`SATURATED`] of the half-range; and
-    /// the critic's bias against the replayed returns, the mean of `Q̃(X_t, a_t) − G_t` over the
-    /// batch's experience steps (`G_t` the discounted return-to-go of the stored episode, with
-    /// `V'(X_L)` after a truncation). NaN where an algorithm or a batch has none.
-    pub demo_share: f64,
-    pub mean_abs_mu: f64,
-    pub mu_saturation: f64,
-    pub q_minus_return: f64,
-}
+/// Summary of one learning step, for metrics: a row of the run folder's one metrics table
+/// (`readerlab_run::metrics`), which says how each statistic becomes a column.
+pub use readerlab_run::StepStats;
 
 /// A policy-mean element beyond this fraction of the half-range counts as saturated.
 pub const SATURATED: f64 = 0.95;

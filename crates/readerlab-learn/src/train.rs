@@ -15,14 +15,15 @@
 //! evaluation resets), and a checkpoint stores each stream's position, so `--resume` continues
 //! bit for bit as if the run had never stopped.
 
-use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
 use rand_chacha::ChaCha8Rng;
-use readerlab_scenario::{ObservationNormMode, Override, Scenario};
+use readerlab_run::metrics::{MetricsWriter, episode_means};
+use readerlab_run::{FolderLock, Header, RunError, RunFolder};
+use readerlab_scenario::{ObservationNormMode, Scenario};
 use readerlab_tasks::seeding::{Purpose, stream};
 use readerlab_tasks::{Task, Trajectory};
 
@@ -53,72 +54,30 @@ pub enum TrainError {
     Resume { path: PathBuf, message: String },
     #[error("episode {episode}: {source}")]
     Task { episode: u32, source: readerlab_tasks::StepError },
+    /// The run folder: held by another process, damaged, another run's files, or unwritable.
+    #[error(transparent)]
+    Run(#[from] RunError),
+}
+
+impl TrainError {
+    /// Whether the input explains it (exit code 2) rather than the machine (an output that
+    /// cannot be written, exit code 1).
+    pub fn is_input(&self) -> bool {
+        match self {
+            TrainError::Io { .. } => false,
+            TrainError::Run(e) => e.is_input(),
+            _ => true,
+        }
+    }
 }
 
 fn io_error(path: &Path, e: impl std::fmt::Display) -> TrainError {
     TrainError::Io { path: path.to_path_buf(), message: e.to_string() }
 }
 
-/// One row of `metrics.csv`: an episode and the learning that followed it.
-#[derive(Clone, Debug, Default, PartialEq)]
-pub struct EpisodeRow {
-    pub episode: u32,
-    pub env_steps: u64,
-    pub episode_return: f64,
-    pub discounted_return: f64,
-    pub success: bool,
-    pub length: usize,
-    /// Present when this episode was followed by an evaluation.
-    pub eval_return: Option<f64>,
-    pub eval_success: Option<f64>,
-    /// Cumulative learning steps after this episode.
-    pub learning_steps: u64,
-    /// Means over this episode's learning steps (absent before learning starts).
-    pub learning: Option<StepStats>,
-    /// Mean priority of demonstration and of experience episodes after this episode's learning.
-    pub demo_priority: Option<f64>,
-    pub experience_priority: Option<f64>,
-    pub wall_time: f64,
-    /// The policy's learning rate for the episodes after this one (it changes only when the
-    /// policy hold starts, [`crate::hold`]).
-    pub policy_learning_rate: f64,
-}
-
-pub const METRICS_HEADER: &str = "episode,env_steps,return,discounted_return,success,length,eval_return,eval_success,learning_steps,critic_loss,policy_loss,mean_abs_td,mean_rho_experience,mean_rho_demonstration,policy_grad_norm,value_grad_norm,demo_priority,experience_priority,wall_time_s,demo_share,mean_abs_mu,mu_saturation,q_minus_return,policy_learning_rate";
-
-impl EpisodeRow {
-    pub fn to_csv(&self) -> String {
-        let opt = |v: Option<f64>| v.map(|x| format!("{x}")).unwrap_or_default();
-        let l = self.learning;
-        format!(
-            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{:.3},{},{},{},{},{}",
-            self.episode,
-            self.env_steps,
-            self.episode_return,
-            self.discounted_return,
-            u8::from(self.success),
-            self.length,
-            opt(self.eval_return),
-            opt(self.eval_success),
-            self.learning_steps,
-            opt(l.map(|s| s.critic_loss)),
-            opt(l.map(|s| s.policy_loss)),
-            opt(l.map(|s| s.mean_abs_td)),
-            opt(l.map(|s| s.mean_rho_experience).filter(|x| x.is_finite())),
-            opt(l.map(|s| s.mean_rho_demonstration).filter(|x| x.is_finite())),
-            opt(l.map(|s| s.policy_grad_norm)),
-            opt(l.map(|s| s.value_grad_norm)),
-            opt(self.demo_priority),
-            opt(self.experience_priority),
-            self.wall_time,
-            opt(l.map(|s| s.demo_share).filter(|x| x.is_finite())),
-            opt(l.map(|s| s.mean_abs_mu).filter(|x| x.is_finite())),
-            opt(l.map(|s| s.mu_saturation).filter(|x| x.is_finite())),
-            opt(l.map(|s| s.q_minus_return).filter(|x| x.is_finite())),
-            self.policy_learning_rate,
-        )
-    }
-}
+/// One row of `metrics.csv`; its columns are the run folder's one table
+/// (`readerlab_run::metrics::COLUMNS`).
+pub use readerlab_run::EpisodeRow;
 
 /// What a run reports as it goes (progress bars, Rerun): the learner does not know who listens.
 pub trait Observer {
@@ -204,6 +163,11 @@ pub struct Trainer {
     pub scenario: Scenario,
     pub seed: u64,
     pub dir: PathBuf,
+    /// The folder, held for writing as long as the trainer lives.
+    folder: RunFolder,
+    /// The scenario header (with the run's id) and the settings hash the checkpoints record.
+    header: Header,
+    settings: String,
     pub learner: Learner,
     pub replay: JointReplay,
     pub streams: Streams,
@@ -224,7 +188,7 @@ pub struct Trainer {
 }
 
 /// The version written into every output, with the scenario and the seed.
-pub const VERSION: &str = env!("CARGO_PKG_VERSION");
+pub const VERSION: &str = readerlab_run::VERSION;
 
 impl Trainer {
     /// A new run in `dir` (created; must not already hold a run), building the scenario's task.
@@ -238,10 +202,15 @@ impl Trainer {
     /// training and evaluation episodes: every episode starts from a seeded reset, which leaves
     /// nothing of the one before.
     pub fn create_with_task(scenario: Scenario, seed: u64, dir: &Path, task: Box<dyn Task>, demos: &[Trajectory]) -> Result<Trainer, TrainError> {
-        if dir.join("scenario.toml").exists() {
+        Trainer::create_in(RunFolder::lock(dir)?, scenario, seed, task, demos)
+    }
+
+    /// [`Trainer::create_with_task`] in a folder this process already holds.
+    fn create_in(folder: RunFolder, scenario: Scenario, seed: u64, task: Box<dyn Task>, demos: &[Trajectory]) -> Result<Trainer, TrainError> {
+        let dir = folder.dir().to_path_buf();
+        if folder.holds_run() {
             return Err(TrainError::Config(format!("{} already holds a run; use --resume {} to continue it, or another --out", dir.display(), dir.display())));
         }
-        std::fs::create_dir_all(dir).map_err(|e| io_error(dir, e))?;
         check_demonstrations(task.as_ref(), demos)?;
         let learner = Learner::for_task(&scenario.learner, task.spec(), seed);
         let mut replay = JointReplay::new(replay_config(&scenario)).map_err(|e| TrainError::Config(format!("learner: {e}")))?;
@@ -250,14 +219,15 @@ impl Trainer {
             episode.scale_rewards(scenario.learner.reward_scale);
             replay.push(episode).map_err(|e| TrainError::BadDemo { index, message: e.to_string() })?;
         }
-        let header = format!("# readerlab {VERSION}; seed {seed}; {SCENARIO_HEADER_END}\n{}", scenario.to_toml());
-        readerlab_io::write_atomic(&dir.join("scenario.toml"), header.as_bytes()).map_err(|e| io_error(&dir.join("scenario.toml"), e))?;
-        readerlab_io::write_atomic(&dir.join("metrics.csv"), format!("{METRICS_HEADER}\n").as_bytes()).map_err(|e| io_error(&dir.join("metrics.csv"), e))?;
+        let (header, settings) = folder.start(&scenario, seed)?;
         let actor = Actor::new(learner.behaviour());
         Ok(Trainer {
             scenario,
             seed,
-            dir: dir.to_path_buf(),
+            dir,
+            folder,
+            header,
+            settings,
             learner,
             replay,
             streams: Streams::new(seed),
@@ -276,19 +246,41 @@ impl Trainer {
 
     /// Continue the run in `dir` from its checkpoint.
     pub fn resume(dir: &Path) -> Result<Trainer, TrainError> {
-        let resume_error = |message: String| TrainError::Resume { path: dir.to_path_buf(), message };
-        let scenario_path = dir.join("scenario.toml");
-        let scenario = Scenario::load(&scenario_path, &[]).map_err(|e| resume_error(e.to_string()))?;
-        let checkpoint = crate::checkpoint::Checkpoint::read(dir).map_err(resume_error)?;
+        Trainer::resume_in(RunFolder::lock(dir)?)
+    }
+
+    /// Continue the run in `dir` from its checkpoint or, when it stopped before its first one
+    /// (nothing to lose), start it afresh from its recorded scenario and seed, building the task
+    /// and demonstrations with `build`. The flag says whether it started afresh.
+    pub fn resume_or_restart(
+        dir: &Path,
+        build: impl FnOnce(&Scenario) -> Result<(Box<dyn Task>, Vec<Trajectory>), String>,
+    ) -> Result<(Trainer, bool), TrainError> {
+        let folder = RunFolder::lock(dir)?;
+        if readerlab_run::has_checkpoint(dir) || !folder.holds_run() {
+            return Ok((Trainer::resume_in(folder)?, false));
+        }
+        folder.check_unstarted()?;
+        let (scenario, header) = folder.scenario()?;
+        let (task, demos) = build(&scenario).map_err(TrainError::Config)?;
+        folder.clear_unstarted()?;
+        Ok((Trainer::create_in(folder, scenario, header.seed, task, &demos)?, true))
+    }
+
+    fn resume_in(folder: RunFolder) -> Result<Trainer, TrainError> {
+        let dir = folder.dir().to_path_buf();
+        let resume_error = |message: String| TrainError::Resume { path: dir.clone(), message };
+        let (scenario, header, settings) = folder.settings()?;
+        let checkpoint = crate::checkpoint::Checkpoint::read(&dir)?;
         let task = readerlab_tasks::build(&scenario.task).map_err(|e| resume_error(e.to_string()))?;
         let spec = task.spec().clone();
-        let mut learner = Learner::for_task(&scenario.learner, &spec, checkpoint.state.seed);
+        let mut learner = Learner::for_task(&scenario.learner, &spec, checkpoint.state().seed);
         checkpoint.restore(&mut learner).map_err(resume_error)?;
-        let replay = JointReplay::from_bytes(&checkpoint.replay).map_err(|e| resume_error(format!("checkpoint/replay.bin: {e}")))?;
-        check_resumed_state(&checkpoint.state, &spec, &scenario).map_err(|e| resume_error(format!("checkpoint/state.json: {e}")))?;
-        check_resumed_replay(&replay, &spec, &scenario, &checkpoint.state).map_err(|e| resume_error(format!("checkpoint/replay.bin: {e}")))?;
-        let state = checkpoint.state;
-        truncate_metrics(&dir.join("metrics.csv"), state.rows).map_err(resume_error)?;
+        let replay = JointReplay::from_bytes(checkpoint.replay().map_err(resume_error)?).map_err(|e| resume_error(format!("checkpoint/replay.bin: {e}")))?;
+        let state = checkpoint.state().clone();
+        check_resumed_state(&state, &spec, &scenario).map_err(|e| resume_error(format!("checkpoint/state.json: {e}")))?;
+        check_resumed_replay(&replay, &spec, &scenario, &state).map_err(|e| resume_error(format!("checkpoint/replay.bin: {e}")))?;
+        readerlab_run::metrics::truncate_to_checkpoint(&dir.join(readerlab_run::METRICS), state.rows).map_err(|e| resume_error(e.to_string()))?;
         // The optimiser's state is restored, its learning rate is the scenario's: a held run's is
         // set again here.
         if state.policy_hold.held_at().is_some() {
@@ -297,7 +289,10 @@ impl Trainer {
         let actor = Actor::new(learner.behaviour());
         Ok(Trainer {
             seed: state.seed,
-            dir: dir.to_path_buf(),
+            dir,
+            folder,
+            header,
+            settings,
             learner,
             replay,
             streams: Streams::restore(state.seed, state.streams),
@@ -361,15 +356,14 @@ impl Trainer {
             demonstrations: self.demo_count,
         });
         self.pretrain(observer)?;
-        let mut metrics =
-            std::fs::OpenOptions::new().append(true).open(self.dir.join("metrics.csv")).map_err(|e| io_error(&self.dir.join("metrics.csv"), e))?;
+        let path = self.dir.join(readerlab_run::METRICS);
+        let mut metrics = MetricsWriter::append(&path).map_err(|e| io_error(&path, e))?;
         while self.episode < budget {
             if stop.load(Ordering::SeqCst) {
                 break;
             }
             let row = self.train_episode(observer)?;
-            writeln!(metrics, "{}", row.to_csv()).map_err(|e| io_error(&self.dir.join("metrics.csv"), e))?;
-            metrics.flush().map_err(|e| io_error(&self.dir.join("metrics.csv"), e))?;
+            metrics.write(&row).map_err(|e| io_error(metrics.path(), e))?;
             self.rows += 1;
             if self.episode.is_multiple_of(self.scenario.train.checkpoint_every) || self.episode == budget {
                 self.checkpoint()?;
@@ -399,8 +393,8 @@ impl Trainer {
         let mut learning = None;
         if self.episode > self.scenario.learner.start_episodes {
             self.fit_observation_norm();
-            let mut sum = StepStats::default();
             let steps = self.scenario.learner.learning_steps;
+            let mut step_stats: Vec<StepStats> = Vec::with_capacity(steps as usize);
             for _ in 0..steps {
                 // The value warm-up (docs/algorithm.md, Training loop): read from the step count,
                 // which the checkpoint keeps, so a resumed run warms up exactly as long.
@@ -414,11 +408,9 @@ impl Trainer {
                 })?;
                 self.learning_steps += 1;
                 observer.on_learning_step(self.learning_steps, &stats);
-                accumulate(&mut sum, &stats);
+                step_stats.push(stats);
             }
-            if steps > 0 {
-                learning = Some(scale(sum, steps as f64));
-            }
+            learning = episode_means(&step_stats);
         }
 
         let (eval_return, eval_success) = if self.scenario.train.eval_every > 0 && self.episode.is_multiple_of(self.scenario.train.eval_every) {
@@ -503,62 +495,21 @@ impl Trainer {
             demonstrations: self.demo_count,
             policy_hold: self.hold.clone(),
         };
-        crate::checkpoint::Checkpoint::write(&self.dir, &state, &self.learner, &self.replay).map_err(|e| io_error(&self.dir.join("checkpoint"), e))
+        crate::checkpoint::write(&self.folder, &self.header, &self.settings, &state, &self.learner, &self.replay)?;
+        Ok(())
     }
 }
-
-const SCENARIO_HEADER_END: &str = "resolved scenario of this run (every default written out)";
 
 /// The seed a run folder's `scenario.toml` records in its first line.
 pub fn recorded_seed(scenario_text: &str) -> Option<u64> {
-    let first = scenario_text.lines().next()?.strip_prefix("# readerlab ")?;
-    first.split("; ").find_map(|part| part.strip_prefix("seed ")).and_then(|s| s.parse().ok())
+    Header::parse(scenario_text).map(|h| h.seed)
 }
 
-/// Raise the episode budget of the run in `dir` to `episodes`, so that `--resume` trains on to it.
-/// Nothing in a run depends on its budget but where it stops (episodes, their learning steps and
-/// every random stream are drawn the same whatever the budget), so a run of N episodes extended
-/// to M is, bit for bit, the run trained to M from the start. Only `train.episodes` of the run's
-/// `scenario.toml` changes (its first line, with the version and seed that made it, is kept);
-/// the file is rewritten atomically. Returns the budget it had. A budget below the one the run
-/// has is refused: its later episodes are already trained.
+/// Raise the episode budget of the run in `dir` to `episodes`, so that `--resume` trains on to it
+/// ([`RunFolder::extend_budget`]: bit for bit the run trained to `episodes` from the start).
+/// Returns the budget it had.
 pub fn extend_budget(dir: &Path, episodes: u32) -> Result<u32, TrainError> {
-    let path = dir.join("scenario.toml");
-    let text = std::fs::read_to_string(&path).map_err(|e| io_error(&path, e))?;
-    let current = Scenario::load(&path, &[]).map_err(|e| TrainError::Config(e.to_string()))?;
-    let old = current.train.episodes;
-    if episodes < old {
-        return Err(TrainError::Config(format!(
-            "{}: the run's budget is {old} episodes; it can be raised, not lowered to {episodes} (train a new run for a shorter one)",
-            dir.display()
-        )));
-    }
-    if episodes == old {
-        return Ok(old);
-    }
-    let raised: Override = format!("train.episodes={episodes}").parse().map_err(|e: String| TrainError::Config(e))?;
-    let scenario = Scenario::load(&path, &[raised]).map_err(|e| TrainError::Config(e.to_string()))?;
-    let header =
-        text.lines().next().filter(|line| line.starts_with("# readerlab ")).ok_or_else(|| {
-            TrainError::Config(format!("{}: the first line does not record the readerlab version and seed that made the run", path.display()))
-        })?;
-    readerlab_io::write_atomic(&path, format!("{header}\n{}", scenario.to_toml()).as_bytes()).map_err(|e| io_error(&path, e))?;
-    Ok(old)
-}
-
-/// Remove what a run writes before its first checkpoint (its scenario, metrics and cloning
-/// curve), so that [`Trainer::create`] can start it again in the same folder.
-pub fn clear_unstarted_run(dir: &Path) -> std::io::Result<()> {
-    for name in ["scenario.toml", "metrics.csv", "pretraining.csv"] {
-        match std::fs::remove_file(dir.join(name)) {
-            Err(e) if e.kind() != std::io::ErrorKind::NotFound => return Err(e),
-            _ => {}
-        }
-    }
-    match std::fs::remove_dir_all(dir.join("checkpoint.partial")) {
-        Err(e) if e.kind() != std::io::ErrorKind::NotFound => Err(e),
-        _ => Ok(()),
-    }
+    Ok(RunFolder::lock(dir)?.extend_budget(episodes)?)
 }
 
 /// The counters of a checkpoint's state.json must be those a run can reach: one metrics row per
@@ -627,72 +578,6 @@ fn replay_config(scenario: &Scenario) -> ReplayConfig {
     }
 }
 
-fn accumulate(sum: &mut StepStats, s: &StepStats) {
-    sum.critic_loss += s.critic_loss;
-    sum.policy_loss += s.policy_loss;
-    sum.mean_abs_td += s.mean_abs_td;
-    sum.mean_rho_experience += if s.mean_rho_experience.is_finite() { s.mean_rho_experience } else { 0.0 };
-    sum.mean_rho_demonstration += if s.mean_rho_demonstration.is_finite() { s.mean_rho_demonstration } else { 0.0 };
-    sum.policy_grad_norm += s.policy_grad_norm;
-    sum.value_grad_norm += s.value_grad_norm;
-    sum.demonstrations += s.demonstrations;
-    // The stability signals stay NaN (an empty cell) when any step of the episode lacks them.
-    sum.demo_share += s.demo_share;
-    sum.mean_abs_mu += s.mean_abs_mu;
-    sum.mu_saturation += s.mu_saturation;
-    sum.q_minus_return += s.q_minus_return;
-}
-
-fn scale(s: StepStats, n: f64) -> StepStats {
-    StepStats {
-        critic_loss: s.critic_loss / n,
-        policy_loss: s.policy_loss / n,
-        mean_abs_td: s.mean_abs_td / n,
-        mean_rho_experience: s.mean_rho_experience / n,
-        mean_rho_demonstration: s.mean_rho_demonstration / n,
-        policy_grad_norm: s.policy_grad_norm / n,
-        value_grad_norm: s.value_grad_norm / n,
-        demonstrations: s.demonstrations,
-        demo_share: s.demo_share / n,
-        mean_abs_mu: s.mean_abs_mu / n,
-        mu_saturation: s.mu_saturation / n,
-        q_minus_return: s.q_minus_return / n,
-    }
-}
-
-/// Keep the header and the first `rows` rows of metrics.csv (rows after the checkpoint are
-/// recomputed by the resumed run). A file written before the last columns of
-/// [`METRICS_HEADER`] existed gets them, empty in the rows it already had.
-fn truncate_metrics(path: &Path, rows: u64) -> Result<(), String> {
-    let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
-    let wanted = usize::try_from(rows)
-        .ok()
-        .and_then(|r| r.checked_add(1))
-        .ok_or_else(|| format!("the checkpoint records {rows} metrics rows, more than a file can hold"))?;
-    let kept: Vec<&str> = text.lines().take(wanted).collect();
-    if kept.len() != wanted {
-        return Err(format!("{} has {} rows but the checkpoint recorded {rows}", path.display(), kept.len().saturating_sub(1)));
-    }
-    let header = kept[0];
-    let missing = match METRICS_HEADER.strip_prefix(header) {
-        Some(rest) if rest.is_empty() || rest.starts_with(',') => rest.matches(',').count(),
-        _ => {
-            return Err(format!(
-                "{}: its columns ({header}) are not this readerlab's ({METRICS_HEADER}); resume it with the version that started it",
-                path.display()
-            ));
-        }
-    };
-    let padding = ",".repeat(missing);
-    let mut out = format!("{METRICS_HEADER}\n");
-    for row in &kept[1..] {
-        out.push_str(row);
-        out.push_str(&padding);
-        out.push('\n');
-    }
-    readerlab_io::write_atomic(path, out.as_bytes()).map_err(|e| format!("{}: {e}", path.display()))
-}
-
 /// How [`evaluate_saved`] acts.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum EvalPolicy {
@@ -709,10 +594,12 @@ pub enum EvalPolicy {
 pub fn evaluate_saved(path: &Path, episodes: u32, seed: u64, policy: EvalPolicy) -> Result<(Scenario, u32, Vec<Trajectory>), TrainError> {
     let run = if path.join("state.json").exists() { path.parent().unwrap_or(Path::new(".")).to_path_buf() } else { path.to_path_buf() };
     let resume_error = |message: String| TrainError::Resume { path: run.clone(), message };
-    let scenario = Scenario::load(&run.join("scenario.toml"), &[]).map_err(|e| resume_error(e.to_string()))?;
-    let checkpoint = crate::checkpoint::Checkpoint::read(&run).map_err(resume_error)?;
+    // Shared: other readers may look too, but not while a writer swaps the checkpoint.
+    let _reading = FolderLock::acquire(&run, false)?;
+    let (scenario, _) = readerlab_run::read_scenario(&run)?;
+    let checkpoint = crate::checkpoint::Checkpoint::read(&run)?;
     let mut task = readerlab_tasks::build(&scenario.task).map_err(|e| resume_error(e.to_string()))?;
-    let mut learner = Learner::for_task(&scenario.learner, task.spec(), checkpoint.state.seed);
+    let mut learner = Learner::for_task(&scenario.learner, task.spec(), checkpoint.state().seed);
     checkpoint.restore(&mut learner).map_err(resume_error)?;
     let mut actor = Actor::new(learner.behaviour());
     let mut noise = stream(seed, Purpose::Exploration);
@@ -723,8 +610,8 @@ pub fn evaluate_saved(path: &Path, episodes: u32, seed: u64, policy: EvalPolicy)
             EvalPolicy::Sample => actor.explore(learner.behaviour(), task.as_mut(), s, &mut noise).map(|(trajectory, _)| trajectory),
         })
         .collect::<Result<Vec<_>, _>>()
-        .map_err(|source| TrainError::Task { episode: checkpoint.state.episode, source })?;
-    Ok((scenario, checkpoint.state.episode, trajectories))
+        .map_err(|source| TrainError::Task { episode: checkpoint.state().episode, source })?;
+    Ok((scenario, checkpoint.state().episode, trajectories))
 }
 
 /// The reset seeds [`evaluate_saved`] uses for `episodes` episodes under `seed`, in order (for

@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 
-use readerlab_learn::train::{EpisodeRow, METRICS_HEADER, Observer, TrainError, Trainer};
+use readerlab_learn::train::{EpisodeRow, Observer, TrainError, Trainer};
 use readerlab_scenario::{Override, Scenario};
 use readerlab_tasks::Trajectory;
 
@@ -69,7 +69,7 @@ impl Observer for StopAfter {
 
 /// The position of a metrics.csv column.
 fn column(name: &str) -> usize {
-    METRICS_HEADER.split(',').position(|c| c == name).unwrap_or_else(|| panic!("no column {name}"))
+    readerlab_run::metrics::header().split(',').position(|c| c == name).unwrap_or_else(|| panic!("no column {name}"))
 }
 
 /// metrics.csv without the wall-time column.
@@ -79,12 +79,13 @@ fn metrics_without_time(dir: &Path) -> Vec<String> {
     text.lines().map(|l| l.split(',').enumerate().filter(|&(i, _)| i != wall).map(|(_, c)| c).collect::<Vec<_>>().join(",")).collect()
 }
 
-/// The checkpoint's files (all but state.json, which records wall time) with a digest of each.
+/// The checkpoint's files (all but state.json, which records wall time, and the manifest, which
+/// records the run's id and state.json's checksum) with a digest of each.
 fn checkpoint_bytes(dir: &Path) -> Vec<(String, usize, u64)> {
     let mut names: Vec<String> = std::fs::read_dir(dir.join("checkpoint"))
         .unwrap()
         .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
-        .filter(|n| n != "state.json")
+        .filter(|n| n != "state.json" && n != "manifest.json")
         .collect();
     names.sort();
     assert!(names.len() >= 6 && names.iter().any(|n| n == "replay.bin"), "{names:?}");
@@ -115,7 +116,7 @@ fn a_run_writes_its_folder_and_resumes_bit_for_bit() {
     assert_eq!(reread, scenario);
     let metrics = std::fs::read_to_string(straight.join("metrics.csv")).unwrap();
     let lines: Vec<&str> = metrics.lines().collect();
-    assert_eq!(lines[0], METRICS_HEADER);
+    assert_eq!(lines[0], readerlab_run::metrics::header());
     assert_eq!(lines.len(), 13);
     let eval_column = column("eval_success");
     for (i, line) in lines[1..].iter().enumerate() {
@@ -126,7 +127,7 @@ fn a_run_writes_its_folder_and_resumes_bit_for_bit() {
     // fractions in [0, 1] and a finite critic bias.
     for (i, line) in lines[1..].iter().enumerate() {
         let cells: Vec<&str> = line.split(',').collect();
-        assert_eq!(cells.len(), METRICS_HEADER.split(',').count(), "row {}: {line}", i + 1);
+        assert_eq!(cells.len(), readerlab_run::metrics::header().split(',').count(), "row {}: {line}", i + 1);
         for name in ["demo_share", "mean_abs_mu", "mu_saturation", "q_minus_return"] {
             let cell = cells[column(name)];
             if i < 2 {
@@ -155,6 +156,12 @@ fn a_run_writes_its_folder_and_resumes_bit_for_bit() {
     assert_eq!(metrics_without_time(&interrupted), metrics_without_time(&straight));
     assert_eq!(checkpoint_bytes(&interrupted), checkpoint_bytes(&straight));
 
+    // While a trainer holds the folder, a second writer is refused, naming the holder.
+    for second in [Trainer::create(scenario.clone(), 7, &straight, &demos).err(), Trainer::resume(&straight).err()] {
+        let message = second.expect("a second writer was let in").to_string();
+        assert!(message.contains("in use by another readerlab process") && message.contains(&format!("pid {}", std::process::id())), "{message}");
+    }
+    drop(trainer);
     // A folder that already holds a run is not overwritten.
     let again = Trainer::create(scenario, 7, &straight, &demos);
     assert!(matches!(again, Err(TrainError::Config(m)) if m.contains("--resume")));
@@ -187,6 +194,7 @@ fn resuming_after_a_crash_recomputes_rows_written_after_the_checkpoint() {
         }
     }
     t.run(&mut Snapshot(crashed.clone(), stop.clone()), &stop).unwrap();
+    drop(t);
     std::fs::remove_dir_all(crashed.join("checkpoint")).unwrap();
     std::fs::rename(crashed.join("saved-checkpoint"), crashed.join("checkpoint")).unwrap();
     let mut resumed = Trainer::resume(&crashed).unwrap();
@@ -196,6 +204,16 @@ fn resuming_after_a_crash_recomputes_rows_written_after_the_checkpoint() {
     assert_eq!(checkpoint_bytes(&crashed), checkpoint_bytes(&straight));
     let _ = std::fs::remove_dir_all(&straight);
     let _ = std::fs::remove_dir_all(&crashed);
+}
+
+/// The run in `dir` as a readerlab from before run ids and manifests left it.
+fn make_legacy(dir: &Path) {
+    std::fs::remove_file(dir.join("checkpoint/manifest.json")).unwrap();
+    let path = dir.join("scenario.toml");
+    let text = std::fs::read_to_string(&path).unwrap();
+    let (first, body) = text.split_once('\n').unwrap();
+    let header: Vec<&str> = first.split("; ").filter(|part| !part.starts_with("run ")).collect();
+    std::fs::write(&path, format!("{}\n{body}", header.join("; "))).unwrap();
 }
 
 fn copy_dir(from: &Path, to: &Path) {
@@ -238,6 +256,12 @@ fn a_replay_of_another_run_is_refused_on_resume() {
         }
         replay.to_bytes()
     };
+    // The manifest catches any other replay by its checksum.
+    std::fs::write(&path, foreign(1, 1, 1)).unwrap();
+    let message = Trainer::resume(&dir).err().expect("a replay the manifest does not list was accepted").to_string();
+    assert!(message.contains("checkpoint/replay.bin") && message.contains("checksum"), "{message}");
+    // Without a manifest (a run from before them), the replay's own contents are checked.
+    make_legacy(&dir);
     // SequentialReach's sizes (12 observations, 2 actions).
     std::fs::write(&path, foreign(12, 2, 2)).unwrap();
     let message = Trainer::resume(&dir).err().expect("a replay of another task was accepted").to_string();
@@ -485,7 +509,8 @@ fn a_run_started_before_the_stability_columns_and_the_hold_resumes_with_them() {
     let path = dir.join("metrics.csv");
     let old: String = std::fs::read_to_string(&path).unwrap().lines().map(|l| l.split(',').take(kept).collect::<Vec<_>>().join(",") + "\n").collect();
     std::fs::write(&path, &old).unwrap();
-    // state.json as a readerlab without the policy hold wrote it.
+    // state.json as a readerlab without the policy hold (and without manifests) wrote it.
+    make_legacy(&dir);
     let state_path = dir.join("checkpoint").join("state.json");
     let mut state: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&state_path).unwrap()).unwrap();
     assert!(state.as_object_mut().unwrap().remove("policy_hold").is_some(), "the hold is checkpointed");
@@ -496,11 +521,12 @@ fn a_run_started_before_the_stability_columns_and_the_hold_resumes_with_them() {
     resumed.run(&mut readerlab_learn::train::Silent, &Arc::new(AtomicBool::new(false))).unwrap();
     let text = std::fs::read_to_string(&path).unwrap();
     let lines: Vec<&str> = text.lines().collect();
-    assert_eq!(lines[0], METRICS_HEADER);
-    let width = METRICS_HEADER.split(',').count();
+    assert_eq!(lines[0], readerlab_run::metrics::header());
+    let width = readerlab_run::metrics::header().split(',').count();
     assert!(lines.iter().all(|l| l.split(',').count() == width), "every row has every column");
     assert!(lines[5].ends_with(",,,,"), "a row from before the resume has the new columns empty: {}", lines[5]);
     assert!(!lines[6].ends_with(','), "a row after it has them: {}", lines[6]);
+    drop(resumed);
 
     // Columns that are not a prefix of this readerlab's are refused, naming the file.
     let foreign: String = std::iter::once("episode,something_else\n".to_string()).chain((1..=12).map(|e| format!("{e},0\n"))).collect();
@@ -567,6 +593,7 @@ fn the_policy_hold_lowers_the_policy_rate_after_its_window_and_resumes_with_it()
     let mut first = Trainer::create(scenario, 3, &resumed, &demos).unwrap();
     first.run(&mut StopAfter(10, stop.clone()), &stop).unwrap();
     assert_eq!((first.episode, first.policy_held_at()), (10, Some(8)));
+    drop(first);
     let mut second = Trainer::resume(&resumed).unwrap();
     assert_eq!(second.policy_held_at(), Some(8));
     second.run(&mut readerlab_learn::train::Silent, &Arc::new(AtomicBool::new(false))).unwrap();
@@ -631,4 +658,108 @@ fn the_value_warm_up_leaves_the_policy_alone_for_its_steps_and_resumes_bit_for_b
     for dir in [before, warmed, straight, resumed] {
         let _ = std::fs::remove_dir_all(dir);
     }
+}
+
+/// A finished tiny run (seed 3, stopped after episode 10, checkpoint at 10) in a fresh folder.
+fn stopped_run(name: &str) -> PathBuf {
+    let scenario = tiny_scenario();
+    let demos = demos(&scenario);
+    let dir = fresh_dir(name);
+    let stop = Arc::new(AtomicBool::new(false));
+    let mut trainer = Trainer::create(scenario, 3, &dir, &demos).unwrap();
+    trainer.run(&mut StopAfter(10, stop.clone()), &stop).unwrap();
+    dir
+}
+
+fn resume_error(dir: &Path) -> String {
+    match Trainer::resume(dir) {
+        Err(e) => e.to_string(),
+        Ok(t) => panic!("{} resumed at episode {}", dir.display(), t.episode),
+    }
+}
+
+/// Issue 41, item 3: the checkpoint's manifest ties its files to the run; resume and eval refuse
+/// a checkpoint of another run, edited settings, a changed seed and any flipped byte, naming the
+/// file, and leave the run as it was.
+#[test]
+fn a_checkpoint_is_refused_unless_every_file_is_the_runs_own() {
+    use readerlab_learn::train::{EvalPolicy, evaluate_saved};
+    let dir = stopped_run("integrity");
+    let twin = stopped_run("integrity-twin");
+    let checkpoint = dir.join("checkpoint");
+    let saved: Vec<(PathBuf, Vec<u8>)> =
+        std::fs::read_dir(&checkpoint).unwrap().map(|e| e.unwrap().path()).map(|p| (p.clone(), std::fs::read(&p).unwrap())).collect();
+    let restore = || {
+        for (path, bytes) in &saved {
+            std::fs::write(path, bytes).unwrap();
+        }
+    };
+    let scenario_path = dir.join("scenario.toml");
+    let scenario_text = std::fs::read_to_string(&scenario_path).unwrap();
+
+    // A byte flipped in any file of the checkpoint, state.json and the manifest included.
+    for (path, bytes) in &saved {
+        let mut flipped = bytes.clone();
+        let at = flipped.len() / 2;
+        flipped[at] ^= 0x01;
+        std::fs::write(path, &flipped).unwrap();
+        let name = path.file_name().unwrap().to_string_lossy().into_owned();
+        let message = resume_error(&dir);
+        assert!(message.contains(&name) || (name == "manifest.json" && message.contains("checkpoint/")), "{name}: {message}");
+        let eval = evaluate_saved(&dir, 1, 0, EvalPolicy::Mean).err().expect("eval read a damaged checkpoint").to_string();
+        assert_eq!(eval, message, "eval checks as resume does");
+        restore();
+    }
+    // The twin's checkpoint (same scenario and seed, another folder's run) is another run's.
+    std::fs::copy(twin.join("checkpoint/manifest.json"), checkpoint.join("manifest.json")).unwrap();
+    assert!(resume_error(&dir).contains("the checkpoint is another run's"));
+    restore();
+    // Settings edited after the checkpoint; the budget alone may change.
+    std::fs::write(&scenario_path, scenario_text.replace("gamma = 0.99", "gamma = 0.98")).unwrap();
+    assert!(resume_error(&dir).contains("settings differ"), "{}", resume_error(&dir));
+    std::fs::write(&scenario_path, scenario_text.replace("seed 3;", "seed 4;")).unwrap();
+    assert!(resume_error(&dir).contains("seed"), "{}", resume_error(&dir));
+    std::fs::write(&scenario_path, &scenario_text).unwrap();
+    assert_eq!(readerlab_learn::train::extend_budget(&dir, 14).unwrap(), 12);
+    // Losing only state.json is an error, not a fresh start.
+    std::fs::remove_file(checkpoint.join("state.json")).unwrap();
+    assert!(resume_error(&dir).contains("state.json"), "{}", resume_error(&dir));
+    let (result, _) = match Trainer::resume_or_restart(&dir, |_| unreachable!("a run with a checkpoint is never rebuilt")) {
+        Err(e) => (e.to_string(), ()),
+        Ok(_) => panic!("resumed without state.json"),
+    };
+    assert!(result.contains("state.json"), "{result}");
+    restore();
+    let resumed = Trainer::resume(&dir).expect("the run's own checkpoint resumes");
+    assert_eq!((resumed.episode, resumed.scenario.train.episodes), (10, 14));
+    let _ = std::fs::remove_dir_all(&dir);
+    let _ = std::fs::remove_dir_all(&twin);
+}
+
+/// Issue 41, item 3: a `metrics.csv` whose last row a kill cut is repaired from the checkpoint;
+/// one that lost rows the checkpoint vouches for is refused and left as it is; a checkpoint
+/// folder lost after the run wrote checkpoints is never taken for a run to start afresh.
+#[test]
+fn metrics_and_checkpoints_lost_by_a_kill_are_repaired_or_refused() {
+    let dir = stopped_run("cut-metrics");
+    let path = dir.join("metrics.csv");
+    let whole = std::fs::read_to_string(&path).unwrap();
+    std::fs::write(&path, format!("{whole}11,44")).unwrap();
+    drop(Trainer::resume(&dir).expect("a cut row after the checkpoint is dropped"));
+    assert_eq!(std::fs::read_to_string(&path).unwrap(), whole);
+    assert!(readerlab_run::MetricsTable::read(&path).is_ok());
+    let cut = &whole[..whole.len() - 4];
+    std::fs::write(&path, cut).unwrap();
+    assert!(resume_error(&dir).contains("lost rows"), "{}", resume_error(&dir));
+    assert_eq!(std::fs::read_to_string(&path).unwrap(), cut, "a refused file is left as it was");
+    std::fs::write(&path, &whole).unwrap();
+
+    std::fs::remove_dir_all(dir.join("checkpoint")).unwrap();
+    let message = match Trainer::resume_or_restart(&dir, |_| Err("not to be rebuilt".into())) {
+        Err(e) => e.to_string(),
+        Ok(_) => panic!("a run that lost its checkpoint started afresh"),
+    };
+    assert!(message.contains("checkpoint was lost"), "{message}");
+    assert_eq!(std::fs::read_to_string(&path).unwrap(), whole, "nothing is cleared");
+    let _ = std::fs::remove_dir_all(&dir);
 }

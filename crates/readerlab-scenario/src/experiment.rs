@@ -247,6 +247,16 @@ fn slug(text: &str) -> String {
     out.trim_matches('_').to_string()
 }
 
+/// Each seed once: a repeated seed would run (and count) the same run twice.
+fn check_distinct_seeds(seeds: &[u64]) -> Result<(), String> {
+    for (i, seed) in seeds.iter().enumerate() {
+        if seeds[..i].contains(seed) {
+            return Err(format!("seed {seed} is listed twice; expected each seed once"));
+        }
+    }
+    Ok(())
+}
+
 /// The setting a finding names: its whole label, or the label of a `[[setting]]` that the grid
 /// crosses with exactly one value (`"READER"` for `"READER, demos.count=64"`).
 fn setting_named(name: &str, settings: &[Setting]) -> Result<usize, String> {
@@ -319,9 +329,12 @@ impl Experiment {
         let parsed: ExperimentFile =
             serde_path_to_error::deserialize(deserializer).map_err(|e| key_error(&e.path().to_string(), e.inner().message().to_string()))?;
         let table = parsed.experiment;
+        // The name is a folder under the runs folder and the stem of the report's files.
+        crate::check_file_name(&table.name).map_err(|m| key_error("experiment.name", m))?;
         if table.seeds.is_empty() {
             return Err(key_error("experiment.seeds", "expected at least one seed".into()));
         }
+        check_distinct_seeds(&table.seeds).map_err(|m| key_error("experiment.seeds", m))?;
         if table.window == 0 {
             return Err(key_error("experiment.window", "expected a window of at least 1 episode".into()));
         }
@@ -332,6 +345,10 @@ impl Experiment {
         if quick {
             let q = parsed.quick.ok_or_else(|| key_error("quick", "--quick needs a [quick] table (seeds, episodes)".into()))?;
             if let Some(s) = q.seeds {
+                if s.is_empty() {
+                    return Err(key_error("quick.seeds", "expected at least one seed".into()));
+                }
+                check_distinct_seeds(&s).map_err(|m| key_error("quick.seeds", m))?;
                 seeds = s;
             }
             if let Some(e) = q.episodes {
@@ -394,6 +411,11 @@ impl Experiment {
                 all.push(Override { key: "train.episodes".into(), value: toml::Value::Integer(episodes as i64) });
                 Scenario::load(&scenario, &all).map_err(|e| key_error(if named.len() > 1 { "setting" } else { "grid" }, format!("setting `{label}`: {e}")))?;
                 let slug = slug(&label);
+                // The slug is a folder of the experiment's runs: a label of dots alone, or of
+                // nothing a folder name keeps, would name the experiment's folder or its parent.
+                crate::check_file_name(&slug).map_err(|m| {
+                    key_error(if named.len() > 1 { "setting" } else { "grid" }, format!("setting `{label}` gives the folder name {slug:?}: {m}"))
+                })?;
                 if settings.iter().any(|s: &Setting| s.slug == slug) {
                     return Err(key_error("setting", format!("two settings are both named `{label}`")));
                 }
@@ -531,5 +553,46 @@ episodes = 4
         let path = write("no-quick", "[experiment]\nname = \"t\"\nscenario = \"base.toml\"\nseeds = [0]\n");
         let message = Experiment::load(&path, true).unwrap_err().to_string();
         assert!(message.contains("[quick]"), "{message}");
+    }
+
+    /// The name is a folder under the runs folder: `../../x` once put the reports outside it.
+    #[test]
+    fn names_that_are_not_plain_file_names_are_refused() {
+        let long = "x".repeat(101);
+        for bad in ["../../x", "a/b", "a\\\\b", "..", ".", "", "a\\u0007b", long.as_str()] {
+            let path = write("bad-name", &format!("[experiment]\nname = \"{bad}\"\nscenario = \"base.toml\"\nseeds = [0]\n"));
+            let message = Experiment::load(&path, false).unwrap_err().to_string();
+            assert!(message.contains("experiment.toml") && message.contains("experiment.name") && message.contains("plain file name"), "{bad}: {message}");
+        }
+        let path = write("good-name", &format!("[experiment]\nname = \"{}\"\nscenario = \"base.toml\"\nseeds = [0]\n", "x".repeat(100)));
+        Experiment::load(&path, false).unwrap();
+    }
+
+    /// A setting's slug is a folder of runs: labels that give `..` or nothing are refused.
+    #[test]
+    fn labels_that_give_no_folder_name_are_refused() {
+        for label in ["..", "!!!", "."] {
+            let path = write(
+                "bad-label",
+                &format!("[experiment]\nname = \"t\"\nscenario = \"base.toml\"\nseeds = [0]\n[[setting]]\nlabel = \"{label}\"\n[[setting]]\nlabel = \"b\"\n"),
+            );
+            let message = Experiment::load(&path, false).unwrap_err().to_string();
+            assert!(
+                message.contains("key `setting`") && message.contains(&format!("setting `{label}`")) && message.contains("plain file name"),
+                "{label}: {message}"
+            );
+        }
+    }
+
+    /// `seeds = [0, 0]` once ran and counted one run twice.
+    #[test]
+    fn repeated_seeds_are_refused() {
+        let path = write("seeds", "[experiment]\nname = \"t\"\nscenario = \"base.toml\"\nseeds = [0, 3, 0]\n");
+        let message = Experiment::load(&path, false).unwrap_err().to_string();
+        assert!(message.contains("experiment.seeds") && message.contains("seed 0 is listed twice"), "{message}");
+        let path = write("quick-seeds", "[experiment]\nname = \"t\"\nscenario = \"base.toml\"\nseeds = [0, 1]\n[quick]\nseeds = [4, 4]\n");
+        assert_eq!(Experiment::load(&path, false).unwrap().seeds, [0, 1]);
+        let message = Experiment::load(&path, true).unwrap_err().to_string();
+        assert!(message.contains("quick.seeds") && message.contains("seed 4 is listed twice"), "{message}");
     }
 }

@@ -287,27 +287,42 @@ impl LearnerConfig {
         for (key, v) in unit {
             check((0.0..=1.0).contains(&v), key, format!("expected a number in [0, 1], found {v}"))?;
         }
-        let positive = [
-            ("action_variance", self.action_variance),
-            ("policy_learning_rate", self.policy_learning_rate),
-            ("value_learning_rate", self.value_learning_rate),
-            ("truncation_c", self.truncation_c),
-            ("priority_epsilon", self.priority_epsilon),
-            ("pretrain_learning_rate", self.pretrain_learning_rate),
-            ("reward_scale", self.reward_scale),
-            ("policy_hold_learning_rate", self.policy_hold_learning_rate),
-        ];
-        for (key, v) in positive {
-            check(v.is_finite() && v > 0.0, key, format!("expected a positive number, found {v}"))?;
-        }
-        for (key, v) in [
-            ("max_grad_norm", self.max_grad_norm),
-            ("priority_exponent", self.priority_exponent),
-            ("is_exponent", self.is_exponent),
-            ("trust_region", self.trust_region),
-            ("demo_bc_weight", self.demo_bc_weight),
+        // Every bound keeps the learner's arithmetic inside f64 (replay) and f32 (networks):
+        // beyond them a value is a typo that would surface as a panic or a non-finite loss deep
+        // in training. Priorities are |δ|-sized plus ε, in [1e-12, ~1e6+]: with α <= 1 each
+        // leaf p^α stays a positive normal f64 and the largest-to-smallest leaf ratio at most
+        // ~1e18, so importance weights (1/(N·P))^β with β <= 1 stay finite in f32 (α = 1e6
+        // made every leaf 0 or infinite). Both exponents are defined on [0, 1] (Schaul et al.).
+        for (key, v, why) in [
+            ("priority_exponent", self.priority_exponent, "α of p^α: 0 samples uniformly, 1 in proportion to the priority"),
+            ("is_exponent", self.is_exponent, "β of (1/(N·P(i)))^β: 0 no correction, 1 the full correction"),
         ] {
-            check(v.is_finite() && v >= 0.0, key, format!("expected a number >= 0, found {v}"))?;
+            check((0.0..=1.0).contains(&v), key, format!("expected a number in [0, 1] ({why}), found {v}"))?;
+        }
+        // Learning rates: Adam moves each weight by about the rate per step, so above 1 the
+        // networks leave f32's range within a few steps; below 1e-10 the rate rounds away
+        // against f32 weights. The Gaussian's σ² divides squared action distances and its
+        // density (2πσ²)^(-d/2) is an f32 weight: 1e-6 keeps both finite for the tasks' action
+        // sizes; 1e4 is noise 100 times the [-1, 1] range. c, the reward scale and ε multiply
+        // or add to targets that the f32 critic fits.
+        let positive = [
+            ("action_variance", self.action_variance, 1e-6, 1e4),
+            ("policy_learning_rate", self.policy_learning_rate, 1e-10, 1.0),
+            ("value_learning_rate", self.value_learning_rate, 1e-10, 1.0),
+            ("pretrain_learning_rate", self.pretrain_learning_rate, 1e-10, 1.0),
+            ("policy_hold_learning_rate", self.policy_hold_learning_rate, 1e-10, 1.0),
+            ("truncation_c", self.truncation_c, 1e-6, 1e3),
+            ("priority_epsilon", self.priority_epsilon, 1e-12, 1e3),
+            ("reward_scale", self.reward_scale, 1e-6, 1e3),
+        ];
+        for (key, v, lo, hi) in positive {
+            check((lo..=hi).contains(&v), key, format!("expected a positive number from {} to {}, found {v}", number(lo), number(hi)))?;
+        }
+        // 0 turns each of these off; past the upper bound none does anything a smaller value
+        // would not (the clip and the trust region never bind), or the term swamps the loss in f32.
+        for (key, v, hi) in [("max_grad_norm", self.max_grad_norm, 1e6), ("trust_region", self.trust_region, 1e6), ("demo_bc_weight", self.demo_bc_weight, 1e3)]
+        {
+            check((0.0..=hi).contains(&v), key, format!("expected a number >= 0 and at most {}, found {v}", number(hi)))?;
         }
         check(
             self.demo_bc_target_limit > 0.0 && self.demo_bc_target_limit <= 1.0,
@@ -381,10 +396,17 @@ impl TrainConfig {
 
 impl DemosConfig {
     pub(crate) fn validate(&self) -> Result<(), (String, String)> {
-        check(self.noise.is_finite() && self.noise >= 0.0, "noise", format!("expected a standard deviation >= 0, found {}", self.noise))?;
+        // Noise 1000 times the [-1, 1] action range is already nothing but noise; larger values
+        // reach f32 infinity in the recorded actions.
+        check((0.0..=1e3).contains(&self.noise), "noise", format!("expected a standard deviation from 0 to 1000, found {}", self.noise))?;
         check(self.count <= 1_000_000, "count", format!("expected at most 1000000 demonstrations, found {}", self.count))?;
         check(self.path.as_ref().is_none_or(|p| !p.trim().is_empty()), "path", "expected the folder of a demonstration set, found an empty string".into())
     }
+}
+
+/// A bound as a person would write it: `1e-10`, not `0.0000000001`.
+fn number(x: f64) -> String {
+    if x != 0.0 && !(1e-3..1e7).contains(&x.abs()) { format!("{x:e}") } else { format!("{x}") }
 }
 
 pub(crate) fn check(ok: bool, key: &str, message: String) -> Result<(), (String, String)> {

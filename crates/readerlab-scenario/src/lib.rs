@@ -82,6 +82,10 @@ impl Scenario {
             None => Meta::default(),
             Some(value) => strict::<Meta>(value, "scenario").map_err(|(k, m)| key_error(&k, m))?,
         };
+        // The name starts the run folder's name (empty: the file's stem does).
+        if !meta.name.is_empty() {
+            check_file_name(&meta.name).map_err(|m| key_error("scenario.name", m))?;
+        }
         let task_table = match document.remove("task") {
             Some(toml::Value::Table(t)) => t,
             Some(other) => return Err(key_error("task", format!("expected a table, found {}", other.type_str()))),
@@ -201,6 +205,32 @@ pub(crate) fn strict<T: serde::de::DeserializeOwned>(value: toml::Value, prefix:
 fn unknown_field(message: &str) -> Option<&str> {
     let rest = message.strip_prefix("unknown field `")?;
     rest.split('`').next()
+}
+
+/// The longest name readerlab makes a file or folder of (with room under the file systems'
+/// 255 bytes for the suffixes added to it, as `-quick`, `-priority.png` or `-SEED-TIMESTAMP`).
+pub const LONGEST_FILE_NAME: usize = 100;
+
+/// A name that becomes one path component: refused when it could name another folder (a
+/// separator, `.` or `..`), is empty, holds a control character or is too long.
+pub(crate) fn check_file_name(name: &str) -> Result<(), String> {
+    let problem = if name.is_empty() {
+        Some("it is empty".to_string())
+    } else if name == "." || name == ".." {
+        Some("it names a folder itself".to_string())
+    } else if let Some(c) = name.chars().find(|&c| c == '/' || c == '\\') {
+        Some(format!("it contains the path separator {c:?}"))
+    } else if let Some(c) = name.chars().find(|c| c.is_control()) {
+        Some(format!("it contains the control character {c:?}"))
+    } else if name.len() > LONGEST_FILE_NAME {
+        Some(format!("it is {} bytes long, more than {LONGEST_FILE_NAME}", name.len()))
+    } else {
+        None
+    };
+    match problem {
+        None => Ok(()),
+        Some(why) => Err(format!("expected a plain file name (it names a folder or file readerlab writes), found {name:?}: {why}")),
+    }
 }
 
 /// "an integer", "a string": a TOML type name with its article, for messages.

@@ -15,6 +15,11 @@ impl FromStr for Override {
     /// `task.time_limit=300`, `task.start_position=[-0.5,-0.5]`, `task.placement=original`:
     /// the value is read as TOML, and as a plain string when it is not valid TOML.
     fn from_str(s: &str) -> Result<Self, Self::Err> {
+        // TOML would read a second line as a second key and the override would drop it
+        // silently; a tab is whitespace TOML allows.
+        if let Some(c) = s.chars().find(|&c| c.is_control() && c != '\t') {
+            return Err(format!("{s:?} contains the control character {c:?}: an override is one key=value on one line (give each key its own --set)"));
+        }
         let (key, raw) = s.split_once('=').ok_or_else(|| format!("`{s}` is not of the form key=value (for example task.time_limit=300)"))?;
         let key = key.trim();
         if key.is_empty() || key.split('.').any(|part| part.is_empty()) {

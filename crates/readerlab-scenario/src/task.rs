@@ -415,6 +415,30 @@ impl SequentialTouchConfig {
             format!("control_period ({}) must be a whole number of substeps; {} substeps of {} do not fit", self.control_period, ratio, self.substep),
         )?;
         check(ratio.round() <= 10_000.0, "substep", format!("expected at most 10000 substeps per control step, found {}", ratio.round()))?;
+        // Longer substeps than these are where rapier's integration of the arm was seen to blow
+        // up (angles of 1e26 rad that stay finite and "touch" balls): past 1/60 s the joint
+        // limits and contacts overshoot by radians even without gravity, and gravity's drop per
+        // substep, g·dt², beyond a few centimetres throws the arm through its limits (gravity
+        // 200 at 0.2 s). Both bounds leave the default (1/240 s) valid at gravity 1000.
+        check(
+            self.substep <= LONGEST_SUBSTEP * (1.0 + 1e-9),
+            "substep",
+            format!(
+                "expected at most 1/60 s ({LONGEST_SUBSTEP:.6}) per physics substep (rapier's integration of the arm blows up on longer ones), found {}",
+                self.substep
+            ),
+        )?;
+        let drop = self.gravity * self.substep * self.substep;
+        check(
+            drop <= LARGEST_GRAVITY_DROP * (1.0 + 1e-9),
+            "substep",
+            format!(
+                "expected gravity × substep² at most {LARGEST_GRAVITY_DROP} m (the arm's fall per substep that rapier integrates stably): with gravity {} the substep can be at most {:.6} s, found {} ({drop:.4} m); make task.substep or task.gravity smaller",
+                self.gravity,
+                (LARGEST_GRAVITY_DROP / self.gravity).sqrt(),
+                self.substep
+            ),
+        )?;
         check((1..=100).contains(&self.solver_iterations), "solver_iterations", format!("expected 1 to 100, found {}", self.solver_iterations))?;
         check(self.initial_angles.iter().all(|v| v.is_finite()), "initial_angles", "expected six finite angles".into())?;
         check_rewards(&self.rewards)?;
@@ -657,6 +681,10 @@ pub const LARGEST_CONSTANT: f64 = 1e6;
 pub const LARGEST_REWARD: f64 = 1e9;
 /// The longest control period (seconds per step for a human driver).
 pub const LONGEST_CONTROL_PERIOD: f64 = 60.0;
+/// SequentialTouch's longest physics substep (s).
+pub const LONGEST_SUBSTEP: f64 = 1.0 / 60.0;
+/// SequentialTouch's largest `gravity × substep²` (m): how far gravity moves the arm in one substep.
+pub const LARGEST_GRAVITY_DROP: f64 = 0.02;
 /// SequentialTouch's balls are placed within this many metres of the torso in each axis
 /// (the arms reach about 0.25 m).
 pub const LARGEST_COORDINATE: f64 = 1.0;

@@ -317,3 +317,100 @@ fn bundled_experiments_load_with_their_findings() {
         }
     }
 }
+
+/// Every numeric learner key is bounded to where the learner's arithmetic stays finite: the
+/// value at a bound is accepted, one just past it refused with the key named
+/// (`priority_exponent = 1e6` once reached the replay's "every priority is positive" panic).
+#[test]
+fn learner_keys_are_bounded_where_the_arithmetic_stays_finite() {
+    let car = "[task]\nkind = \"po-mountain-car-continuous\"\n";
+    for (key, inside, outside) in [
+        ("learner.priority_exponent", "1.0", "1.000001"),
+        ("learner.priority_exponent", "0.0", "-1e-9"),
+        ("learner.priority_exponent", "1.0", "1e6"),
+        ("learner.is_exponent", "1.0", "1.000001"),
+        ("learner.is_exponent", "0.0", "-1e-9"),
+        ("learner.priority_epsilon", "1e-12", "9.9e-13"),
+        ("learner.priority_epsilon", "1e3", "1000.001"),
+        ("learner.action_variance", "1e-6", "9.9e-7"),
+        ("learner.action_variance", "1e4", "10000.01"),
+        ("learner.policy_learning_rate", "1e-10", "9.9e-11"),
+        ("learner.policy_learning_rate", "1.0", "1.000001"),
+        ("learner.value_learning_rate", "1.0", "1.000001"),
+        ("learner.value_learning_rate", "1e-10", "0.0"),
+        ("learner.pretrain_learning_rate", "1.0", "1.000001"),
+        ("learner.policy_hold_learning_rate", "1.0", "1.000001"),
+        ("learner.truncation_c", "1e-6", "9.9e-7"),
+        ("learner.truncation_c", "1e3", "1000.001"),
+        ("learner.reward_scale", "1e-6", "9.9e-7"),
+        ("learner.reward_scale", "1e3", "1000.001"),
+        ("learner.max_grad_norm", "1e6", "1000000.1"),
+        ("learner.max_grad_norm", "0.0", "-1e-9"),
+        ("learner.trust_region", "1e6", "1000000.1"),
+        ("learner.demo_bc_weight", "1e3", "1000.001"),
+        ("learner.gamma", "1.0", "1.000001"),
+        ("learner.retrace_lambda", "0.0", "-1e-9"),
+        ("learner.hidden_size", "4096", "4097"),
+        ("learner.batch_size", "1", "0"),
+        ("learner.experience_capacity", "10000000", "10000001"),
+        ("demos.noise", "1e3", "1000.001"),
+        ("demos.noise", "0.0", "-1e-9"),
+    ] {
+        let (table, leaf) = key.split_once('.').unwrap();
+        let text = |v: &str| format!("{car}[{table}]\n{leaf} = {v}\n");
+        parse(&text(inside)).unwrap_or_else(|e| panic!("{key} = {inside} should be accepted: {e}"));
+        let (got, message) = key_error(&text(outside));
+        assert_eq!(got, key, "{key} = {outside}: {message}");
+        assert!(message.contains("expected"), "{key} = {outside}: {message}");
+    }
+    for value in ["nan", "inf", "-inf"] {
+        let (got, _) = key_error(&format!("{car}[learner]\npriority_exponent = {value}\n"));
+        assert_eq!(got, "learner.priority_exponent");
+    }
+}
+
+/// The scenario's name starts the run folder's name: it cannot reach outside the runs folder.
+#[test]
+fn scenario_name_is_a_plain_file_name() {
+    let car = "[task]\nkind = \"po-mountain-car-continuous\"\n";
+    for bad in ["../../x", "a/b", "a\\\\b", "..", ".", "a\\u0007b", "a\\nb", &"x".repeat(101)] {
+        let (key, message) = key_error(&format!("[scenario]\nname = \"{bad}\"\n{car}"));
+        assert_eq!(key, "scenario.name", "{bad}");
+        assert!(message.contains("plain file name"), "{bad}: {message}");
+    }
+    for good in ["", "fixed start", "po_mountain_car", "a..b", &"x".repeat(100)] {
+        parse(&format!("[scenario]\nname = \"{good}\"\n{car}")).unwrap_or_else(|e| panic!("{good}: {e}"));
+    }
+}
+
+/// A value with a newline once became two TOML lines, of which the override kept the first.
+#[test]
+fn overrides_with_control_characters_are_refused() {
+    for bad in ["task.time_limit=5\ntask.gravity=1", "task.time_limit=5\r", "scenario.name=a\u{7}b", "task.time\u{0}_limit=5"] {
+        let message = bad.parse::<Override>().unwrap_err();
+        assert!(message.contains("control character") && message.contains("one line"), "{bad:?}: {message}");
+    }
+    let tab: Override = "task.time_limit=\t5".parse().unwrap();
+    assert_eq!(tab.value, toml::Value::Integer(5));
+}
+
+/// Substeps rapier cannot integrate stably are refused with the keys they combine
+/// (gravity 200 at a 0.2 s substep gave joint angles of 1e26 rad and exit 0).
+#[test]
+fn touch_substeps_too_long_for_the_dynamics_are_refused() {
+    let touch = "[task]\nkind = \"sequential-touch\"\n";
+    for (extra, expected) in [
+        ("gravity = 200.0\nsubstep = 0.2\n", "1/60 s"),
+        ("gravity = 0.0\nsubstep = 0.1\n", "1/60 s"),
+        ("substep = 0.02\n", "1/60 s"),
+        ("gravity = 200.0\nsubstep = 0.0125\n", "gravity × substep²"),
+        ("gravity = 1000.0\nsubstep = 0.005\n", "task.gravity"),
+    ] {
+        let (key, message) = key_error(&format!("{touch}{extra}"));
+        assert_eq!(key, "task.substep", "{extra}: {message}");
+        assert!(message.contains(expected), "{extra}: {message}");
+    }
+    for extra in ["gravity = 100.0\nsubstep = 0.0125\n", "gravity = 1000.0\n", "gravity = 0.0\nsubstep = 0.016666666666666666\n"] {
+        parse(&format!("{touch}{extra}")).unwrap_or_else(|e| panic!("{extra}: {e}"));
+    }
+}

@@ -73,16 +73,19 @@ pub enum StepError {
     #[error("the episode is over (terminated or truncated): call reset before stepping again")]
     EpisodeOver,
     #[error(
-        "{task}: the simulation diverged at step {step} of the episode ({what} is not a finite number); the scenario's physical constants are beyond what the simulation can integrate: make them smaller"
+        "{task}: the simulation diverged at step {step} of the episode ({what} {why}); the scenario's physical constants are beyond what the simulation can integrate: make them smaller"
     )]
-    Diverged { task: &'static str, step: u32, what: &'static str },
+    Diverged { task: &'static str, step: u32, what: &'static str, why: &'static str },
 }
+
+/// The `why` of a [`StepError::Diverged`] that [`check_finite`] reports.
+pub const NOT_FINITE: &str = "is not a finite number";
 
 /// [`StepError::Diverged`] unless every value is finite: the check each task makes on its state
 /// after a step, so that a simulation that has blown up stops there instead of returning
 /// infinities (or panicking inside the physics engine on the next step).
 pub fn check_finite(task: &'static str, step: u32, what: &'static str, values: &[f64]) -> Result<(), StepError> {
-    if values.iter().all(|v| v.is_finite()) { Ok(()) } else { Err(StepError::Diverged { task, step, what }) }
+    if values.iter().all(|v| v.is_finite()) { Ok(()) } else { Err(StepError::Diverged { task, step, what, why: NOT_FINITE }) }
 }
 
 /// A reinforcement-learning task with Gymnasium semantics.

@@ -714,7 +714,10 @@ mod tests {
         let mut car = MountainCar::new(config, Observe::PositionAndVelocity);
         car.reset(Some(0));
         let err = car.step(&[3e38]).unwrap_err();
-        assert_eq!(err, StepError::Diverged { task: "mountain-car-continuous", step: 1, what: "the car's position, velocity or reward" });
+        assert_eq!(
+            err,
+            StepError::Diverged { task: "mountain-car-continuous", step: 1, what: "the car's position, velocity or reward", why: crate::NOT_FINITE }
+        );
         assert!(err.to_string().contains("step 1"), "{err}");
         assert!(car.episode_over());
         assert_eq!(car.step(&[0.0]), Err(StepError::EpisodeOver));

@@ -122,6 +122,16 @@ pub enum TouchError {
     Separation { separation: f64, good: usize, layouts: usize },
 }
 
+/// A joint further than this outside its limits (rad) has been thrown there by an integration
+/// that blew up: at the default constants rapier holds a limit to within a millirad against
+/// saturating commands, and to within 0.2 rad anywhere in the validated ranges.
+pub const ANGLE_MARGIN: f64 = 1.0;
+/// A joint faster than this many times its servo's speed limit has been thrown by an
+/// integration that blew up. Random saturating commands stay under 3 times at the default
+/// gravity; an arm with slack servos falling under gravity 1000 swings at ~30 times (physics,
+/// not divergence), so the margin is ten times more.
+pub const SPEED_MARGIN: f64 = 500.0;
+
 /// The sequential touching task.
 pub struct SequentialTouch {
     config: SequentialTouchConfig,
@@ -459,11 +469,25 @@ impl SequentialTouch {
         }
     }
 
-    /// [`StepError::Diverged`] unless the arm's joint angles and velocities are finite.
+    /// [`StepError::Diverged`] unless the arm's joint angles and velocities are finite and
+    /// physically possible: a state the integrator has blown up can stay finite for a long time
+    /// (angles of 1e26 rad) and still touch balls, so finiteness alone lets it through.
     fn check_state(&self) -> Result<(), StepError> {
         let step = self.elapsed + 1;
-        check_finite(self.spec.name, step, "a joint angle", &self.world.joint_angles())?;
-        check_finite(self.spec.name, step, "a joint velocity", &self.world.joint_velocities())
+        let (angles, velocities) = (self.world.joint_angles(), self.world.joint_velocities());
+        check_finite(self.spec.name, step, "a joint angle", &angles)?;
+        check_finite(self.spec.name, step, "a joint velocity", &velocities)?;
+        let diverged = |what, why| Err(StepError::Diverged { task: self.spec.name, step, what, why });
+        for (k, joint) in self.world.model().joints.iter().enumerate() {
+            let (lo, hi) = (joint.lower, joint.upper);
+            if angles[k] < lo - ANGLE_MARGIN || angles[k] > hi + ANGLE_MARGIN {
+                return diverged("a joint angle", "is more than 1 rad outside the joint's limits");
+            }
+            if velocities[k].abs() > SPEED_MARGIN * joint.velocity {
+                return diverged("a joint velocity", "is more than 500 times the servo's speed limit");
+            }
+        }
+        Ok(())
     }
 
     /// Write the current observation.
@@ -706,4 +730,49 @@ fn sign(bit: usize) -> f64 {
 /// (the goal clipped to them first): [`SequentialTouch::goals_for_action`]'s inverse.
 fn absolute_action(goal: f64, lo: f64, hi: f64) -> f32 {
     (2.0 * (goal.clamp(lo, hi) - lo) / (hi - lo) - 1.0).clamp(-1.0, 1.0) as f32
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Constants that validation now refuses (gravity 200 at a 0.2 s substep) once gave joint
+    /// angles of 1e26 rad with finite values throughout, and "successes": the task itself
+    /// reports such a state as diverged.
+    #[test]
+    fn a_state_beyond_the_joint_limits_is_divergence() {
+        let config = SequentialTouchConfig { gravity: 200.0, substep: 0.2, control_period: 0.2, time_limit: 50, ..SequentialTouchConfig::default() };
+        let mut task = SequentialTouch::new(config).unwrap();
+        let mut observation = vec![0.0; OBSERVATION_SIZE];
+        let mut failure = None;
+        for episode in 0..4 {
+            task.reset_into(Some(episode), &mut observation);
+            for t in 0..50 {
+                let sign = if (t / 3) % 2 == 0 { 1.0 } else { -1.0 };
+                match task.advance(&[sign; 6], &mut observation) {
+                    Ok(outcome) => {
+                        let limits = task.world().model().limits();
+                        let angles = task.world().joint_angles();
+                        assert!(
+                            (0..6).all(|k| angles[k] >= limits[k][0] - ANGLE_MARGIN && angles[k] <= limits[k][1] + ANGLE_MARGIN),
+                            "step {t} returned {angles:?}"
+                        );
+                        if outcome.terminated || outcome.truncated {
+                            break;
+                        }
+                    }
+                    Err(e) => {
+                        failure = Some(e);
+                        break;
+                    }
+                }
+            }
+            if failure.is_some() {
+                break;
+            }
+        }
+        let Some(StepError::Diverged { what, why, .. }) = failure else { panic!("expected divergence, got {failure:?}") };
+        assert!(what.starts_with("a joint") && why.contains("more than"), "{what} {why}");
+        assert!(task.episode_over(), "a diverged episode is over");
+    }
 }
