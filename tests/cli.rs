@@ -309,7 +309,13 @@ fn a_run_extended_to_a_longer_budget_is_the_run_trained_to_it() {
     let extended = readerlab(&["train", "--resume", short.to_str().unwrap(), "--episodes", "7", "--quiet"], "");
     assert!(extended.status.success(), "{}", stderr(&extended));
     assert!(stderr(&extended).contains("budget raised from 4 to 7 episodes"), "{}", stderr(&extended));
-    assert_eq!(std::fs::read_to_string(short.join("scenario.toml")).unwrap(), std::fs::read_to_string(long.join("scenario.toml")).unwrap());
+    // The same settings and seed; only the run ids of the two folders differ.
+    let settings = |dir: &std::path::Path| {
+        let text = std::fs::read_to_string(dir.join("scenario.toml")).unwrap();
+        let (first, body) = text.split_once('\n').unwrap();
+        (first.split("; ").filter(|part| !part.starts_with("run ")).collect::<Vec<_>>().join("; "), body.to_string())
+    };
+    assert_eq!(settings(&short), settings(&long));
     for file in ["policy.safetensors", "srdn.safetensors", "target_srdn.safetensors", "policy_adam.safetensors", "value_adam.safetensors", "replay.bin"] {
         assert!(
             std::fs::read(short.join("checkpoint").join(file)).unwrap() == std::fs::read(long.join("checkpoint").join(file)).unwrap(),

@@ -172,7 +172,21 @@ fn bad_input_is_one_line_naming_the_file() {
         "--out",
         dir.to_str().unwrap(),
     ]);
-    assert_input_error(&out, &["info.json", "already there"]);
+    // The same command again finds its set finished; another command is refused, naming why.
+    assert!(out.status.success() && stderr(&out).contains("nothing to record"), "{}", stderr(&out));
+    let out = readerlab(&[
+        "demos",
+        "record",
+        "--scenario",
+        "scenarios/sequential_reach.toml",
+        "--source",
+        "scripted",
+        "--episodes",
+        "3",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    assert_input_error(&out, &["info.json", "already there", "--episodes: the set's is 2 (it has 2), this command's 3"]);
     let file = dir.join("data/chunk-000/file-000.parquet");
     let bytes = std::fs::read(&file).unwrap();
     std::fs::write(&file, &bytes[..bytes.len() - 10]).unwrap();
@@ -236,28 +250,40 @@ fn keyboard_lines_from_a_pipe_record_in_real_time() {
 }
 
 /// A recording process killed (SIGKILL) in the middle of an episode leaves a readable set of its
-/// finished episodes and nothing half-written in it.
+/// finished episodes and nothing half-written in it; the same command run again finishes it, bit
+/// for bit the set an uninterrupted recording writes, and another command is refused.
 #[test]
-fn a_killed_recording_leaves_a_readable_set() {
-    let dir = temp("killed");
+fn a_killed_recording_leaves_a_readable_set_that_rerunning_finishes() {
+    let (dir, whole) = (temp("killed"), temp("killed-whole"));
     // 30 episodes of ~100 steps at 1 ms per step: long enough to be killed mid-way.
-    let mut child = command(&[
-        "demos",
-        "record",
-        "--scenario",
-        "scenarios/po_mountain_car.toml",
-        "--source",
-        "scripted",
-        "--realtime",
-        "--episodes",
-        "30",
-        "--out",
-        dir.to_str().unwrap(),
-        "--set",
-        "task.control_period=0.001",
-    ])
-    .spawn()
-    .unwrap();
+    let args = |out: &Path| -> Vec<String> {
+        [
+            "demos",
+            "record",
+            "--scenario",
+            "scenarios/po_mountain_car.toml",
+            "--source",
+            "suboptimal",
+            "--realtime",
+            "--episodes",
+            "30",
+            "--out",
+            out.to_str().unwrap(),
+            "--set",
+            "task.control_period=0.001",
+            // Noise drawn on from episode to episode: a resumed recording must replay it.
+            "--set",
+            "demos.noise=0.2",
+        ]
+        .map(String::from)
+        .to_vec()
+    };
+    fn strs(v: &[String]) -> Vec<&str> {
+        v.iter().map(String::as_str).collect()
+    }
+    let run = |v: Vec<String>| readerlab(&strs(&v));
+    let killed = args(&dir);
+    let mut child = command(&strs(&killed)).spawn().unwrap();
     let info = dir.join("meta/info.json");
     let deadline = Instant::now() + Duration::from_secs(60);
     loop {
@@ -280,7 +306,103 @@ fn a_killed_recording_leaves_a_readable_set() {
     let lines = info_json(&dir);
     let n = lines.last().unwrap()["episodes"].as_u64().unwrap();
     assert!((2..30).contains(&n), "{n} episodes");
-    assert!(lines[..n as usize].iter().all(|l| l["success"] == true));
+
+    // Another command on the stopped recording is refused, naming what differs.
+    let mut other = args(&dir);
+    other.extend(["--seed".into(), "5".into()]);
+    assert_input_error(&run(other), &["info.json", "already there", "--seed: the set's is 1000000, this command's 5"]);
+    let mut other = args(&dir);
+    other[5] = "scripted".into();
+    assert_input_error(&run(other), &["--source: the set's is suboptimal, this command's scripted"]);
+
+    // What a kill between a temporary's creation and its rename, and a commit interrupted after
+    // its data, leave behind.
+    std::fs::write(dir.join("meta/.info.json.partial-99999"), b"{").unwrap();
+    std::fs::write(dir.join("data/chunk-000/.file-000.parquet.partial-99999"), b"PAR1").unwrap();
+    std::fs::copy(dir.join("data/chunk-000/file-000.parquet"), dir.join("data/chunk-000/file-001.parquet")).unwrap();
+    let out = run(args(&dir));
+    assert!(out.status.success(), "{}", stderr(&out));
+    assert!(stderr(&out).contains(&format!("resuming a recording stopped after {n} of 30 episodes")), "{}", stderr(&out));
+    let out = run(args(&whole));
+    assert!(out.status.success(), "{}", stderr(&out));
+    assert_eq!(files(&dir), files(&whole), "the same files");
+    for file in files(&whole) {
+        assert_eq!(std::fs::read(dir.join(&file)).unwrap(), std::fs::read(whole.join(&file)).unwrap(), "{file}: bit for bit");
+    }
+    // Run once more, it has nothing to do.
+    let out = run(args(&dir));
+    assert!(out.status.success() && stderr(&out).contains("nothing to record"), "{}", stderr(&out));
+    for dir in [dir, whole] {
+        let _ = std::fs::remove_dir_all(dir);
+    }
+}
+
+/// Every file of a set, relative to it, in order.
+fn files(dir: &Path) -> Vec<String> {
+    fn walk(dir: &Path, base: &Path, out: &mut Vec<String>) {
+        for entry in std::fs::read_dir(dir).unwrap().flatten() {
+            if entry.file_type().unwrap().is_dir() {
+                walk(&entry.path(), base, out);
+            } else {
+                out.push(entry.path().strip_prefix(base).unwrap().to_string_lossy().into_owned());
+            }
+        }
+    }
+    let mut out = Vec::new();
+    walk(dir, dir, &mut out);
+    out.sort();
+    out
+}
+
+/// Every command takes a seed through one parser, up to what a scenario file can record; the
+/// largest is recorded and replayed (episode i's seed wraps past it).
+#[test]
+fn seeds_are_one_range_for_every_command() {
+    let dir = temp("seed");
+    let too_large = "18446744073709551615";
+    for args in [
+        vec![
+            "demos",
+            "record",
+            "--scenario",
+            "scenarios/po_mountain_car.toml",
+            "--source",
+            "scripted",
+            "--episodes",
+            "1",
+            "--seed",
+            too_large,
+            "--out",
+            dir.to_str().unwrap(),
+        ],
+        vec!["train", "scenarios/po_mountain_car.toml", "--seed", too_large],
+        vec!["rollout", "--scenario", "scenarios/po_mountain_car.toml", "--seed", too_large, "--actions", "-"],
+    ] {
+        let out = readerlab(&args);
+        assert_eq!(out.status.code(), Some(2), "{}", stderr(&out));
+        assert!(stderr(&out).contains("expected a whole number from 0 to 9223372036854775807"), "{}", stderr(&out));
+        assert!(!stderr(&out).contains("bug"), "{}", stderr(&out));
+    }
+    let out = readerlab(&[
+        "demos",
+        "record",
+        "--scenario",
+        "scenarios/po_mountain_car.toml",
+        "--source",
+        "scripted",
+        "--episodes",
+        "2",
+        "--seed",
+        "9223372036854775807",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let lines = info_json(&dir);
+    assert_eq!(lines[0]["seed"], 9_223_372_036_854_775_807u64);
+    assert_eq!(lines[1]["seed"], 9_223_372_036_854_775_808u64);
+    let out = readerlab(&["demos", "replay", dir.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", stderr(&out));
     let _ = std::fs::remove_dir_all(dir);
 }
 

@@ -454,7 +454,8 @@ fn an_edited_episode_summary_is_noticed() {
     std::fs::write(&path, &original).unwrap();
     let truncated: Vec<bool> = set.episodes.iter().map(|e| !e.truncated).collect();
     edit_column(&path, "truncated", Arc::new(arrow_array::BooleanArray::from(truncated)));
-    let message = Dataset::open(&dir).unwrap().episode(0).unwrap_err().to_string();
+    // Refused on opening now (a truncation before the time limit), else on reading the data.
+    let message = Dataset::open(&dir).and_then(|set| set.episode(0)).unwrap_err().to_string();
     assert!(message.contains("truncated"), "{message}");
     std::fs::write(&path, &original).unwrap();
     // Where the frames are: an index range that does not follow the episodes before it.
@@ -670,4 +671,145 @@ fn a_sequential_touch_set_reads_back_bit_for_bit() {
     assert_eq!(read.info.fps, 5.0);
     assert_eq!(read.trajectories(None).unwrap(), episodes);
     assert!(read.check_features(readerlab_tasks::build(&config).unwrap().spec()).is_ok());
+}
+
+/// Edit `meta/info.json` of the set in `dir` as another tool would.
+fn edit_info(dir: &Path, edit: impl FnOnce(&mut serde_json::Value)) {
+    let path = dir.join("meta/info.json");
+    let mut info: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+    edit(&mut info);
+    std::fs::write(&path, serde_json::to_string_pretty(&info).unwrap()).unwrap();
+}
+
+/// What the metadata claims beyond the counts (fps, bounds, time limit, tasks, success and
+/// stage) and what the data holds (finite rewards) are checked on reading, each naming its file.
+#[test]
+fn claims_the_data_contradicts_are_errors() {
+    let config = task("po-mountain-car-continuous");
+    let dir = temp_dir("claims");
+    write(&dir, &config, &set(&config, DemoSource::Scripted, 2));
+    let set = Dataset::open(&dir).unwrap();
+    assert!(set.episodes.iter().all(|e| e.success && e.terminated && e.stage == 1));
+
+    // A reward that is not a number: NaN passed every comparison, and inf with -inf summed to one.
+    let data = dir.join("data/chunk-000/file-000.parquet");
+    let original = std::fs::read(&data).unwrap();
+    let rewards = read_parquet(&data).column_by_name("next.reward").unwrap().as_any().downcast_ref::<arrow_array::Float64Array>().unwrap().values().to_vec();
+    for bad in [vec![(1, f64::NAN)], vec![(1, f64::INFINITY), (2, f64::NEG_INFINITY)]] {
+        let mut edited = rewards.clone();
+        for &(row, value) in &bad {
+            edited[row] = value;
+        }
+        edit_column(&data, "next.reward", Arc::new(arrow_array::Float64Array::from(edited)));
+        let message = Dataset::open(&dir).unwrap().episode(0).unwrap_err().to_string();
+        assert!(message.contains("data/chunk-000/file-000.parquet") && message.contains("row 1 (episode 0, frame 1): next.reward is"), "{message}");
+        assert!(message.contains("expected a finite number"), "{message}");
+        std::fs::write(&data, &original).unwrap();
+    }
+
+    // success and stage in the episodes index: a success ends at the task's last stage, and the
+    // car's episodes terminate on success only.
+    let meta = dir.join("meta/episodes/chunk-000/file-000.parquet");
+    let original = std::fs::read(&meta).unwrap();
+    edit_column(&meta, "success", Arc::new(arrow_array::BooleanArray::from(vec![false, true])));
+    let message = Dataset::open(&dir).unwrap_err().to_string();
+    assert!(message.contains("meta/episodes/chunk-000/file-000.parquet") && message.contains("episode 0 terminated with success = false"), "{message}");
+    std::fs::write(&meta, &original).unwrap();
+    edit_column(&meta, "stage", Arc::new(arrow_array::Int64Array::from(vec![1, 0])));
+    let message = Dataset::open(&dir).unwrap_err().to_string();
+    assert!(message.contains("episode 1 has stage 0, expected 1 (a success)"), "{message}");
+    std::fs::write(&meta, &original).unwrap();
+    edit_column(&meta, "stage", Arc::new(arrow_array::Int64Array::from(vec![1, 7])));
+    assert!(Dataset::open(&dir).unwrap_err().to_string().contains("episode 1 has stage 7"));
+    std::fs::write(&meta, &original).unwrap();
+
+    // info.json's claims.
+    let info = dir.join("meta/info.json");
+    let original = std::fs::read(&info).unwrap();
+    let longest = set.episodes.iter().map(|e| e.length).max().unwrap();
+    let longest = serde_json::json!(longest - 1);
+    let cases = [
+        ("/fps", serde_json::json!(20), "fps is 20, expected 30"),
+        ("/readerlab/action_low", serde_json::json!([2.0]), "readerlab.action_low[0] is 2 and readerlab.action_high[0] 1, expected low <= high"),
+        ("/readerlab/observation_high", serde_json::json!([0.6, 1.0]), "readerlab.observation_low has 1 elements and readerlab.observation_high 2"),
+        ("/readerlab/time_limit", longest, "more than readerlab.time_limit"),
+        ("/readerlab/time_limit", serde_json::json!(0), "readerlab.time_limit is 0"),
+        ("/readerlab/control_period", serde_json::json!(-0.1), "readerlab.control_period is -0.1"),
+        ("/total_tasks", serde_json::json!(2), "total_tasks is 2, but meta/tasks.parquet lists 1 tasks"),
+    ];
+    for (key, value, expected) in cases {
+        edit_info(&dir, |i| *i.pointer_mut(key).unwrap() = value);
+        let message = Dataset::open(&dir).unwrap_err().to_string();
+        assert!(message.contains("meta/info.json") && message.contains(expected), "`{expected}` missing from: {message}");
+        std::fs::write(&info, &original).unwrap();
+    }
+    Dataset::open(&dir).unwrap().trajectories(None).unwrap();
+
+    // A truncated episode is cut by the time limit, so at it (the v2.1 car's are, at 30 steps).
+    let old = temp_dir("claims-v21");
+    copy_dir(&fixture_named("po_mountain_car"), &old);
+    edit_info(&old, |i| i["readerlab"]["time_limit"] = serde_json::json!(31));
+    let message = Dataset::open(&old).unwrap_err().to_string();
+    assert!(message.contains("meta/episodes.jsonl") && message.contains("episode 0 is truncated after 30 steps"), "{message}");
+    edit_info(&old, |i| i["readerlab"]["time_limit"] = serde_json::json!(30));
+    std::fs::write(old.join("meta/tasks.jsonl"), "{\"task\":\"a\",\"task_index\":0}\n{\"task\":\"b\",\"task_index\":1}\n").unwrap();
+    let message = Dataset::open(&old).unwrap_err().to_string();
+    assert!(message.contains("total_tasks is 1, but meta/tasks.jsonl lists 2 tasks"), "{message}");
+    for dir in [dir, old] {
+        let _ = std::fs::remove_dir_all(dir);
+    }
+}
+
+/// A v2.1 set with a NaN reward is refused by `convert` before it writes anything, naming the
+/// file, the episode and the frame (it used to convert into a v3.0 set that readerlab refused).
+#[test]
+fn converting_refuses_a_damaged_v2_1_set_up_front() {
+    let old = temp_dir("convert-nan");
+    copy_dir(&fixture_named("po_mountain_car"), &old);
+    let file = old.join("data/chunk-000/episode_000001.parquet");
+    let mut rewards =
+        read_parquet(&file).column_by_name("next.reward").unwrap().as_any().downcast_ref::<arrow_array::Float64Array>().unwrap().values().to_vec();
+    rewards[4] = f64::NAN;
+    edit_column(&file, "next.reward", Arc::new(arrow_array::Float64Array::from(rewards)));
+    let set = Dataset::open(&old).unwrap();
+    let out = temp_dir("convert-nan-out");
+    let message = dataset::convert(&set, &out).unwrap_err().to_string();
+    assert!(message.contains("episode_000001.parquet") && message.contains("row 4 (episode 1, frame 4): next.reward is NaN"), "{message}");
+    assert!(!out.exists(), "nothing is written");
+    let _ = std::fs::remove_dir_all(old);
+}
+
+/// The temporaries of writes killed between their creation and their rename are removed by the
+/// next writer of the set, with the data an interrupted commit left; its own are not touched.
+#[test]
+fn a_writer_removes_the_temporaries_of_a_killed_one() {
+    let config = task("po-mountain-car-continuous");
+    let episodes = set(&config, DemoSource::Scripted, 2);
+    let dir = temp_dir("temporaries");
+    write(&dir, &config, &episodes[..1]);
+    let stale = [
+        dir.join("meta/.info.json.partial-4242"),
+        dir.join("data/chunk-000/.file-000.parquet.partial-17"),
+        dir.join("meta/episodes/chunk-000/.file-000.parquet.partial-9"),
+    ];
+    for path in &stale {
+        std::fs::write(path, b"half written").unwrap();
+    }
+    let beside = dir.join("meta/notes.partial-1");
+    std::fs::write(&beside, b"not ours").unwrap();
+    let before: Vec<Vec<u8>> = FILES.iter().map(|f| std::fs::read(dir.join(f)).unwrap()).collect();
+    let mut writer = DatasetWriter::append_to(&dir).unwrap();
+    writer.tidy().unwrap();
+    assert!(stale.iter().all(|p| !p.exists()), "the temporaries are removed");
+    assert!(beside.exists(), "a file that is not a temporary is kept");
+    assert_eq!(before, FILES.iter().map(|f| std::fs::read(dir.join(f)).unwrap()).collect::<Vec<_>>(), "tidying a whole set changes nothing in it");
+    // A creation killed before its first info.json.
+    let fresh = temp_dir("temporaries-fresh");
+    std::fs::create_dir_all(fresh.join("meta")).unwrap();
+    std::fs::write(fresh.join("meta/.info.json.partial-4242"), b"").unwrap();
+    DatasetWriter::create(&fresh, &header(&config, "scripted")).unwrap();
+    assert!(!fresh.join("meta/.info.json.partial-4242").exists());
+    for dir in [dir, fresh] {
+        let _ = std::fs::remove_dir_all(dir);
+    }
 }

@@ -1,7 +1,7 @@
 //! A mutation fuzzer in the default suite: real input files — scenario TOML, action JSON lines,
 //! a demonstration set's `meta/info.json`, its episode metadata and data parquet files (and a
-//! v2.1 set's `meta/episodes.jsonl`), a checkpoint's
-//! `state.json` — mutated at random (bytes flipped, cut, repeated, numbers replaced by extreme
+//! v2.1 set's `meta/episodes.jsonl`), every file of a checkpoint (networks, optimisers, replay,
+//! `state.json`, the manifest) — mutated at random (bytes flipped, cut, repeated, numbers replaced by extreme
 //! ones) and fed to what reads them. An error is the right answer to a bad file; **a panic, an
 //! abort or a hang fails the suite**, with the input that caused it.
 //!
@@ -272,8 +272,54 @@ fn fuzz_dataset_v2_1_episodes_jsonl() {
     fuzz_dataset_file("episodes", "meta/episodes.jsonl", true);
 }
 
+/// The claims of `meta/info.json` that the reader checks against the data and each other (fps,
+/// control period, time limit, bounds, task count), each set to an extreme value in turn.
 #[test]
-fn fuzz_checkpoint_state_json() {
+fn fuzz_dataset_info_claims() {
+    const CLAIMS: [&[&str]; 9] = [
+        &["fps"],
+        &["total_tasks"],
+        &["readerlab", "control_period"],
+        &["readerlab", "time_limit"],
+        &["readerlab", "action_low"],
+        &["readerlab", "action_high"],
+        &["readerlab", "observation_low"],
+        &["readerlab", "observation_high"],
+        &["readerlab", "task"],
+    ];
+    let dir = scratch("info-claims");
+    let set = dir.join("set");
+    written_set(&set);
+    let path = set.join("meta/info.json");
+    let original = std::fs::read_to_string(&path).unwrap();
+    let mut rng = rng("info-claims");
+    let started = Instant::now();
+    let mut cases = 0;
+    while started.elapsed() < budget() || cases < CLAIMS.len() {
+        let mut info: serde_json::Value = serde_json::from_str(&original).unwrap();
+        let claim = CLAIMS[cases % CLAIMS.len()];
+        let text = EXTREMES[rng.random_range(0..EXTREMES.len())];
+        let value = serde_json::from_str(text).unwrap_or_else(|_| serde_json::Value::String(text.into()));
+        let value = if claim[claim.len() - 1].ends_with("_low") || claim[claim.len() - 1].ends_with("_high") { serde_json::json!([value]) } else { value };
+        let mut at = &mut info;
+        for key in claim {
+            at = &mut at[*key];
+        }
+        *at = value;
+        let input = serde_json::to_string_pretty(&info).unwrap();
+        std::fs::write(&path, &input).unwrap();
+        let outcome = catch_unwind(AssertUnwindSafe(|| Dataset::open(&set).and_then(|opened| opened.trajectories(None).map(|_| ()))));
+        assert!(outcome.is_ok(), "info-claims: {} = {text} panicked; the input was:\n{input}", claim.join("."));
+        cases += 1;
+    }
+    std::fs::write(&path, original).unwrap();
+    assert_eq!(Dataset::open(&set).unwrap().trajectories(None).unwrap().len(), 3);
+    eprintln!("info-claims: {cases} mutations, no panic");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// A finished tiny run (4 episodes, checkpoints at 2 and 4) and every file of its folder.
+fn finished_tiny_run(dir: &Path) -> (PathBuf, Vec<(PathBuf, Vec<u8>)>) {
     let overrides: Vec<Override> = [
         "task.time_limit=20",
         "learner.hidden_size=4",
@@ -293,28 +339,92 @@ fn fuzz_checkpoint_state_json() {
     .collect();
     let scenario = Scenario::load(&root().join("scenarios/po_mountain_car.toml"), &overrides).unwrap();
     let demos = readerlab_demos::record_set(&scenario.task, &scenario.demos).unwrap();
-    let dir = scratch("state");
     let run = dir.join("run");
-    let stop = Arc::new(AtomicBool::new(false));
     let mut trainer = Trainer::create(scenario, 0, &run, &demos).unwrap();
-    trainer.run(&mut Silent, &stop).unwrap();
+    trainer.run(&mut Silent, &Arc::new(AtomicBool::new(false))).unwrap();
     drop(trainer);
-    let files: Vec<(PathBuf, Vec<u8>)> = walk(&run).into_iter().map(|p| (p.strip_prefix(&run).unwrap().to_path_buf(), std::fs::read(&p).unwrap())).collect();
+    let files = walk(&run).into_iter().map(|p| (p.strip_prefix(&run).unwrap().to_path_buf(), std::fs::read(&p).unwrap())).collect();
+    (run, files)
+}
+
+/// A fresh copy of the run's files in `case`.
+fn lay_out(case: &Path, files: &[(PathBuf, Vec<u8>)]) {
+    let _ = std::fs::remove_dir_all(case);
+    for (relative, bytes) in files {
+        let path = case.join(relative);
+        std::fs::create_dir_all(path.parent().unwrap()).unwrap();
+        std::fs::write(path, bytes).unwrap();
+    }
+}
+
+/// The manifest of `case` vouching for its current `state.json`, so that a mutated state reaches
+/// the checks behind the checksum (what a damaged file that still matched would meet).
+fn vouch_for_state(case: &Path) {
+    let path = case.join("checkpoint/manifest.json");
+    let mut manifest: serde_json::Value = serde_json::from_slice(&std::fs::read(&path).unwrap()).unwrap();
+    let state = std::fs::read(case.join("checkpoint/state.json")).unwrap();
+    manifest["files"]["state.json"] = serde_json::Value::String(readerlab_run::checksum(&state));
+    std::fs::write(&path, serde_json::to_vec_pretty(&manifest).unwrap()).unwrap();
+}
+
+#[test]
+fn fuzz_checkpoint_state_json() {
+    let dir = scratch("state");
+    let (run, files) = finished_tiny_run(&dir);
     let state = std::fs::read(run.join("checkpoint/state.json")).unwrap();
     let case = dir.join("case");
+    let stop = Arc::new(AtomicBool::new(false));
     fuzz("state", &[state], |input| {
-        // A fresh copy of the finished run with the mutated state.json.
-        let _ = std::fs::remove_dir_all(&case);
-        for (relative, bytes) in &files {
-            let path = case.join(relative);
-            std::fs::create_dir_all(path.parent().unwrap()).unwrap();
-            std::fs::write(path, bytes).unwrap();
-        }
+        lay_out(&case, &files);
         std::fs::write(case.join("checkpoint/state.json"), input).unwrap();
+        vouch_for_state(&case);
         if let Ok(mut resumed) = Trainer::resume(&case) {
             let _ = resumed.run(&mut Silent, &stop);
         }
     });
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// Every file of a checkpoint (networks, optimisers, replay, state, manifest) mutated in turn:
+/// a changed file the manifest vouches for is always refused, naming it, and a mutated manifest
+/// is refused unless it still says the same; neither ever panics, and `eval` reads as resume.
+#[test]
+fn fuzz_checkpoint_files() {
+    use readerlab_learn::train::{EvalPolicy, evaluate_saved};
+    let dir = scratch("checkpoint-files");
+    let (_, files) = finished_tiny_run(&dir);
+    let in_checkpoint: Vec<usize> = (0..files.len()).filter(|&i| files[i].0.starts_with("checkpoint")).collect();
+    assert!(in_checkpoint.len() >= 7, "{:?}", files.iter().map(|f| &f.0).collect::<Vec<_>>());
+    let case = dir.join("case");
+    let mut rng = rng("checkpoint-files");
+    let started = Instant::now();
+    let mut cases = 0;
+    while started.elapsed() < budget() || cases < 4 * in_checkpoint.len() {
+        let (relative, original) = &files[in_checkpoint[cases % in_checkpoint.len()]];
+        let input = mutate(&mut rng, original);
+        lay_out(&case, &files);
+        std::fs::write(case.join(relative), &input).unwrap();
+        let name = relative.file_name().unwrap().to_string_lossy().into_owned();
+        let outcome = catch_unwind(AssertUnwindSafe(|| {
+            (
+                Trainer::resume(&case).map(|_| ()).map_err(|e| e.to_string()),
+                evaluate_saved(&case, 1, 0, EvalPolicy::Mean).map(|_| ()).map_err(|e| e.to_string()),
+            )
+        }));
+        let (resumed, evaluated) = outcome.unwrap_or_else(|_| panic!("checkpoint-files: {name} mutation {cases} panicked"));
+        assert_eq!(resumed.is_ok(), evaluated.is_ok(), "{name} mutation {cases}: resume {resumed:?}, eval {evaluated:?}");
+        let same = |a: &[u8], b: &[u8]| {
+            serde_json::from_slice::<serde_json::Value>(a).ok().zip(serde_json::from_slice::<serde_json::Value>(b).ok()).is_some_and(|(x, y)| x == y)
+        };
+        match resumed {
+            Ok(()) => {
+                assert!(input == *original || (name == "manifest.json" && same(&input, original)), "{name}: a mutated file was accepted (mutation {cases})")
+            }
+            Err(message) => assert!(message.contains(&name) || name == "manifest.json", "{name} mutation {cases}: {message}"),
+        }
+        cases += 1;
+    }
+    eprintln!("checkpoint-files: {cases} mutations, every changed file refused, no panic");
     let _ = std::fs::remove_dir_all(&dir);
 }
 

@@ -242,7 +242,10 @@ fn bad_recording_flags_are_refused_before_anything_runs() {
     let run = dir.join("run");
     let run = run.to_str().unwrap();
     let output = readerlab(&["train", "scenarios/po_mountain_car.toml", "--out", run, "--record", "/no/such/folder/x.rrd"], "");
-    assert_input_error(&output, &["--record", "/no/such/folder", "does not exist"]);
+    // An output that cannot be written: exit code 1 (README, "Failure behaviour").
+    let err = String::from_utf8_lossy(&output.stderr);
+    assert_eq!(output.status.code(), Some(1), "{err}");
+    assert!(err.trim_end().lines().count() == 1 && err.contains("/no/such/folder") && err.contains("does not exist"), "{err}");
     assert!(!Path::new(run).exists(), "a run folder was made despite the bad --record");
     let output = readerlab(&["train", "scenarios/po_mountain_car.toml", "--out", run, "--record", "x.txt"], "");
     assert_input_error(&output, &["--record", ".rrd"]);

@@ -179,6 +179,8 @@ pub(crate) struct Place<'a> {
     pub whole_file: bool,
     /// The metadata file that says so (relative to the set), for messages.
     pub meta_name: &'a str,
+    /// Seconds per step (`info.readerlab.control_period`): what the timestamps count.
+    pub period: f64,
 }
 
 /// The columns of one episode, as read.
@@ -189,6 +191,7 @@ struct Columns {
     rewards: Vec<f64>,
     done: Vec<bool>,
     truncated: Vec<bool>,
+    timestamp: Vec<f32>,
     frame_index: Vec<i64>,
     episode_index: Vec<i64>,
     index: Vec<i64>,
@@ -265,6 +268,7 @@ fn read_episode_unguarded(path: &Path, place: &Place, meta: &EpisodeMeta, obs: u
         rewards: vec![],
         done: vec![],
         truncated: vec![],
+        timestamp: vec![],
         frame_index: vec![],
         episode_index: vec![],
         index: vec![],
@@ -281,6 +285,7 @@ fn read_episode_unguarded(path: &Path, place: &Place, meta: &EpisodeMeta, obs: u
             c.rewards.extend(column::<Float64Array>(&batch, "next.reward", "float64")?.values().iter());
             c.done.extend(column::<BooleanArray>(&batch, "next.done", "bool")?.values().iter());
             c.truncated.extend(column::<BooleanArray>(&batch, "next.truncated", "bool")?.values().iter());
+            c.timestamp.extend(column::<Float32Array>(&batch, "timestamp", "float32")?.values().iter());
             c.frame_index.extend(column::<Int64Array>(&batch, "frame_index", "int64")?.values().iter());
             c.episode_index.extend(column::<Int64Array>(&batch, "episode_index", "int64")?.values().iter());
             c.index.extend(column::<Int64Array>(&batch, "index", "int64")?.values().iter());
@@ -312,13 +317,37 @@ fn check(c: Columns, place: &Place, meta: &EpisodeMeta, obs: usize, act: usize) 
     if let Some(t) = (0..l).find(|&t| c.done[t] != (t + 1 == l) || (c.truncated[t] && t + 1 != l)) {
         return Err(format!("row {}: next.done / next.truncated may be true on the last row only, and next.done must be", row(t)));
     }
+    // Every task refuses a non-finite action and stops on a non-finite state or reward, so no
+    // recorded episode holds one; a NaN would also pass every comparison below.
+    let frame = |t: usize| format!("row {} (episode {}, frame {t})", row(t), meta.episode_index);
+    if let Some(t) = (0..l).find(|&t| !c.rewards[t].is_finite()) {
+        return Err(format!("{}: next.reward is {}, expected a finite number", frame(t), c.rewards[t]));
+    }
+    for (name, values, width) in [("observation.state", &c.obs, obs), ("next.observation.state", &c.next_obs, obs), ("action", &c.actions, act)] {
+        if let Some(k) = values.iter().position(|v| !v.is_finite()) {
+            return Err(format!("{}: {name} element {} is {}, expected a finite number", frame(k / width), k % width, values[k]));
+        }
+    }
+    // The timestamps are frame · control period (f32): a set whose fps the data contradicts.
+    if let Some(t) = (0..l).find(|&t| {
+        let expected = t as f64 * place.period;
+        !close(c.timestamp[t] as f64, expected, 1e-6 * expected + 1e-3 * place.period)
+    }) {
+        return Err(format!(
+            "{}: timestamp is {} s, expected {} (frame {t} at readerlab.control_period {} s, meta/info.json)",
+            frame(t),
+            c.timestamp[t],
+            timestamp(t, place.period),
+            place.period
+        ));
+    }
     // The next observation of each row is the observation of the row after it.
     if let Some(t) = (0..l - 1).find(|&t| c.next_obs[t * obs..(t + 1) * obs] != c.obs[(t + 1) * obs..(t + 2) * obs]) {
         return Err(format!("row {}: next.observation.state differs from row {}'s observation.state", row(t), row(t + 1)));
     }
     // The metadata's summary must be the data's (an edited row would misreport a set).
     let total: f64 = c.rewards.iter().sum();
-    if (total - meta.episode_return).abs() > 1e-9 * total.abs().max(1.0) || !meta.episode_return.is_finite() {
+    if !close(total, meta.episode_return, 1e-9 * total.abs().max(1.0)) || !meta.episode_return.is_finite() {
         return Err(format!("the rewards of episode {} sum to {total}, but {name} says the episode returned {}", meta.episode_index, meta.episode_return));
     }
     let truncated = c.truncated[l - 1];
@@ -343,6 +372,11 @@ fn check(c: Columns, place: &Place, meta: &EpisodeMeta, obs: usize, act: usize) 
         truncated,
         final_info: StepInfo { success: meta.success, stage: meta.stage },
     })
+}
+
+/// `a` and `b` within `tolerance`; never when either is NaN (a `>` test would let NaN through).
+pub(crate) fn close(a: f64, b: f64, tolerance: f64) -> bool {
+    (a - b).abs() <= tolerance
 }
 
 pub(crate) fn column<'a, T: Array + 'static>(batch: &'a RecordBatch, name: &str, expected: &str) -> Result<&'a T, String> {

@@ -67,10 +67,17 @@ pub const DATA_PATH: &str = "data/chunk-{chunk_index:03d}/file-{file_index:03d}.
 pub struct DatasetError {
     pub path: PathBuf,
     pub message: String,
+    /// An output that could not be written (the machine's fault, not the input's).
+    pub output: bool,
 }
 
 pub(crate) fn error(path: &Path, message: impl Into<String>) -> DatasetError {
-    DatasetError { path: path.to_path_buf(), message: message.into() }
+    DatasetError { path: path.to_path_buf(), message: message.into(), output: false }
+}
+
+/// A file or folder of the set being written could not be made.
+pub(crate) fn output_error(path: &Path, message: impl Into<String>) -> DatasetError {
+    DatasetError { output: true, ..error(path, message) }
 }
 
 /// `meta/info.json`. Unknown keys are kept out of the way (a set edited by other tools still

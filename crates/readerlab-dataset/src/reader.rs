@@ -80,6 +80,14 @@ impl Dataset {
         if tasks.is_empty() {
             return Err(error(dir, "has no task (meta/tasks.parquet or meta/tasks.jsonl is empty)"));
         }
+        if info.total_tasks != tasks.len() {
+            let file = if info.codebase_version == LEGACY_CODEBASE_VERSION { v21::TASKS } else { "meta/tasks.parquet" };
+            return Err(error(&info_path, format!("total_tasks is {}, but {file} lists {} tasks", info.total_tasks, tasks.len())));
+        }
+        check_readerlab(&info).map_err(|m| error(&info_path, m))?;
+        for (meta, stored) in episodes.iter().zip(&stored) {
+            check_episode(meta, &info).map_err(|m| error(&dir.join(&stored.meta_name), m))?;
+        }
         Ok(Dataset { dir: dir.to_path_buf(), info, episodes, tasks, stored })
     }
 
@@ -147,7 +155,13 @@ impl Dataset {
         let meta = self.episodes.get(index).ok_or_else(|| error(&self.dir, format!("has {} episodes, no episode {index}", self.len())))?;
         let stored = &self.stored[index];
         let path = self.dir.join(&stored.file);
-        let place = Place { rows: stored.rows.clone(), first_index: stored.first_index, whole_file: stored.whole_file, meta_name: &stored.meta_name };
+        let place = Place {
+            rows: stored.rows.clone(),
+            first_index: stored.first_index,
+            whole_file: stored.whole_file,
+            meta_name: &stored.meta_name,
+            period: self.info.readerlab.control_period,
+        };
         data::read_episode(&path, &place, meta, self.observation_size(), self.action_size()).map_err(|message| error(&path, message))
     }
 
@@ -182,6 +196,86 @@ impl Dataset {
     pub(crate) fn stored(&self) -> &[Stored] {
         &self.stored
     }
+}
+
+/// `info.readerlab`'s claims that the reader and the learner rely on: a control period that
+/// `fps` is the inverse of, a time limit, and bounds that are ranges.
+fn check_readerlab(info: &Info) -> Result<(), String> {
+    let r = &info.readerlab;
+    if !(r.control_period > 0.0 && r.control_period.is_finite()) {
+        return Err(format!("readerlab.control_period is {}, expected a positive number of seconds", r.control_period));
+    }
+    let expected = crate::fps(r.control_period);
+    if !data::close(info.fps, expected, 1e-9 * expected) {
+        return Err(format!("fps is {}, expected {expected} (the inverse of readerlab.control_period, {} s)", info.fps, r.control_period));
+    }
+    if r.time_limit == 0 {
+        return Err("readerlab.time_limit is 0, expected the steps an episode may take (at least 1)".into());
+    }
+    for (what, feature, low, high) in
+        [("observation", "observation.state", &r.observation_low, &r.observation_high), ("action", "action", &r.action_low, &r.action_high)]
+    {
+        let size = info.features[feature].shape[0];
+        if low.len() != high.len() || low.len() > size {
+            return Err(format!(
+                "readerlab.{what}_low has {} elements and readerlab.{what}_high {}, expected the same number, at most the {size} of features.{feature}",
+                low.len(),
+                high.len()
+            ));
+        }
+        if let Some(i) = (0..low.len()).find(|&i| low[i].partial_cmp(&high[i]).is_none_or(|o| o == std::cmp::Ordering::Greater)) {
+            return Err(format!("readerlab.{what}_low[{i}] is {} and readerlab.{what}_high[{i}] {}, expected low <= high", low[i], high[i]));
+        }
+    }
+    Ok(())
+}
+
+/// The stage an episode of a readerlab task ends at when it succeeds (`StepInfo::stage`: targets
+/// reached in order; 1 at success for a task without stages). `None` for a task this readerlab
+/// does not know.
+fn final_stage(task: &str) -> Option<u32> {
+    use readerlab_tasks::TaskConfig;
+    match TaskConfig::default_for(task)? {
+        TaskConfig::MountainCarContinuous(_) | TaskConfig::PoMountainCarContinuous(_) => Some(1),
+        TaskConfig::SequentialReach(c) => Some(c.order_indices().len() as u32),
+        // Its three balls (`BALL_NAMES`), touched in order.
+        TaskConfig::SequentialTouch(_) => Some(3),
+        // A task added later is read with the checks that hold for every task, until it has an
+        // arm here ("Adding a task" in the README lists no file of this crate).
+        #[allow(unreachable_patterns)]
+        _ => None,
+    }
+}
+
+/// An episode's row against the set's own claims: its length within the time limit (and at it
+/// when truncated, which only the time limit does), and `success` and `stage` as the task
+/// reports them. `terminated` and `truncated` are checked against the data's last row when the
+/// episode is read, so these tie `success` and `stage` to the data too.
+fn check_episode(meta: &EpisodeMeta, info: &Info) -> Result<(), String> {
+    let (i, r) = (meta.episode_index, &info.readerlab);
+    let limit = r.time_limit as usize;
+    if meta.length > limit {
+        return Err(format!("episode {i} has {} steps, more than readerlab.time_limit ({limit}, meta/info.json) allows", meta.length));
+    }
+    if meta.truncated && meta.length != limit {
+        return Err(format!(
+            "episode {i} is truncated after {} steps, expected truncation at readerlab.time_limit ({limit}, meta/info.json) only",
+            meta.length
+        ));
+    }
+    if meta.success && (!meta.terminated || meta.truncated) {
+        return Err(format!("episode {i} has success = true, but it did not terminate (a task succeeds by reaching its goal, which ends the episode)"));
+    }
+    let Some(last) = final_stage(&r.task) else { return Ok(()) };
+    // Every readerlab task terminates on success and on nothing else.
+    if meta.terminated && !meta.success {
+        return Err(format!("episode {i} terminated with success = false, but task {} terminates only on success", r.task));
+    }
+    let expected = if meta.success { format!("{last} (a success)") } else { format!("below {last} (no success)") };
+    if (meta.stage == last) != meta.success || meta.stage > last {
+        return Err(format!("episode {i} has stage {}, expected {expected} for task {}", meta.stage, r.task));
+    }
+    Ok(())
 }
 
 fn pad(values: &[f32], n: usize, fill: f32) -> Vec<f32> {

@@ -33,12 +33,19 @@ pub(crate) fn read_episodes(dir: &Path, total: usize) -> Result<Vec<EpisodeMeta>
 pub(crate) fn read_tasks(dir: &Path) -> Result<Vec<String>, DatasetError> {
     let path = dir.join(TASKS);
     let text = std::fs::read_to_string(&path).map_err(|e| error(&path, format!("cannot read: {e}")))?;
-    let first: Value = text
-        .lines()
-        .next()
-        .and_then(|l| serde_json::from_str(l).ok())
-        .ok_or_else(|| error(&path, "expected a JSON line {\"task_index\": 0, \"task\": ...}"))?;
-    Ok(vec![first.get("task").and_then(Value::as_str).unwrap_or_default().to_string()])
+    let mut tasks = Vec::new();
+    for (number, line) in text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty()) {
+        let expected = || error(&path, format!("line {}: expected a JSON line {{\"task_index\": {}, \"task\": ...}}", number + 1, tasks.len()));
+        let value: Value = serde_json::from_str(line).map_err(|_| expected())?;
+        if value.get("task_index").and_then(Value::as_u64) != Some(tasks.len() as u64) {
+            return Err(expected());
+        }
+        tasks.push(value.get("task").and_then(Value::as_str).unwrap_or_default().to_string());
+    }
+    if tasks.is_empty() {
+        return Err(error(&path, "expected a JSON line {\"task_index\": 0, \"task\": ...}"));
+    }
+    Ok(tasks)
 }
 
 /// The file of episode `index`, from `info.json`'s `data_path` (`{episode_chunk}`, `{episode_index}`).

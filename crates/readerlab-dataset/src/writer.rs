@@ -9,7 +9,7 @@ use crate::reader::{metadata_files, numbered};
 use crate::stats::{self, FeatureStats};
 use crate::{
     CHUNK_SIZE, CODEBASE_VERSION, DATA_FILES_SIZE_IN_MB, DATA_PATH, Dataset, DatasetError, EpisodeMeta, Header, Info, LEGACY_CODEBASE_VERSION, data, data_file,
-    episodes_file, error, next_file, v30,
+    episodes_file, error, next_file, output_error, v30,
 };
 
 /// When a data or episode-metadata file is closed and the next one begun (LeRobot's
@@ -117,8 +117,10 @@ impl DatasetWriter {
             committed: 0,
             cleaned: false,
         };
+        // A creation killed before its first `info.json` leaves only temporaries.
+        remove_temporaries(dir)?;
         let meta = dir.join("meta");
-        std::fs::create_dir_all(&meta).map_err(|e| error(&meta, format!("cannot create: {e}")))?;
+        std::fs::create_dir_all(&meta).map_err(|e| output_error(&meta, format!("cannot create: {e}")))?;
         let tasks = meta.join("tasks.parquet");
         let bytes = v30::encode_tasks(std::slice::from_ref(&writer.description)).map_err(|e| error(&tasks, e))?;
         writer.write(&tasks, &bytes)?;
@@ -223,9 +225,9 @@ impl DatasetWriter {
 
     fn write(&self, path: &Path, bytes: &[u8]) -> Result<(), DatasetError> {
         if let Some(folder) = path.parent() {
-            std::fs::create_dir_all(folder).map_err(|e| error(folder, format!("cannot create: {e}")))?;
+            std::fs::create_dir_all(folder).map_err(|e| output_error(folder, format!("cannot create: {e}")))?;
         }
-        readerlab_io::write_atomic(path, bytes).map_err(|e| error(path, format!("cannot write: {e}")))
+        readerlab_io::write_atomic(path, bytes).map_err(|e| output_error(path, format!("cannot write: {e}")))
     }
 
     fn limit_bytes(&self) -> f64 {
@@ -242,11 +244,21 @@ impl DatasetWriter {
         }
     }
 
-    fn add(&mut self, trajectory: &Trajectory, seed: Option<u64>) -> Result<(), DatasetError> {
+    /// Remove what an interrupted commit left in the set: the files no committed episode is in,
+    /// and the temporaries of writes killed between their creation and their rename. The
+    /// first episode added does this too; a session that adds none (a finished recording run
+    /// again) calls it to leave the set as an uninterrupted one.
+    pub fn tidy(&mut self) -> Result<(), DatasetError> {
         if !self.cleaned {
             self.remove_uncommitted()?;
+            remove_temporaries(&self.dir)?;
             self.cleaned = true;
         }
+        Ok(())
+    }
+
+    fn add(&mut self, trajectory: &Trajectory, seed: Option<u64>) -> Result<(), DatasetError> {
+        self.tidy()?;
         let index = self.episodes.len();
         let (obs, act) = set_sizes(&self.info);
         if trajectory.observation_size != obs || trajectory.action_size != act {
@@ -395,6 +407,34 @@ fn meta_row_bytes(stats: &[FeatureStats], description: &str) -> f64 {
     (8 * numbers + description.len()) as f64
 }
 
+/// Remove the temporaries `readerlab_io::write_atomic` names `.NAME.partial-PID` from the set's
+/// folders, but this process's own: a write killed between creating one and renaming it leaves
+/// it behind, and nothing else would ever remove it.
+fn remove_temporaries(dir: &Path) -> Result<(), DatasetError> {
+    let own = format!(".partial-{}", std::process::id());
+    let temporary = |name: &str| {
+        name.starts_with('.')
+            && !name.ends_with(&own)
+            && name.rsplit_once(".partial-").is_some_and(|(_, pid)| !pid.is_empty() && pid.bytes().all(|b| b.is_ascii_digit()))
+    };
+    let mut folders = vec![dir.join("meta")];
+    for parent in [dir.join("meta/episodes"), dir.join("data")] {
+        folders.push(parent.clone());
+        if let Ok(chunks) = std::fs::read_dir(&parent) {
+            folders.extend(chunks.flatten().filter(|c| c.file_name().to_str().is_some_and(|n| numbered(n, "chunk-", "").is_some())).map(|c| c.path()));
+        }
+    }
+    for folder in folders {
+        let Ok(entries) = std::fs::read_dir(&folder) else { continue };
+        for entry in entries.flatten() {
+            if entry.file_name().to_str().is_some_and(temporary) && entry.file_type().is_ok_and(|t| t.is_file()) {
+                remove(&entry.path())?;
+            }
+        }
+    }
+    Ok(())
+}
+
 fn remove(path: &Path) -> Result<(), DatasetError> {
     std::fs::remove_file(path).map_err(|e| error(path, format!("cannot remove this file of an interrupted commit: {e}")))
 }
@@ -415,10 +455,12 @@ pub fn merge(a: &Dataset, b: &Dataset, out: &Path) -> Result<(), DatasetError> {
     }
     let mut header = header;
     header.source = if a.info.readerlab.source == b.info.readerlab.source { a.info.readerlab.source.clone() } else { "merged".into() };
+    // Both sets are read whole first, as `convert` does.
+    let episodes = [a.trajectories(None)?, b.trajectories(None)?];
     let mut writer = DatasetWriter::create(out, &header)?;
-    for set in [a, b] {
-        for (i, meta) in set.episodes.iter().enumerate() {
-            writer.add(&set.episode(i)?, meta.seed)?;
+    for (set, trajectories) in [a, b].into_iter().zip(&episodes) {
+        for (trajectory, meta) in trajectories.iter().zip(&set.episodes) {
+            writer.add(trajectory, meta.seed)?;
         }
     }
     writer.commit()
@@ -433,9 +475,12 @@ pub fn convert(set: &Dataset, out: &Path) -> Result<(), DatasetError> {
     if std::fs::read_dir(out).is_ok_and(|mut entries| entries.next().is_some()) {
         return Err(error(out, "is not empty: convert writes a new set and never overwrites one (choose another --out)"));
     }
+    // Every episode is read, and so checked, before anything is written: a damaged set is
+    // refused whole, naming its file and frame, rather than left half converted in `out`.
+    let episodes = set.trajectories(None)?;
     let mut writer = DatasetWriter::create(out, &set.header()?)?;
-    for (i, meta) in set.episodes.iter().enumerate() {
-        writer.add(&set.episode(i)?, meta.seed)?;
+    for (trajectory, meta) in episodes.iter().zip(&set.episodes) {
+        writer.add(trajectory, meta.seed)?;
     }
     writer.commit()
 }

@@ -145,13 +145,30 @@ pub fn record_each<E: From<DemoError>>(
     pace: Option<std::time::Duration>,
     mut save: impl FnMut(Trajectory, u64) -> Result<(), E>,
 ) -> Result<(), E> {
+    record_each_from(task, task_config, demos, pace, 0, |_, trajectory, seed| save(trajectory, seed))
+}
+
+/// [`record_each`] for a recording that resumes after `first` episodes: every episode is played
+/// again from the start, since a noisy demonstrator's draws run on from episode to episode (so
+/// episode `i` depends on those before it, not only on `seed + i`), and `save` gets each with
+/// its index; the first `first` are played as fast as they go, without `pace`, for the caller
+/// to check against the episodes it kept.
+pub fn record_each_from<E: From<DemoError>>(
+    task: &mut dyn Task,
+    task_config: &TaskConfig,
+    demos: &DemosConfig,
+    pace: Option<std::time::Duration>,
+    first: u32,
+    mut save: impl FnMut(u32, Trajectory, u64) -> Result<(), E>,
+) -> Result<(), E> {
     if demos.count == 0 {
         return Ok(());
     }
     let mut demonstrator = demonstrator(task_config, demos)?;
-    for i in 0..demos.count as u64 {
+    for i in 0..demos.count {
         demonstrator.reset();
-        let seed = demos.seed.wrapping_add(i);
+        let seed = demos.seed.wrapping_add(u64::from(i));
+        let pace = pace.filter(|_| i >= first);
         let start = std::time::Instant::now();
         let mut step = 0u32;
         let trajectory = readerlab_tasks::record(task, Some(seed), |task, obs| {
@@ -166,7 +183,7 @@ pub fn record_each<E: From<DemoError>>(
             demonstrator.act(task, obs)
         })
         .map_err(DemoError::from)?;
-        save(trajectory, seed)?;
+        save(i, trajectory, seed)?;
     }
     Ok(())
 }

@@ -706,7 +706,8 @@ fn a_checkpoint_is_refused_unless_every_file_is_the_runs_own() {
         let name = path.file_name().unwrap().to_string_lossy().into_owned();
         let message = resume_error(&dir);
         assert!(message.contains(&name) || (name == "manifest.json" && message.contains("checkpoint/")), "{name}: {message}");
-        let eval = evaluate_saved(&dir, 1, 0, EvalPolicy::Mean).err().expect("eval read a damaged checkpoint").to_string();
+        let Err(eval) = evaluate_saved(&dir, 1, 0, EvalPolicy::Mean) else { panic!("eval read a damaged {name}") };
+        let eval = eval.to_string();
         assert_eq!(eval, message, "eval checks as resume does");
         restore();
     }

@@ -48,7 +48,7 @@ enum What {
 
 pub fn run(args: Args) -> CommandResult {
     if cfg!(debug_assertions) {
-        eprintln!("warning: this is a debug build; time a release build (cargo run --release)");
+        crate::note!("warning: this is a debug build; time a release build (cargo run --release)");
     }
     match args.what {
         What::Learner => {
@@ -75,7 +75,7 @@ pub fn run(args: Args) -> CommandResult {
             for kind in readerlab_tasks::TASK_KINDS.iter().map(|k| k.name) {
                 let config = TaskConfig::default_for(kind).ok_or_else(|| Failure::internal(format!("no default for {kind}")))?;
                 let Some(timing) = demos_write_read(&config, 64, args.seconds)? else {
-                    eprintln!("{kind}: no scripted demonstrator, skipped");
+                    crate::note!("{kind}: no scripted demonstrator, skipped");
                     continue;
                 };
                 if args.json {

@@ -8,6 +8,7 @@ use std::time::Duration;
 use readerlab_dataset::{self as dataset, Dataset, DatasetWriter, Header};
 use readerlab_demos::teleop::{self, Display, InputDevice, LineDevice, Mapping, Options, ReachMode};
 use readerlab_scenario::{DemoSource, DemosConfig, LearnerConfig, Meta, Override, Scenario, TaskConfig, TrainConfig};
+use readerlab_tasks::Trajectory;
 use serde_json::json;
 
 use crate::{CommandResult, commands::load_scenario, failure::Failure};
@@ -56,10 +57,12 @@ struct Record {
     /// Episodes to keep.
     #[arg(long, value_name = "N")]
     episodes: u32,
-    /// The set's folder (created).
+    /// The set's folder (created). A recording stopped before its end is finished by running the
+    /// same command again: its episodes are kept and the rest recorded.
     #[arg(long, value_name = "DIR")]
     out: PathBuf,
-    /// Episode i starts from reset(seed + i) (default: the scenario's demos.seed).
+    /// Episode i starts from reset(seed + i) (default: the scenario's demos.seed; at most
+    /// 9223372036854775807, what the set's scenario can record).
     #[arg(long, allow_hyphen_values = true, value_parser = crate::commands::parse_seed)]
     seed: Option<u64>,
     /// Add to an existing set (human sources): its episodes are kept, new ones numbered after them.
@@ -157,14 +160,14 @@ pub fn run(args: Args) -> CommandResult {
         Sub::Info(a) => info(a),
         Sub::Merge(a) => {
             let (first, second) = (Dataset::open(&a.a).map_err(Failure::input)?, Dataset::open(&a.b).map_err(Failure::input)?);
-            dataset::merge(&first, &second, &a.out).map_err(Failure::input)?;
-            eprintln!("{}: {} + {} episodes", a.out.display(), first.len(), second.len());
+            dataset::merge(&first, &second, &a.out).map_err(dataset_failure)?;
+            crate::note!("{}: {} + {} episodes", a.out.display(), first.len(), second.len());
             Ok(())
         }
         Sub::Convert(a) => {
             let set = Dataset::open(&a.input).map_err(Failure::input)?;
-            dataset::convert(&set, &a.out).map_err(Failure::input)?;
-            eprintln!("{}: {} episodes, LeRobot {} (from {}, {})", a.out.display(), set.len(), dataset::CODEBASE_VERSION, a.input.display(), set.layout());
+            dataset::convert(&set, &a.out).map_err(dataset_failure)?;
+            crate::note!("{}: {} episodes, LeRobot {} (from {}, {})", a.out.display(), set.len(), dataset::CODEBASE_VERSION, a.input.display(), set.layout());
             Ok(())
         }
         Sub::Bundle(a) => bundle(a),
@@ -229,13 +232,42 @@ fn record(args: Record) -> CommandResult {
     if args.append && !human {
         return Err(Failure::input("--append is for human sources: a scripted set is remade whole (episode i always starts from seed + i)"));
     }
-    let mut writer = if args.append && args.out.join("meta/info.json").exists() {
+    let existing = args.out.join("meta/info.json").exists();
+    // The episodes already committed that this command must record again (a resumed recording).
+    let mut kept: Vec<(Trajectory, Option<u64>)> = Vec::new();
+    let (mut writer, wanted) = if args.append && existing {
         let writer = DatasetWriter::append_to(&args.out).map_err(Failure::input)?;
         let set = Dataset::open(&args.out).map_err(Failure::input)?;
         set.check_features(build(&scenario.task)?.spec()).map_err(Failure::input)?;
-        writer
+        (writer, args.episodes as usize)
     } else {
-        DatasetWriter::create(&args.out, &header(&scenario, args.source.name(), seed)?).map_err(Failure::input)?
+        // The set records the command that makes it (its scenario's `demos.count` is
+        // --episodes), so that the same command run again on a stopped recording finishes it.
+        scenario.demos.count = args.episodes;
+        let header = header(&scenario, args.source.name(), seed)?;
+        if existing {
+            let set = resumable(&args.out, &header, args.episodes)?;
+            let mut writer = DatasetWriter::append_to(&args.out).map_err(Failure::input)?;
+            if set.len() == args.episodes as usize {
+                writer.tidy().map_err(Failure::internal)?;
+                eprintln!("{}: already has the {} episodes of this command: nothing to record", args.out.display(), set.len());
+                return Ok(());
+            }
+            eprintln!(
+                "{}: resuming a recording stopped after {} of {} episodes{}",
+                args.out.display(),
+                set.len(),
+                args.episodes,
+                if human { "" } else { " (they are played again and checked against the set)" }
+            );
+            if !human {
+                let trajectories = set.trajectories(None).map_err(Failure::input)?;
+                kept = trajectories.into_iter().zip(set.episodes.iter().map(|e| e.seed)).collect();
+            }
+            (writer, args.episodes as usize)
+        } else {
+            (DatasetWriter::create(&args.out, &header).map_err(dataset_failure)?, args.episodes as usize)
+        }
     };
     let save_error = |e: dataset::DatasetError| Failure::internal(e);
     match args.source {
@@ -248,7 +280,17 @@ fn record(args: Record) -> CommandResult {
             let mut task = build(&scenario.task)?;
             let pace = args.realtime.then(|| Duration::from_secs_f64(task.spec().control_period));
             let mut recorder = args.recording.episode_recorder("readerlab demos record", &scenario, seed)?;
-            readerlab_demos::record_each(task.as_mut(), &scenario.task, &demos, pace, |trajectory, seed| {
+            let first = writer.len() as u32;
+            readerlab_demos::record_each_from(task.as_mut(), &scenario.task, &demos, pace, first, |i, trajectory, seed| {
+                if let Some((episode, recorded_seed)) = kept.get(i as usize) {
+                    if *recorded_seed != Some(seed) || !same_bits(episode, &trajectory) {
+                        return Err(Failure::input(format!(
+                            "{}: episode {i} of the set is not the episode this command records (a set made by another readerlab, or edited?); choose another --out",
+                            args.out.display()
+                        )));
+                    }
+                    return Ok(());
+                }
                 writer.append(&trajectory, Some(seed)).map_err(save_error)?;
                 if let Some(recorder) = recorder.as_mut() {
                     recorder.episode((writer.len() - 1) as u32, seed, &trajectory).map_err(Failure::internal)?;
@@ -271,8 +313,9 @@ fn record(args: Record) -> CommandResult {
             let spec = task.spec().clone();
             let mode = if args.mode == Mode::Tank { ReachMode::Tank } else { ReachMode::Arcade };
             let mapping = Mapping::for_spec(&spec, mode).map_err(Failure::input)?;
-            let options =
-                Options { episodes: args.episodes as usize, seed, first_index: writer.len(), period: Some(Duration::from_secs_f64(spec.control_period)) };
+            // A resumed session records the episodes the stopped one did not keep.
+            let episodes = if args.append { wanted } else { wanted - writer.len() };
+            let options = Options { episodes, seed, first_index: writer.len(), period: Some(Duration::from_secs_f64(spec.control_period)) };
             let terminal = std::io::stdin().is_terminal() && std::io::stdout().is_terminal();
             let mut device: Box<dyn InputDevice> = match args.source {
                 Source::Keyboard if terminal => Box::new(readerlab_demos::terminal::Keyboard::open().map_err(Failure::input)?),
@@ -307,17 +350,87 @@ fn record(args: Record) -> CommandResult {
                 println!();
             }
             if let Some(failure) = failure {
-                eprintln!("warning: the Rerun view stopped during the session: {failure} (the episodes are saved all the same)");
+                crate::note!("warning: the Rerun view stopped during the session: {failure} (the episodes are saved all the same)");
             }
             if let Some(recorder) = live.into_inner() {
                 recorder.finish().map_err(Failure::internal)?;
             }
             let summary = result.map_err(Failure::input)?;
-            eprintln!("kept {} episodes, discarded {}{}", summary.kept, summary.discarded, if summary.quit { " (quit)" } else { "" });
+            crate::note!("kept {} episodes, discarded {}{}", summary.kept, summary.discarded, if summary.quit { " (quit)" } else { "" });
         }
     }
-    eprintln!("{}: {} episodes", args.out.display(), writer.len());
+    crate::note!("{}: {} episodes", args.out.display(), writer.len());
     Ok(())
+}
+
+/// The set already in `out`, if it is one that this command (`header`, `episodes`) began and
+/// was stopped in: the same task, source, seed, episode count and resolved scenario. Anything
+/// else there is refused, naming every difference.
+fn resumable(out: &Path, header: &Header, episodes: u32) -> Result<Dataset, Failure> {
+    let set = Dataset::open(out).map_err(Failure::input)?;
+    let r = &set.info.readerlab;
+    let mut differences = Vec::new();
+    if r.task != header.spec.name {
+        differences.push(format!("task: the set's is `{}`, this command's `{}`", r.task, header.spec.name));
+    }
+    if r.source != header.source {
+        differences.push(format!("--source: the set's is {}, this command's {}", r.source, header.source));
+    }
+    if r.seed != header.seed {
+        differences.push(format!("--seed: the set's is {}, this command's {}", r.seed, header.seed));
+    }
+    let (theirs, ours) = (scenario_keys(&r.scenario), scenario_keys(&header.scenario));
+    let count = theirs.get("demos.count").map_or("none".to_string(), |c| c.clone());
+    if count != episodes.to_string() || set.len() > episodes as usize {
+        differences.push(format!("--episodes: the set's is {count} (it has {}), this command's {episodes}", set.len()));
+    }
+    let keys: std::collections::BTreeSet<&String> = theirs.keys().chain(ours.keys()).collect();
+    let mut other: Vec<String> = keys
+        .into_iter()
+        .filter(|k| !matches!(k.as_str(), "demos.count" | "demos.seed" | "task.kind"))
+        .filter(|k| theirs.get(*k) != ours.get(*k))
+        .map(|k| {
+            let value = |v: Option<&String>| v.cloned().unwrap_or_else(|| "not set".into());
+            format!("{k}: the set's is {}, this command's {}", value(theirs.get(k)), value(ours.get(k)))
+        })
+        .collect();
+    if other.is_empty() && differences.is_empty() && r.scenario != header.scenario {
+        other.push("the resolved scenario differs".into());
+    }
+    differences.extend(other);
+    if !differences.is_empty() {
+        return Err(Failure::input(format!(
+            "{}: a demonstration set is already there, from another command (rerun that one to finish it, or choose another --out): {}",
+            out.join("meta/info.json").display(),
+            differences.join("; ")
+        )));
+    }
+    set.check_features(&header.spec).map_err(Failure::input)?;
+    Ok(set)
+}
+
+/// A resolved scenario (as `Scenario::to_toml` writes it) as `table.key` → value, to name the
+/// keys two scenarios differ in.
+fn scenario_keys(text: &str) -> std::collections::BTreeMap<String, String> {
+    let (mut table, mut keys) = (String::new(), std::collections::BTreeMap::new());
+    for line in text.lines().map(str::trim) {
+        if let Some(name) = line.strip_prefix('[').and_then(|l| l.strip_suffix(']')) {
+            table = name.trim_matches(['[', ']']).trim().to_string();
+        } else if let Some((key, value)) = line.split_once(" = ") {
+            keys.insert(format!("{table}.{}", key.trim()), value.trim().to_string());
+        }
+    }
+    keys
+}
+
+/// Two episodes equal bit for bit (`==` on floats would take -0 for 0).
+fn same_bits(a: &Trajectory, b: &Trajectory) -> bool {
+    let f32s = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+    let f64s = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+    (a.observation_size, a.action_size, a.terminated, a.truncated, a.final_info) == (b.observation_size, b.action_size, b.terminated, b.truncated, b.final_info)
+        && f32s(&a.observations) == f32s(&b.observations)
+        && f32s(&a.actions) == f32s(&b.actions)
+        && f64s(&a.rewards) == f64s(&b.rewards)
 }
 
 /// The terminal's display, and every frame to a Rerun recording as well when one was asked for.
@@ -451,7 +564,7 @@ fn bundle(args: Bundle) -> CommandResult {
             let episodes = match readerlab_demos::record_set(&task, &demos) {
                 Ok(e) => e,
                 Err(readerlab_demos::DemoError::NoDemonstrator { .. }) => {
-                    eprintln!("{kind}: no {source:?} demonstrator, no bundled set");
+                    crate::note!("{kind}: no {source:?} demonstrator, no bundled set");
                     continue;
                 }
                 Err(e) => return Err(Failure::internal(e)),
@@ -461,7 +574,7 @@ fn bundle(args: Bundle) -> CommandResult {
                 let dir = args.out.join(kind).join(name);
                 if dir.join("meta/info.json").exists() {
                     if !args.force {
-                        eprintln!("{}: already there (--force remakes it)", dir.display());
+                        crate::note!("{}: already there (--force remakes it)", dir.display());
                         continue;
                     }
                     remove_set(&dir)?;
@@ -469,7 +582,7 @@ fn bundle(args: Bundle) -> CommandResult {
                 let scenario = default_scenario(task.clone(), DemosConfig { count: *n as u32, ..demos.clone() });
                 let source_name = if source == DemoSource::Scripted { "scripted" } else { "suboptimal" };
                 dataset::write_set(&dir, &header(&scenario, source_name, demos.seed)?, &episodes[..*n], &seeds[..*n]).map_err(Failure::internal)?;
-                eprintln!("{}: {n} episodes", dir.display());
+                crate::note!("{}: {n} episodes", dir.display());
             }
         }
     }
@@ -491,4 +604,9 @@ impl From<readerlab_demos::DemoError> for Failure {
     fn from(e: readerlab_demos::DemoError) -> Failure {
         Failure::input(e)
     }
+}
+
+/// A set's failure: exit code 1 where an output could not be written, 2 where the input explains it.
+fn dataset_failure(e: readerlab_dataset::DatasetError) -> Failure {
+    if e.output { Failure::internal(e) } else { Failure::input(e) }
 }

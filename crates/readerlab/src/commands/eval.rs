@@ -38,7 +38,8 @@ pub fn run(args: Args) -> CommandResult {
     // Opened first, so a bad recording path is refused before the evaluation runs.
     let recording = args.recording.open("readerlab eval")?;
     let policy = if args.sample { EvalPolicy::Sample } else { EvalPolicy::Mean };
-    let (scenario, trained, trajectories) = readerlab_learn::train::evaluate_saved(&args.run, args.episodes, args.seed, policy).map_err(Failure::input)?;
+    let (scenario, trained, trajectories) =
+        readerlab_learn::train::evaluate_saved(&args.run, args.episodes, args.seed, policy).map_err(crate::commands::train::train_failure)?;
     if let Some(recording) = recording {
         let mut recorder = EpisodeRecorder::new(recording, &scenario.task, &run_text(&scenario, args.seed)).map_err(Failure::internal)?;
         let seeds = readerlab_learn::train::evaluation_seeds(args.seed, args.episodes);

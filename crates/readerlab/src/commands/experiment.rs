@@ -65,14 +65,14 @@ pub fn run(args: Args) -> CommandResult {
                 .is_some_and(|(experiments, scenario)| find_same_run(experiments, &scenario, r.seed, experiment.episodes, &r.dir).is_some())
         };
         let left = readerlab_experiment::cost::remaining(&experiment, &runs, is_copy).map_err(Failure::input)?;
-        eprintln!("{}", left.describe());
+        crate::note!("{}", left.describe());
         return Ok(());
     }
     if let Some(index) = args.run {
         let run = runs.get(index).ok_or_else(|| Failure::input(format!("--run {index}: the experiment has runs 0..{}", runs.len())))?;
         check_runs(&experiment, std::slice::from_ref(run))?;
         // One Slurm array task is one run: a run another process holds is not this task's to wait for.
-        return match carry_out(&binary, &experiment, run, &root).map_err(Failure::input)? {
+        return match carry_out(&binary, &experiment, run, &root)? {
             Carried::Done => Ok(()),
             Carried::LeftTo(message) => Err(Failure::input(message)),
         };
@@ -87,9 +87,9 @@ pub fn run(args: Args) -> CommandResult {
     let out = args.report.clone().unwrap_or_else(|| root.join("report"));
     let summaries = readerlab_experiment::summary::summarise(&experiment, &runs).map_err(Failure::input)?;
     let reference = demonstration_line(&experiment)?;
-    let written = readerlab_experiment::report::write(&experiment, &summaries, &reference, &out).map_err(Failure::input)?;
+    let written = readerlab_experiment::report::write(&experiment, &summaries, &reference, &out).map_err(Failure::internal)?;
     for path in written {
-        eprintln!("wrote {}", path.display());
+        crate::note!("wrote {}", path.display());
     }
     Ok(())
 }
@@ -122,12 +122,12 @@ const WAIT_POLL: std::time::Duration = std::time::Duration::from_secs(2);
 
 /// Run one run to its budget (skip it if finished; [`check_runs`] first). Its output goes to
 /// `<root>/logs/`.
-fn carry_out(binary: &Path, experiment: &Experiment, run: &Run, root: &Path) -> Result<Carried, String> {
+fn carry_out(binary: &Path, experiment: &Experiment, run: &Run, root: &Path) -> Result<Carried, Failure> {
     let setting = &experiment.settings[run.setting];
     if status(run, experiment.episodes) == Status::Finished {
         return Ok(Carried::Done);
     }
-    let held = match lock(run).map_err(|e| format!("{}: cannot lock the run: {e}", run.dir.display()))? {
+    let held = match lock(run).map_err(|e| Failure::internal(format!("{}: cannot lock the run: {e}", run.dir.display())))? {
         Ok(held) => held,
         Err(holder) => {
             return Ok(Carried::LeftTo(format!(
@@ -142,7 +142,7 @@ fn carry_out(binary: &Path, experiment: &Experiment, run: &Run, root: &Path) -> 
     if state == Status::Finished {
         return Ok(Carried::Done);
     }
-    prepare(run, state).map_err(|e| format!("{}: {e}", run.dir.display()))?;
+    prepare(run, &state).map_err(|e| Failure::internal(format!("{}: {e}", run.dir.display())))?;
     if state == Status::New
         && let Some(experiments) = root.parent()
         && let Ok(scenario) = experiment.scenario_for(setting)
@@ -150,45 +150,50 @@ fn carry_out(binary: &Path, experiment: &Experiment, run: &Run, root: &Path) -> 
         if let Some(same) = find_same_run(experiments, &scenario, run.seed, experiment.episodes, &run.dir) {
             return adopt(&same, &run.dir)
                 .map(|()| Carried::Done)
-                .map_err(|e| format!("cannot copy the finished run {} into {}: {e}", same.display(), run.dir.display()));
+                .map_err(|e| Failure::internal(format!("cannot copy the finished run {} into {}: {e}", same.display(), run.dir.display())));
         }
         // The same run with a shorter budget trains on instead of starting again.
         if let Some(shorter) = find_shorter_run(experiments, &scenario, run.seed, &run.dir) {
             let raise =
                 |copy: &Path| readerlab_learn::train::extend_budget(copy, experiment.episodes).map(|_| ()).map_err(|e| std::io::Error::other(e.to_string()));
-            extend(&shorter, &run.dir, raise).map_err(|e| format!("cannot extend the finished run {} into {}: {e}", shorter.display(), run.dir.display()))?;
+            extend(&shorter, &run.dir, raise)
+                .map_err(|e| Failure::internal(format!("cannot extend the finished run {} into {}: {e}", shorter.display(), run.dir.display())))?;
             state = status(run, experiment.episodes);
         }
     }
     let logs = root.join("logs");
-    std::fs::create_dir_all(&logs).map_err(|e| format!("{}: {e}", logs.display()))?;
+    std::fs::create_dir_all(&logs).map_err(|e| Failure::internal(format!("{}: {e}", logs.display())))?;
     let log_path = logs.join(format!("{}-seed-{}.log", setting.slug, run.seed));
-    let log = std::fs::OpenOptions::new().create(true).append(true).open(&log_path).map_err(|e| format!("{}: {e}", log_path.display()))?;
-    let err = log.try_clone().map_err(|e| format!("{}: {e}", log_path.display()))?;
+    let log = std::fs::OpenOptions::new().create(true).append(true).open(&log_path).map_err(|e| Failure::internal(format!("{}: {e}", log_path.display())))?;
+    let err = log.try_clone().map_err(|e| Failure::internal(format!("{}: {e}", log_path.display())))?;
     let mut child = Command::new(binary)
         .args(train_args(experiment, setting, run, state))
         .stdin(Stdio::null())
         .stdout(log)
         .stderr(err)
         .spawn()
-        .map_err(|e| format!("cannot start {}: {e}", binary.display()))?;
-    held.add_process(child.id()).map_err(|e| format!("{}: cannot write the run's lock: {e}", run.dir.display()))?;
-    let outcome = child.wait().map_err(|e| format!("waiting for {}: {e}", binary.display()))?;
+        .map_err(|e| Failure::internal(format!("cannot start {}: {e}", binary.display())))?;
+    held.add_process(child.id()).map_err(|e| Failure::internal(format!("{}: cannot write the run's lock: {e}", run.dir.display())))?;
+    let outcome = child.wait().map_err(|e| Failure::internal(format!("waiting for {}: {e}", binary.display())))?;
     if outcome.code() == Some(130) {
-        return Err(format!(
+        return Err(Failure::input(format!(
             "run `{}` seed {} was stopped (Ctrl-C) after writing a checkpoint; run the experiment again to resume it",
             setting.label, run.seed
-        ));
+        )));
     }
     if !outcome.success() {
-        return Err(format!("run `{}` seed {} failed ({outcome}); see {}", setting.label, run.seed, log_path.display()));
+        let message = format!("run `{}` seed {} failed ({outcome}); see {}", setting.label, run.seed, log_path.display());
+        // The run's own exit code says whether its input or the machine failed it.
+        return Err(if outcome.code() == Some(1) { Failure::internal(message) } else { Failure::input(message) });
     }
     Ok(Carried::Done)
 }
 
 fn run_all(binary: &Path, experiment: &Experiment, runs: &[Run], root: &Path, jobs: usize) -> CommandResult {
     let pending: Vec<&Run> = runs.iter().filter(|r| status(r, experiment.episodes) != Status::Finished).collect();
-    eprintln!(
+    // Before the first line of progress: a folder that cannot be made fails once, not per run.
+    std::fs::create_dir_all(root).map_err(|e| Failure::internal(format!("{}: cannot create the experiment folder: {e}", root.display())))?;
+    crate::note!(
         "experiment {}: {} runs, {} finished, {} to do on {jobs} workers ({})",
         experiment.name,
         runs.len(),
@@ -203,15 +208,15 @@ fn run_all(binary: &Path, experiment: &Experiment, runs: &[Run], root: &Path, jo
     let failures = Mutex::new(Vec::new());
     let held_elsewhere = Mutex::new(Vec::new());
     // A run that could not be carried out counts as done (its failure is reported at the end).
-    let settle = |outcome: Result<Carried, String>| match outcome {
+    let settle = |outcome: Result<Carried, Failure>| match outcome {
         Ok(Carried::Done) => {
             bar.inc(1);
             None
         }
         Ok(Carried::LeftTo(message)) => Some(message),
-        Err(message) => {
-            say(&bar, &message);
-            failures.lock().expect("no worker panics holding it").push(message);
+        Err(failure) => {
+            say(&bar, failure.message());
+            failures.lock().expect("no worker panics holding it").push(failure);
             bar.inc(1);
             None
         }
@@ -242,8 +247,9 @@ fn run_all(binary: &Path, experiment: &Experiment, runs: &[Run], root: &Path, jo
     }
     bar.finish();
     let failures = failures.into_inner().expect("no worker panicked");
-    if !failures.is_empty() {
-        return Err(Failure::input(format!("{} of {} runs failed; first: {}", failures.len(), pending.len(), failures[0])));
+    if let Some(first) = failures.first() {
+        let message = format!("{} of {} runs failed; first: {}", failures.len(), pending.len(), first.message());
+        return Err(if matches!(first, Failure::Internal(_)) { Failure::internal(message) } else { Failure::input(message) });
     }
     Ok(())
 }
@@ -251,7 +257,7 @@ fn run_all(binary: &Path, experiment: &Experiment, runs: &[Run], root: &Path, jo
 /// A line above the progress bar, or on stderr when there is no bar (not a terminal: a log file),
 /// where indicatif would drop it.
 fn say(bar: &ProgressBar, line: &str) {
-    if bar.is_hidden() { eprintln!("{line}") } else { bar.println(line) }
+    if bar.is_hidden() { crate::note!("{line}") } else { bar.println(line) }
 }
 
 fn slurm(experiment: &Experiment, binary: &Path, args: &Args, root: &Path, count: usize) -> CommandResult {

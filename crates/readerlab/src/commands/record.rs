@@ -4,7 +4,7 @@
 use std::path::PathBuf;
 
 use readerlab_scenario::Scenario;
-use readerlab_viz::{DEFAULT_CONNECT_URL, EpisodeRecorder, Outputs, Recording, RunText};
+use readerlab_viz::{DEFAULT_CONNECT_URL, EpisodeRecorder, Outputs, Recording, RunText, VizError};
 
 use crate::failure::Failure;
 
@@ -38,7 +38,12 @@ impl RecordArgs {
 
     /// Open the recording asked for (`None` when none was).
     pub fn open(&self, name: &str) -> Result<Option<Recording>, Failure> {
-        Recording::open(&self.outputs()?, name).map_err(Failure::input)
+        // A recording file that cannot be made is an output that cannot be written (exit code 1);
+        // a viewer that cannot be reached is the user's to start.
+        Recording::open(&self.outputs()?, name).map_err(|e| match e {
+            VizError::File { .. } => Failure::internal(e),
+            e => Failure::input(e),
+        })
     }
 
     /// An episode recorder for `scenario`'s task, when a recording was asked for.

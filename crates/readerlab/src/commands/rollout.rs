@@ -1,6 +1,6 @@
 //! `readerlab rollout`: step a task through a given action sequence and print every transition.
 
-use std::io::{BufRead, BufReader, Write};
+use std::io::{BufRead, BufReader, Read, Write};
 use std::path::PathBuf;
 
 use readerlab_scenario::Override;
@@ -54,9 +54,21 @@ pub fn run(args: Args) -> CommandResult {
     let mut trajectory = recorder.as_ref().map(|_| Trajectory::new(spec.observation.size(), spec.action.size(), &observation));
 
     let mut t = 0u64;
-    for (index, line) in reader.lines().enumerate() {
-        let line_number = index + 1;
-        let line = line.map_err(|e| Failure::input(format!("{source} line {line_number}: cannot read: {e}")))?;
+    let limit = line_limit(spec.action.size());
+    let mut reader = reader;
+    let mut bytes = Vec::new();
+    for line_number in 1.. {
+        let read = read_line(&mut reader, &mut bytes, limit).map_err(|e| Failure::input(format!("{source} line {line_number}: cannot read: {e}")))?;
+        let line = match read {
+            Line::End => break,
+            Line::TooLong => {
+                return Err(Failure::input(format!(
+                    "{source} line {line_number}: longer than {limit} bytes; expected a JSON array of {} such as [0.5]",
+                    if spec.action.size() == 1 { "1 number".to_string() } else { format!("{} numbers", spec.action.size()) }
+                )));
+            }
+            Line::Text(line) => line,
+        };
         if line.trim().is_empty() {
             continue;
         }
@@ -88,6 +100,39 @@ pub fn run(args: Args) -> CommandResult {
         recorder.finish().map_err(Failure::internal)?;
     }
     Ok(())
+}
+
+/// The longest action line read, in bytes: a number written with every digit an `f64` can carry
+/// (about 25 characters) and generous spacing, per action element, and a few KiB over. A longer
+/// line cannot be an action of the task, and reading it whole (a file without newlines, an
+/// endless stream) could exhaust memory.
+fn line_limit(action_size: usize) -> usize {
+    4096 + 64 * action_size
+}
+
+enum Line {
+    Text(String),
+    TooLong,
+    End,
+}
+
+/// The next line without its `\n` or `\r\n`, reading at most `limit` bytes and one more.
+fn read_line(reader: &mut dyn BufRead, bytes: &mut Vec<u8>, limit: usize) -> std::io::Result<Line> {
+    bytes.clear();
+    reader.take(limit as u64 + 1).read_until(b'\n', bytes)?;
+    if bytes.is_empty() {
+        return Ok(Line::End);
+    }
+    if bytes.last() == Some(&b'\n') {
+        bytes.pop();
+        if bytes.last() == Some(&b'\r') {
+            bytes.pop();
+        }
+    }
+    if bytes.len() > limit {
+        return Ok(Line::TooLong);
+    }
+    String::from_utf8(std::mem::take(bytes)).map(Line::Text).map_err(|_| std::io::Error::new(std::io::ErrorKind::InvalidData, "the line is not UTF-8 text"))
 }
 
 /// One line of the actions file: a JSON array of finite numbers.

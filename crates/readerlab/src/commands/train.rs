@@ -73,9 +73,9 @@ pub fn run(args: Args) -> CommandResult {
         return Err(Failure::input("--episodes raises the budget of a run being resumed: add --resume RUN_DIR (a new run takes --set train.episodes=N)"));
     }
     if let (Some(dir), Some(episodes)) = (&args.resume, args.episodes) {
-        let old = readerlab_learn::train::extend_budget(dir, episodes).map_err(Failure::input)?;
+        let old = readerlab_learn::train::extend_budget(dir, episodes).map_err(train_failure)?;
         if old != episodes {
-            eprintln!("{}: budget raised from {old} to {episodes} episodes", dir.display());
+            crate::note!("{}: budget raised from {old} to {episodes} episodes", dir.display());
         }
     }
     let mut trainer = match &args.resume {
@@ -102,10 +102,10 @@ pub fn run(args: Args) -> CommandResult {
         // checkpoint is a state the run passes through; a second one exits at once.
         let _ = ctrlc::set_handler(move || {
             if stop.swap(true, Ordering::SeqCst) {
-                eprintln!("\ninterrupted again: exiting without a new checkpoint (the last one is kept)");
+                crate::note!("\ninterrupted again: exiting without a new checkpoint (the last one is kept)");
                 std::process::exit(130);
             }
-            eprintln!("\nstopping after the current episode, then writing a checkpoint (Ctrl-C again to exit at once)");
+            crate::note!("\nstopping after the current episode, then writing a checkpoint (Ctrl-C again to exit at once)");
         });
     }
     let mut progress = Progress::new(args.quiet);
@@ -116,10 +116,7 @@ pub fn run(args: Args) -> CommandResult {
     progress.finish();
     // The recording of a run that failed is complete up to the failure, and kept.
     let recorded = recorder.map(TrainingRecorder::finish);
-    result.map_err(|e| match e {
-        readerlab_learn::train::TrainError::Io { .. } => Failure::internal(e),
-        _ => Failure::input(e),
-    })?;
+    result.map_err(train_failure)?;
     if let Some(recorded) = recorded {
         recorded.map_err(Failure::internal)?;
     }
@@ -135,29 +132,24 @@ pub fn run(args: Args) -> CommandResult {
     if interrupted {
         return Err(Failure::Interrupted(summary));
     }
-    eprintln!("{summary}");
+    crate::note!("{summary}");
     Ok(())
+}
+
+/// A run's failure: exit code 2 where its input explains it, 1 where the machine does.
+pub(crate) fn train_failure(e: readerlab_learn::train::TrainError) -> Failure {
+    if e.is_input() { Failure::input(e) } else { Failure::internal(e) }
 }
 
 /// Resume the run in `dir`; a run stopped before its first checkpoint has nothing to lose and
 /// starts afresh from its recorded scenario and seed.
 fn resume(dir: &std::path::Path) -> Result<Trainer, Failure> {
-    if readerlab_learn::checkpoint::Checkpoint::exists(dir) || !dir.join("scenario.toml").is_file() {
-        return Trainer::resume(dir).map_err(Failure::input);
+    let build = |scenario: &readerlab_scenario::Scenario| readerlab_demos::task_and_demonstrations(&scenario.task, &scenario.demos).map_err(|e| e.to_string());
+    let (trainer, afresh) = Trainer::resume_or_restart(dir, build).map_err(train_failure)?;
+    if afresh {
+        crate::note!("note: {} stopped before its first checkpoint; starting it afresh (scenario.toml, seed {})", dir.display(), trainer.seed);
     }
-    let path = dir.join("scenario.toml");
-    let text = std::fs::read_to_string(&path).map_err(|e| Failure::input(format!("cannot read {}: {e}", path.display())))?;
-    let seed = readerlab_learn::train::recorded_seed(&text).ok_or_else(|| {
-        Failure::input(format!(
-            "{} has no checkpoint, and its scenario.toml does not record the run's seed: start it again with `readerlab train`",
-            dir.display()
-        ))
-    })?;
-    let scenario = load_scenario(&path, &[])?;
-    let (task, demos) = readerlab_demos::task_and_demonstrations(&scenario.task, &scenario.demos).map_err(Failure::input)?;
-    eprintln!("note: {} stopped before its first checkpoint; starting it afresh (scenario.toml, seed {seed})", dir.display());
-    readerlab_learn::train::clear_unstarted_run(dir).map_err(Failure::internal)?;
-    Trainer::create_with_task(scenario, seed, dir, task, &demos).map_err(Failure::input)
+    Ok(trainer)
 }
 
 fn create(args: &Args) -> Result<Trainer, Failure> {
@@ -174,7 +166,7 @@ fn create(args: &Args) -> Result<Trainer, Failure> {
     }
     let scenario = load_scenario(path, &overrides)?;
     for warning in [unbounded_actor_warning(&scenario.learner), clipped_density_warning(&scenario)].into_iter().flatten() {
-        eprintln!("{warning}");
+        crate::note!("{warning}");
     }
     let (task, demos) = readerlab_demos::task_and_demonstrations(&scenario.task, &scenario.demos).map_err(Failure::input)?;
     let name = if scenario.meta.name.is_empty() {
@@ -183,7 +175,7 @@ fn create(args: &Args) -> Result<Trainer, Failure> {
         scenario.meta.name.clone()
     };
     let dir = args.out.clone().unwrap_or_else(|| PathBuf::from("runs").join(format!("{name}-{}-{}", args.seed, timestamp())));
-    Trainer::create_with_task(scenario, args.seed, &dir, task, &demos).map_err(Failure::input)
+    Trainer::create_with_task(scenario, args.seed, &dir, task, &demos).map_err(train_failure)
 }
 
 /// RDPGfD's deterministic actor without a bound follows its critic's slope past the action
@@ -327,7 +319,7 @@ impl Progress {
 
 impl Observer for Progress {
     fn on_start(&mut self, run: &RunInfo) {
-        eprintln!("run folder: {} (seed {}, {} demonstrations)", run.dir.display(), run.seed, run.demonstrations);
+        crate::note!("run folder: {} (seed {}, {} demonstrations)", run.dir.display(), run.seed, run.demonstrations);
         if !self.quiet {
             let bar = ProgressBar::new(run.episodes as u64).with_position(run.start_episode as u64);
             bar.set_style(ProgressStyle::with_template("{bar:30} episode {pos}/{len} {msg} ETA {eta}").expect("a valid template"));
@@ -339,7 +331,7 @@ impl Observer for Progress {
         if let Some(bar) = &self.bar {
             bar.set_message(format!("pre-training epoch {epoch}: loss {loss:.4}"));
         } else if epoch == 1 || epoch.is_power_of_two() {
-            eprintln!("pre-training epoch {epoch}: loss {loss:.5}");
+            crate::note!("pre-training epoch {epoch}: loss {loss:.5}");
         }
     }
 
@@ -364,8 +356,8 @@ impl Observer for Progress {
         notices.extend(self.hold_notice(row.episode, row.policy_learning_rate));
         for notice in notices {
             match &self.bar {
-                Some(bar) => bar.suspend(|| eprintln!("{notice}")),
-                None => eprintln!("{notice}"),
+                Some(bar) => bar.suspend(|| crate::note!("{notice}")),
+                None => crate::note!("{notice}"),
             }
         }
         let rate = self.recent.iter().filter(|&&s| s).count() as f64 / self.recent.len() as f64;
@@ -377,7 +369,7 @@ impl Observer for Progress {
                 bar.set_position(row.episode as u64);
                 bar.set_message(message);
             }
-            None if row.eval_success.is_some() => eprintln!("episode {}: {message}", row.episode),
+            None if row.eval_success.is_some() => crate::note!("episode {}: {message}", row.episode),
             None => {}
         }
     }
