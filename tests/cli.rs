@@ -479,6 +479,40 @@ fn ctrl_c_writes_a_checkpoint_and_exits_cleanly() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+/// Issue 41, the lock: while a run trains, a second `train --out` on its folder, a
+/// `train --resume` and an `eval` are each refused with one line naming the trainer's pid
+/// (exit 2), and the run's rows stay one per episode against its checkpoint.
+#[test]
+fn a_run_folder_has_one_writer_at_a_time() {
+    let dir = std::env::temp_dir().join(format!("readerlab-cli-lock-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let out = dir.to_str().unwrap();
+    let mut args = vec!["train", "scenarios/po_mountain_car.toml", "--demos", "1", "--out", out, "--quiet", "--set", "train.episodes=400"];
+    args.extend_from_slice(TINY);
+    let child = Command::new(env!("CARGO_BIN_EXE_readerlab")).args(&args).current_dir(root()).stdout(Stdio::null()).stderr(Stdio::piped()).spawn().unwrap();
+    let metrics = dir.join("metrics.csv");
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(60);
+    while std::fs::read_to_string(&metrics).map(|m| m.lines().count()).unwrap_or(0) < 4 {
+        assert!(std::time::Instant::now() < deadline, "the run did not start");
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    let holder = format!("pid {}", child.id());
+    for attempt in [args.clone(), vec!["train", "--resume", out, "--quiet"], vec!["eval", out, "--episodes", "1"]] {
+        let output = readerlab(&attempt, "");
+        assert_input_error(&output, &["in use by another readerlab process", &holder]);
+    }
+    let status = Command::new("kill").args(["-INT", &child.id().to_string()]).status().unwrap();
+    assert!(status.success());
+    let output = child.wait_with_output().unwrap();
+    assert_eq!(output.status.code(), Some(130), "{}", String::from_utf8_lossy(&output.stderr));
+    let state: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.join("checkpoint/state.json")).unwrap()).unwrap();
+    assert_eq!(std::fs::read_to_string(&metrics).unwrap().lines().count() as u64, state["episode"].as_u64().unwrap() + 1);
+    // Released with its holder: the checkpoint reads.
+    let evaluated = readerlab(&["eval", out, "--episodes", "1"], "");
+    assert!(evaluated.status.success(), "{}", stderr(&evaluated));
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 #[test]
 fn an_experiment_runs_its_grid_skips_finished_runs_and_writes_its_report() {
     let runs = std::env::temp_dir().join(format!("readerlab-cli-experiment-{}", std::process::id()));

@@ -28,4 +28,4 @@ export -f run_one
 export out
 xargs -P "$jobs" -L 1 bash -c 'run_one "$@"' _ < "$list"
 rm -f "$list"
-python3 tools/summarize_runs.py "$out"/mc1-s* "$out"/mc0-s* "$out"/reach64-s* "$out"/reach0-s* --window 50
+"$(tools/python-env.sh)" tools/summarize_runs.py "$out"/mc1-s* "$out"/mc0-s* "$out"/reach64-s* "$out"/reach0-s* --window 50

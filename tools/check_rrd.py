@@ -14,7 +14,10 @@
    equals the observation's vector, the arm shapes keep their sizes, trails grow and balls turn
    opaque as the stage counts them).
 3. With --metrics: every training curve equals metrics.csv, row by row (values exactly, as both
-   come from the same f64); scenes exist for exactly the episodes K, 2K, ...
+   come from the same f64; a column's curve and per-step path are the ones readerlab's table of
+   columns names, `readerlab.metrics_columns()`); every learning step is logged to each per-step
+   path, and each episode's mean of them is its metrics.csv value; scenes exist for exactly the
+   episodes K, 2K, ...
 4. With --rollout / --eval: the logged observations and rewards (rollout) or episode returns,
    successes and lengths (eval, demos replay) equal the command's JSON output.
 
@@ -23,7 +26,6 @@ never compared byte for byte (identical runs differ in recording ids and log tim
 """
 
 import argparse
-import csv
 import json
 import math
 import subprocess
@@ -31,6 +33,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import readerlab
 import rerun as rr
 
 FAILURES = []
@@ -193,61 +196,92 @@ def check_touch_frame(here, obs, state, stage, i, where):
         check(np.allclose(known, sizes, atol=1e-6), f"{where}: the {kind} change size")
 
 
-def parse_float(text):
-    return None if text == "" else float(text)
+def finite(value):
+    """A metrics.csv value as the recorder logs it: a finite number, else None (no point)."""
+    value = float(value)
+    return value if math.isfinite(value) else None
+
+
+def mean_in_order(values):
+    """The mean as the trainer takes it: summed from +0.0 in step order, then divided."""
+    total = 0.0
+    for v in values:
+        total += v
+    return total / len(values)
 
 
 def check_training(store, metrics_path, every):
-    with open(metrics_path, newline="") as f:
-        rows = list(csv.DictReader(f))
-    check(len(rows) > 0, f"{metrics_path} has no rows")
+    try:
+        metrics = readerlab.read_metrics(metrics_path)
+    except (ValueError, OSError) as e:
+        check(False, str(e))
+        return {}, {}, []
+    columns = readerlab.metrics_columns()
+    for needed in ("episode", "env_steps", "length", "learning_steps"):
+        if not check(needed in metrics, f"{metrics_path} has no column {needed}"):
+            return {}, {}, []
+    episodes = metrics["episode"].astype(np.int64)
+    check(len(episodes) > 0, f"{metrics_path} has no rows")
     curves = read(store, "episode", "/train/**")
-    check(len(curves) == len(rows), f"{len(curves)} episodes of curves, metrics.csv has {len(rows)}")
+    check(len(curves) == len(episodes), f"{len(curves)} episodes of curves, metrics.csv has {len(episodes)}")
     by_episode = {int(r["episode"]): r for _, r in curves.iterrows()}
-    names = {
-        "return": "/train/return",
-        "discounted_return": "/train/discounted_return",
-        "success": "/train/success",
-        "length": "/train/length",
-        "eval_return": "/train/eval/return",
-        "eval_success": "/train/eval/success",
-        "critic_loss": "/train/loss/critic",
-        "policy_loss": "/train/loss/policy",
-        "mean_abs_td": "/train/mean_abs_td",
-        "mean_rho_experience": "/train/rho/experience",
-        "mean_rho_demonstration": "/train/rho/demonstration",
-        "demo_priority": "/train/priority/demonstration",
-        "experience_priority": "/train/priority/experience",
-        "demo_share": "/train/stability/demo_share",
-        "mean_abs_mu": "/train/stability/mean_abs_mu",
-        "mu_saturation": "/train/stability/mu_saturation",
-        "q_minus_return": "/train/stability/q_minus_return",
-        "policy_learning_rate": "/train/policy_learning_rate",
-    }
+    # Every column with a curve that this file has (a file older than a column lacks it).
+    names = {c["name"]: c["rerun"] for c in columns if c["rerun"] is not None and c["name"] in metrics}
+    check(len(names) > 0, "readerlab.metrics_columns() names no curve")
     lengths, first_frames = {}, {}
     compared = 0
-    for r in rows:
-        e = int(r["episode"])
+    for i, e in enumerate(episodes.tolist()):
         if not check(e in by_episode, f"episode {e} of metrics.csv is not in the recording"):
             continue
         logged = by_episode[e]
-        check(int(logged["step"]) == int(r["env_steps"]) + e - 1, f"episode {e}: curves at step {logged['step']}, expected env_steps + episode - 1")
-        check(int(logged["learning_step"]) == int(r["learning_steps"]), f"episode {e}: learning_step {logged['learning_step']}, metrics say {r['learning_steps']}")
+        env_steps, learning_steps, length = (int(metrics[k][i]) for k in ("env_steps", "learning_steps", "length"))
+        check(int(logged["step"]) == env_steps + e - 1, f"episode {e}: curves at step {logged['step']}, expected env_steps + episode - 1")
+        check(int(logged["learning_step"]) == learning_steps, f"episode {e}: learning_step {logged['learning_step']}, metrics say {learning_steps}")
         for key, path in names.items():
-            want = parse_float(r[key])
+            want = finite(metrics[key][i])
             got = first(logged.get(scalar_col(path))) if scalar_col(path) in logged else None
             check(want == got, f"episode {e}: {path} is {got}, metrics.csv {key} is {want}")
             compared += want is not None
-        lengths[e] = int(r["length"])
-        first_frames[e] = int(r["env_steps"]) + e - 1 - int(r["length"])
+        lengths[e] = length
+        first_frames[e] = env_steps + e - 1 - length
     check(compared > 0, "no value compared")
     learn = read(store, "learning_step", "/learn/**")
-    if rows:
-        steps = int(rows[-1]["learning_steps"])
+    if len(episodes):
+        steps = int(metrics["learning_steps"][-1])
         check(len(learn) == steps, f"{len(learn)} learning steps logged, metrics.csv ends at {steps}")
         if steps:
             check(learn["learning_step"].tolist() == list(range(1, steps + 1)), "learning steps are not 1, 2, ...")
+            check_learning_steps(learn, metrics, columns)
     return lengths, first_frames, [e for e in sorted(lengths) if every > 0 and e % every == 0]
+
+
+def check_learning_steps(learn, metrics, columns):
+    """Every column with a per-step path is logged at every learning step, and the steps of an
+    episode average to the episode's value in metrics.csv (the row is the mean of its steps)."""
+    stepped = [c for c in columns if c["step_path"] is not None]
+    check(len(stepped) > 0, "readerlab.metrics_columns() names no per-step path")
+    if not check("episode" in learn.columns, "learning steps are not on the episode timeline"):
+        return
+    by_episode = {}
+    for c in stepped:
+        name, column = c["name"], scalar_col(c["step_path"])
+        if not check(column in learn.columns, f"no learning step logged {c['step_path']} ({name})"):
+            continue
+        got = [first(v) for v in learn[column]]
+        missing = sum(v is None for v in got)
+        check(missing == 0, f"{c['step_path']}: {missing} learning steps have no value")
+        if name not in metrics:
+            continue
+        for episode, value in zip(learn["episode"].tolist(), got):
+            by_episode.setdefault((name, int(episode)), []).append(value)
+    for i, e in enumerate(metrics["episode"].astype(np.int64).tolist()):
+        for c in stepped:
+            values = by_episode.get((c["name"], e))
+            if values is None or c["name"] not in metrics or any(v is None for v in values):
+                continue
+            want = finite(metrics[c["name"]][i])
+            got = finite(mean_in_order(values))
+            check(want == got, f"episode {e}: the mean of {c['step_path']} over its {len(values)} learning steps is {got}, metrics.csv {c['name']} is {want}")
 
 
 def check_rollout(store, path):

@@ -14,20 +14,33 @@ the collapse marked) and all collapses aligned at the collapsed evaluation (DIR/
 signal divided by its mean over the run's "learned" window, the median over runs and the
 interquartile band), so the tables' windows can be seen in context.
 
-  tools/collapse_signals.py [--window W] [--plot DIR] [RUN_DIR_OR_RECORD ...]   (default: docs/results/runs)
+  $(tools/python-env.sh) tools/collapse_signals.py [--window W] [--plot DIR] [RUN_DIR_OR_RECORD ...]   (default: docs/results/runs)
 
-Runs that are copies (reused-from.txt) are counted once.
+Runs that are copies (reused-from.txt) are counted once. Needs the project's Python environment
+(tools/python-env.sh): metrics.csv is read and checked by `readerlab.read_metrics`, the code the
+trainer writes it with, so a damaged file is an error naming it, not a silently shorter run.
 """
 import argparse
-import csv
 import os
 import statistics
 import sys
+
+import numpy as np
+
+try:
+    import readerlab
+except ImportError:
+    sys.exit("collapse_signals.py: needs the readerlab Python package: run it with the project's venv, "
+             "`$(tools/python-env.sh) tools/collapse_signals.py`")
 
 SIGNALS = ["critic_loss", "policy_loss", "mean_abs_td", "mean_rho_experience", "mean_rho_demonstration",
            "policy_grad_norm", "value_grad_norm", "demo_priority", "experience_priority",
            # Logged since 2026-12-22 (runs before have none): "–" and "0 of 0" where absent.
            "demo_share", "mean_abs_mu", "mu_saturation", "q_minus_return"]
+EPISODE, EVAL_SUCCESS = "episode", "eval_success"
+_unknown = [s for s in SIGNALS + [EPISODE, EVAL_SUCCESS] if s not in {c["name"] for c in readerlab.metrics_columns()}]
+if _unknown:
+    sys.exit(f"collapse_signals.py: readerlab's metrics.csv has no column {', '.join(_unknown)} (see readerlab.metrics_columns())")
 
 
 def runs_under(paths):
@@ -37,32 +50,38 @@ def runs_under(paths):
                 yield dirpath
 
 
-def number(text):
+def load(run):
+    """The run's metrics.csv: column name -> values, NaN for an empty cell (readerlab.read_metrics)."""
+    path = os.path.join(run, "metrics.csv")
     try:
-        v = float(text)
-    except (TypeError, ValueError):
-        return None
-    return v if v == v else None
+        rows = readerlab.read_metrics(path)
+    except (ValueError, OSError) as e:
+        sys.exit(f"collapse_signals.py: {e}")
+    if EPISODE not in rows:
+        sys.exit(f"collapse_signals.py: {path}: no column {EPISODE}")
+    return rows
 
 
 def collapse(rows):
     """(peak episode, collapsed episode) of the run's first collapse, or None."""
     peak = None
-    for r in rows:
-        s = number(r.get("eval_success"))
-        if s is None:
+    for e, s in zip(rows[EPISODE], rows.get(EVAL_SUCCESS, ())):
+        if np.isnan(s):
             continue
         if peak is None and s >= 0.9:
-            peak = int(r["episode"])
+            peak = int(e)
         elif peak is not None and s <= 0.1:
-            return peak, int(r["episode"])
+            return peak, int(e)
     return None
 
 
 def window_mean(rows, signal, end, width):
-    values = [number(r.get(signal)) for r in rows if end - width < int(r["episode"]) <= end]
-    values = [v for v in values if v is not None]
-    return statistics.fmean(values) if values else None
+    if signal not in rows:
+        return None
+    episodes = rows[EPISODE]
+    values = rows[signal][(end - width < episodes) & (episodes <= end)]
+    values = values[~np.isnan(values)]
+    return statistics.fmean(values.tolist()) if values.size else None
 
 
 # The per-run figure's panels: which signals share an axis, and whether it is logarithmic.
@@ -82,15 +101,16 @@ def figure_name(run):
 
 
 def series(rows, signal, first, last):
-    points = [(int(r["episode"]), number(r.get(signal))) for r in rows]
-    return [(e, v) for e, v in points if first <= e <= last and v is not None]
+    if signal not in rows:
+        return []
+    return [(int(e), float(v)) for e, v in zip(rows[EPISODE], rows[signal]) if first <= e <= last and not np.isnan(v)]
 
 
 def plot_run(plt, run, rows, peak, low, path):
     first, last = peak - BEFORE, low + AFTER
     panels = [p for p in PANELS if any(series(rows, s, first, last) for s in p[1])]
     fig, axes = plt.subplots(len(panels) + 1, 1, figsize=(7, 1.6 * (len(panels) + 1)), sharex=True)
-    evals = series(rows, "eval_success", first, last)
+    evals = series(rows, EVAL_SUCCESS, first, last)
     axes[0].plot([e for e, _ in evals], [100 * v for _, v in evals], "o-", ms=3, color="black")
     axes[0].set_ylabel("eval success %", fontsize=8)
     axes[0].set_ylim(-5, 105)
@@ -166,7 +186,7 @@ def main():
     w = args.window
     found = []
     for run in sorted(runs_under(args.paths)):
-        rows = list(csv.DictReader(open(os.path.join(run, "metrics.csv"))))
+        rows = load(run)
         c = collapse(rows)
         if c:
             found.append((run, rows, c))

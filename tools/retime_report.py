@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Compare re-timed runs (tools/retime_sample.sh) with the record and project the set's run time.
 
-    python3 tools/retime_report.py SCRATCH [--record docs/results/runs] [--seeds 5]
+    $(tools/python-env.sh) tools/retime_report.py SCRATCH [--record docs/results/runs] [--seeds 5]
 
 For every run folder NAME in SCRATCH (NAME = the record's path with '/' as '__'): whether its
 metrics.csv equals the record's in every column but wall_time_s (the run is bit for bit the
@@ -9,33 +9,65 @@ recorded one, so the time is that of the same work), its wall time against the r
 set's projected run time: the set trains SEEDS seeds of each kind of run sampled, so the
 projection is SEEDS x the sample's summed wall time, halved for two runs side by side
 (--jobs 2 on two cores). Prints markdown.
+
+Needs the project's Python environment (tools/python-env.sh): metrics.csv files are read and
+checked by `readerlab.read_metrics`, the code the trainer writes them with.
 """
 
 import argparse
-import csv
 import os
 import sys
 
-WALL = "wall_time_s"
+import numpy as np
+
+try:
+    import readerlab
+except ImportError:
+    sys.exit("retime_report: needs the readerlab Python package: run it with the project's venv, "
+             "`$(tools/python-env.sh) tools/retime_report.py SCRATCH`")
+
+WALL, EPISODE = "wall_time_s", "episode"
+_unknown = sorted({WALL, EPISODE} - {c["name"] for c in readerlab.metrics_columns()})
+if _unknown:
+    sys.exit(f"retime_report: readerlab's metrics.csv has no column {', '.join(_unknown)} (see readerlab.metrics_columns())")
 
 
 def read_metrics(path):
-    with open(path, newline="") as f:
-        rows = list(csv.DictReader(f))
-    if not rows or WALL not in rows[0]:
+    """Column name -> values (NaN for an empty cell), checked: a damaged file is an error."""
+    try:
+        metrics = readerlab.read_metrics(path)
+    except (ValueError, OSError) as e:
+        raise SystemExit(f"retime_report: {e}")
+    if WALL not in metrics or not len(metrics[WALL]):
         raise SystemExit(f"retime_report: {path} has no rows or no {WALL} column")
-    return rows
+    return metrics
 
 
-def compare(new_rows, old_rows):
-    """'identical', or where the two runs first differ (wall time aside)."""
-    if len(new_rows) != len(old_rows):
-        return f"{len(new_rows)} episodes against the record's {len(old_rows)}"
-    for new, old in zip(new_rows, old_rows):
-        for key in old:
-            if key != WALL and new.get(key) != old[key]:
-                return f"differs at episode {old['episode']} ({key})"
-    return "identical"
+def compare(new, old):
+    """'identical', or where the two runs first differ (wall time aside): the first episode, and
+    there the first column in file order. Values are compared bit for bit, as the text they were
+    written as (every cell is Rust's shortest round-trip form of its f64)."""
+    episodes = len(old[WALL])
+    if len(new[WALL]) != episodes:
+        return f"{len(new[WALL])} episodes against the record's {episodes}"
+    first = None
+    for key, values in old.items():
+        if key == WALL:
+            continue
+        if key not in new:
+            at = 0
+        else:
+            differ = np.flatnonzero(new[key].view(np.uint64) != values.view(np.uint64))
+            if not differ.size:
+                continue
+            at = int(differ[0])
+        if first is None or at < first[0]:
+            first = (at, key)
+    if first is None:
+        return "identical"
+    at, key = first
+    episode = int(old[EPISODE][at]) if EPISODE in old else at + 1
+    return f"differs at episode {episode} ({key})"
 
 
 def main():
@@ -52,20 +84,20 @@ def main():
     total_new = total_old = 0.0
     paired = 0
     for name in names:
-        new_rows = read_metrics(os.path.join(args.scratch, name, "metrics.csv"))
-        new_wall = float(new_rows[-1][WALL])
+        new_metrics = read_metrics(os.path.join(args.scratch, name, "metrics.csv"))
+        new_wall = float(new_metrics[WALL][-1])
         total_new += new_wall
         record = os.path.join(args.record, *name.split("__"))
         label = " / ".join(name.split("__"))
         if os.path.isfile(os.path.join(record, "metrics.csv")):
-            old_rows = read_metrics(os.path.join(record, "metrics.csv"))
-            old_wall = float(old_rows[-1][WALL])
+            old_metrics = read_metrics(os.path.join(record, "metrics.csv"))
+            old_wall = float(old_metrics[WALL][-1])
             total_old += old_wall
             paired += 1
-            verdict = compare(new_rows, old_rows)
-            print(f"| {label} | {len(new_rows)} | {new_wall:.0f} | {old_wall:.0f} | {new_wall / old_wall:.2f} | {verdict} |")
+            verdict = compare(new_metrics, old_metrics)
+            print(f"| {label} | {len(new_metrics[WALL])} | {new_wall:.0f} | {old_wall:.0f} | {new_wall / old_wall:.2f} | {verdict} |")
         else:
-            print(f"| {label} | {len(new_rows)} | {new_wall:.0f} | not kept | | no record |")
+            print(f"| {label} | {len(new_metrics[WALL])} | {new_wall:.0f} | not kept | | no record |")
     projected = args.seeds * total_new
     print()
     print(f"Sample: {len(names)} runs, {total_new:.0f} s summed ({paired} with a record: "

@@ -48,5 +48,6 @@ pids=()
 for w in $(seq 0 $((jobs - 1))); do worker "$w" & pids+=($!); done
 status=0
 for p in "${pids[@]}"; do wait "$p" || status=1; done
-python3 tools/retime_report.py "$out" --record "$record"
+# The report reads metrics.csv through the readerlab package, so it runs with the venv's python.
+"${READERLAB_PYTHON:-$(tools/python-env.sh)}" tools/retime_report.py "$out" --record "$record"
 exit $status

@@ -17,6 +17,11 @@ The episode's time limit is the task's own (``terminated``/``truncated`` exactly
 sets them), so the ids are registered without Gymnasium's ``TimeLimit`` wrapper; they are also
 registered without ``OrderEnforcing`` and ``PassiveEnvChecker`` (see ``_register``), so
 ``gymnasium.make`` returns the environment itself.
+
+Run folders (``readerlab train --out DIR``) are read by the same Rust code the trainer writes them
+with: ``readerlab.metrics_columns()`` is the table of ``metrics.csv``'s columns,
+``readerlab.read_metrics(path)`` reads and checks one, and ``readerlab.run_status(dir)`` says
+where a run stands.
 """
 
 from __future__ import annotations
@@ -34,7 +39,8 @@ from . import _readerlab
 
 __version__: str = _readerlab.__version__
 
-__all__ = ["ENV_IDS", "RENDER_SIZE", "ReaderlabEnv", "ReaderlabVectorEnv", "make_vec", "load_demos", "env_id", "__version__"]
+__all__ = ["ENV_IDS", "RENDER_SIZE", "ReaderlabEnv", "ReaderlabVectorEnv", "make_vec", "load_demos", "env_id",
+           "metrics_columns", "read_metrics", "run_status", "__version__"]
 
 # Words written as acronyms in Gymnasium ids (po-mountain-car-continuous -> POMountainCarContinuous).
 _ACRONYMS = {"po"}
@@ -257,6 +263,36 @@ def load_demos(path, count: int | None = None) -> list[dict[str, Any]]:
     ``ValueError`` naming the file.
     """
     return _readerlab.load_demos(os.fspath(path), count)
+
+
+def metrics_columns() -> list[dict[str, Any]]:
+    """The columns of a run's ``metrics.csv``, in file order, from the table the trainer writes it
+    with: one dict per column with ``name``, ``description``, ``rerun`` (the entity of the
+    episode's value in a ``--record`` recording, or None) and ``step_path`` (the entity every
+    learning step logs the column's statistic to, or None). Read column names and recording
+    paths from here rather than spelling them again."""
+    return _readerlab.metrics_columns()
+
+
+def read_metrics(path) -> dict[str, np.ndarray]:
+    """A run's ``metrics.csv``, read and checked as ``readerlab train --resume`` reads it: column
+    name -> float64 array (one value per episode, NaN for an empty cell), with the columns the file
+    has (one written before a column existed lacks it) in ``metrics_columns()`` order. A damaged
+    file (a row cut by a kill, a column readerlab does not write, a cell that is not a number,
+    episodes out of order) raises ``ValueError`` naming the file, the row and the column; a
+    missing one ``FileNotFoundError``."""
+    return _readerlab.read_metrics(os.fspath(path))
+
+
+def run_status(run_dir, budget: int | None = None) -> dict[str, Any]:
+    """Where the run in ``run_dir`` stands, as ``readerlab experiment`` judges it: ``version``,
+    ``seed`` and ``run_id`` from its scenario.toml's header; ``state``, the checkpoint's counters
+    (``episode``, ``learning_steps``, ``env_steps``, ``wall_time``, ``demonstrations``) or None
+    without a readable checkpoint; ``budget``, the episodes it is judged against (default: the
+    run's ``train.episodes``); and ``status``: ``"finished"``, ``"interrupted"``, ``"new"`` or
+    ``"damaged: WHY"``. A folder holding no run raises ``ValueError``, a missing one
+    ``FileNotFoundError``."""
+    return _readerlab.run_status(os.fspath(run_dir), budget)
 
 
 def _register() -> None:

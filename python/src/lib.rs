@@ -7,6 +7,9 @@
 //! * [`VecEnv`]: N tasks stepped together with the GIL released, NumPy arrays in and out, and
 //!   Gymnasium 1.x's next-step autoreset. `readerlab.ReaderlabVectorEnv` delegates to it.
 //!
+//! Beside them, the run folder's files read through readerlab-run, as the binary reads them:
+//! [`metrics_columns`], [`read_metrics`] and [`run_status`].
+//!
 //! Tasks are configured through readerlab-scenario exactly as on the command line: a scenario
 //! file and/or keyword arguments, which become `--set task.KEY=VALUE` overrides, so a bad key
 //! gets the same one-line error as `readerlab rollout --set` gives.
@@ -677,6 +680,106 @@ fn load_demos<'py>(py: Python<'py>, path: PathBuf, count: Option<usize>) -> PyRe
     Ok(episodes)
 }
 
+// ---------------------------------------------------------------------------------------------
+// Run folders (read through readerlab-run, the crate the trainer writes them with)
+
+/// The columns of `metrics.csv`, in file order: `[{name, description, rerun, step_path}, ...]`,
+/// `rerun` the entity the episode's value is logged to and `step_path` the entity every learning
+/// step's value is logged to (each `None` where the column has none). Tools take the column names
+/// and recording paths from here rather than spelling them again.
+#[pyfunction]
+fn metrics_columns(py: Python<'_>) -> PyResult<Bound<'_, PyList>> {
+    use readerlab_run::metrics::{COLUMNS, Source};
+    let columns = PyList::empty(py);
+    for column in COLUMNS {
+        let d = PyDict::new(py);
+        d.set_item("name", column.name)?;
+        d.set_item("description", column.description)?;
+        d.set_item("rerun", column.rerun)?;
+        let step_path = match column.source {
+            Source::Learning(l) => l.step_path,
+            Source::Row(_) => None,
+        };
+        d.set_item("step_path", step_path)?;
+        columns.append(d)?;
+    }
+    Ok(columns)
+}
+
+/// A run's `metrics.csv`, read and checked by [`readerlab_run::MetricsTable::read`]: column name
+/// → float64 array, NaN for an empty cell, with the columns the file has (a file written before a
+/// column existed lacks it) in [`readerlab_run::metrics::COLUMNS`]' order. A damaged file (a cut
+/// row, an unknown column, a cell that is not a number, rows out of order) raises `ValueError`
+/// with the run crate's one-line message; a missing one `FileNotFoundError`.
+#[pyfunction]
+fn read_metrics<'py>(py: Python<'py>, path: PathBuf) -> PyResult<Bound<'py, PyDict>> {
+    use readerlab_run::metrics::COLUMNS;
+    let table = py.detach(|| readerlab_run::MetricsTable::read(&path)).map_err(|e| {
+        let message = readerlab_io::one_line(&e.to_string());
+        if path.exists() { PyValueError::new_err(message) } else { PyFileNotFoundError::new_err(message) }
+    })?;
+    let d = PyDict::new(py);
+    for column in COLUMNS.iter().filter(|c| table.has(c.metric)) {
+        d.set_item(column.name, table.values(column.metric).into_pyarray(py))?;
+    }
+    Ok(d)
+}
+
+/// Where the run in `run_dir` stands, as `readerlab experiment` and `train --resume` judge it:
+/// the scenario header (`version`, `seed`, `run_id`), the checkpoint's `state` (a dict of
+/// `episode`, `learning_steps`, `env_steps`, `wall_time`, `demonstrations`; `None` without a
+/// readable checkpoint), the `budget` it is judged against (by default the run's own
+/// `train.episodes`) and `status`: `"finished"`, `"interrupted"`, `"new"` or `"damaged: WHY"`.
+/// A folder that holds no run (no scenario.toml, or one without readerlab's header) raises
+/// `ValueError`, a missing folder `FileNotFoundError`.
+#[pyfunction]
+#[pyo3(signature = (run_dir, budget=None))]
+fn run_status<'py>(py: Python<'py>, run_dir: PathBuf, budget: Option<u32>) -> PyResult<Bound<'py, PyDict>> {
+    use readerlab_run::Status;
+    let run_error = |e: readerlab_run::RunError| {
+        let message = readerlab_io::one_line(&e.to_string());
+        if run_dir.is_dir() { PyValueError::new_err(message) } else { PyFileNotFoundError::new_err(message) }
+    };
+    let (header, budget, state, status) = py
+        .detach(|| {
+            let header = readerlab_run::Header::read(&run_dir)?;
+            let budget = match budget {
+                Some(b) => b,
+                None => readerlab_run::read_scenario(&run_dir)?.0.train.episodes,
+            };
+            // A damaged checkpoint is a status, not an error: the folder still holds a run.
+            let state = readerlab_run::read_state(&run_dir).ok().flatten();
+            Ok::<_, readerlab_run::RunError>((header, budget, state, readerlab_run::status(&run_dir, budget)))
+        })
+        .map_err(run_error)?;
+    let d = PyDict::new(py);
+    d.set_item("version", header.version)?;
+    d.set_item("seed", header.seed)?;
+    d.set_item("run_id", header.run_id)?;
+    d.set_item("budget", budget)?;
+    let state = match state {
+        None => None,
+        Some(s) => {
+            let sd = PyDict::new(py);
+            sd.set_item("episode", s.episode)?;
+            sd.set_item("learning_steps", s.learning_steps)?;
+            sd.set_item("env_steps", s.env_steps)?;
+            sd.set_item("wall_time", s.wall_time)?;
+            sd.set_item("demonstrations", s.demonstrations)?;
+            Some(sd)
+        }
+    };
+    d.set_item("state", state)?;
+    let status = match status {
+        Status::Finished => "finished".to_string(),
+        Status::Interrupted { .. } => "interrupted".to_string(),
+        Status::New => "new".to_string(),
+        Status::Damaged(why) => format!("damaged: {}", readerlab_io::one_line(&why)),
+    };
+    d.set_item("status", status)?;
+    Ok(d)
+}
+
 /// Every task kind readerlab has: `[(kind, summary), ...]`.
 #[pyfunction]
 fn task_kinds() -> Vec<(&'static str, &'static str)> {
@@ -689,6 +792,9 @@ fn _readerlab(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<VecEnv>()?;
     m.add_function(wrap_pyfunction!(task_kinds, m)?)?;
     m.add_function(wrap_pyfunction!(load_demos, m)?)?;
+    m.add_function(wrap_pyfunction!(metrics_columns, m)?)?;
+    m.add_function(wrap_pyfunction!(read_metrics, m)?)?;
+    m.add_function(wrap_pyfunction!(run_status, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }

@@ -17,7 +17,8 @@ def _write_run(folder, evals, td):
     """A run of 40 episodes: evaluations every 5 from `evals`, TD error `td(episode)`, the rest constant."""
     folder.mkdir(parents=True)
     with open(folder / "metrics.csv", "w", newline="") as f:
-        out = csv.writer(f)
+        # Lines end as readerlab writes them (csv's default is "\r\n").
+        out = csv.writer(f, lineterminator="\n")
         out.writerow(COLUMNS)
         for e in range(1, 41):
             ev = evals.get(e, "")

@@ -158,6 +158,15 @@ pub fn check_demonstrations(task: &dyn Task, demos: &[Trajectory]) -> Result<(),
     Ok(())
 }
 
+/// How [`Trainer::resume_or_restart`] went on with a run.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Resumed {
+    /// Started afresh: it had stopped before its first checkpoint.
+    pub afresh: bool,
+    /// The budget the run had before `raise`.
+    pub budget_was: u32,
+}
+
 /// A training run: the scenario, its seed, its folder and all mutable state.
 pub struct Trainer {
     pub scenario: Scenario,
@@ -246,31 +255,39 @@ impl Trainer {
 
     /// Continue the run in `dir` from its checkpoint.
     pub fn resume(dir: &Path) -> Result<Trainer, TrainError> {
-        Trainer::resume_in(RunFolder::lock(dir)?)
+        Trainer::resume_in(RunFolder::open(dir)?, None)
     }
 
     /// Continue the run in `dir` from its checkpoint or, when it stopped before its first one
     /// (nothing to lose), start it afresh from its recorded scenario and seed, building the task
-    /// and demonstrations with `build`. The flag says whether it started afresh.
+    /// and demonstrations with `build`. With `raise`, the budget is raised to it once the run is
+    /// known to be whole ([`RunFolder::extend_budget`]), so a refused resume changes nothing.
     pub fn resume_or_restart(
         dir: &Path,
+        raise: Option<u32>,
         build: impl FnOnce(&Scenario) -> Result<(Box<dyn Task>, Vec<Trajectory>), String>,
-    ) -> Result<(Trainer, bool), TrainError> {
-        let folder = RunFolder::lock(dir)?;
-        if readerlab_run::has_checkpoint(dir) || !folder.holds_run() {
-            return Ok((Trainer::resume_in(folder)?, false));
+    ) -> Result<(Trainer, Resumed), TrainError> {
+        let folder = RunFolder::open(dir)?;
+        if readerlab_run::has_checkpoint(dir) {
+            let budget_was = folder.scenario()?.0.train.episodes;
+            return Ok((Trainer::resume_in(folder, raise)?, Resumed { afresh: false, budget_was }));
         }
         folder.check_unstarted()?;
-        let (scenario, header) = folder.scenario()?;
+        let (mut scenario, header) = folder.scenario()?;
+        let budget_was = scenario.train.episodes;
         let (task, demos) = build(&scenario).map_err(TrainError::Config)?;
+        if let Some(episodes) = raise {
+            folder.extend_budget(episodes)?;
+            scenario.train.episodes = episodes;
+        }
         folder.clear_unstarted()?;
-        Ok((Trainer::create_in(folder, scenario, header.seed, task, &demos)?, true))
+        Ok((Trainer::create_in(folder, scenario, header.seed, task, &demos)?, Resumed { afresh: true, budget_was }))
     }
 
-    fn resume_in(folder: RunFolder) -> Result<Trainer, TrainError> {
+    fn resume_in(folder: RunFolder, raise: Option<u32>) -> Result<Trainer, TrainError> {
         let dir = folder.dir().to_path_buf();
         let resume_error = |message: String| TrainError::Resume { path: dir.clone(), message };
-        let (scenario, header, settings) = folder.settings()?;
+        let (mut scenario, header, settings) = folder.settings()?;
         let checkpoint = crate::checkpoint::Checkpoint::read(&dir)?;
         let task = readerlab_tasks::build(&scenario.task).map_err(|e| resume_error(e.to_string()))?;
         let spec = task.spec().clone();
@@ -280,7 +297,13 @@ impl Trainer {
         let state = checkpoint.state().clone();
         check_resumed_state(&state, &spec, &scenario).map_err(|e| resume_error(format!("checkpoint/state.json: {e}")))?;
         check_resumed_replay(&replay, &spec, &scenario, &state).map_err(|e| resume_error(format!("checkpoint/replay.bin: {e}")))?;
-        readerlab_run::metrics::truncate_to_checkpoint(&dir.join(readerlab_run::METRICS), state.rows).map_err(|e| resume_error(e.to_string()))?;
+        readerlab_run::metrics::truncate_to_checkpoint(&dir.join(readerlab_run::METRICS), state.rows, checkpoint.metrics_checksum())
+            .map_err(|e| resume_error(e.to_string()))?;
+        // Every check passed: only now may the budget change.
+        if let Some(episodes) = raise {
+            folder.extend_budget(episodes)?;
+            scenario.train.episodes = episodes;
+        }
         // The optimiser's state is restored, its learning rate is the scenario's: a held run's is
         // set again here.
         if state.policy_hold.held_at().is_some() {
@@ -509,7 +532,7 @@ pub fn recorded_seed(scenario_text: &str) -> Option<u64> {
 /// ([`RunFolder::extend_budget`]: bit for bit the run trained to `episodes` from the start).
 /// Returns the budget it had.
 pub fn extend_budget(dir: &Path, episodes: u32) -> Result<u32, TrainError> {
-    Ok(RunFolder::lock(dir)?.extend_budget(episodes)?)
+    Ok(RunFolder::open(dir)?.extend_budget(episodes)?)
 }
 
 /// The counters of a checkpoint's state.json must be those a run can reach: one metrics row per

@@ -709,8 +709,22 @@ fn a_checkpoint_is_refused_unless_every_file_is_the_runs_own() {
         let Err(eval) = evaluate_saved(&dir, 1, 0, EvalPolicy::Mean) else { panic!("eval read a damaged {name}") };
         let eval = eval.to_string();
         assert_eq!(eval, message, "eval checks as resume does");
+        // A refused resume that was to raise the budget leaves the scenario as it was.
+        assert!(Trainer::resume_or_restart(&dir, Some(20), |_| unreachable!("never rebuilt")).is_err(), "{name}");
+        assert_eq!(std::fs::read_to_string(&scenario_path).unwrap(), scenario_text, "{name}: a refused resume changed scenario.toml");
         restore();
     }
+    // Rows the checkpoint vouches for, edited (here: a return) or another run's, are refused.
+    let metrics_path = dir.join("metrics.csv");
+    let metrics = std::fs::read_to_string(&metrics_path).unwrap();
+    let second_row = metrics.lines().nth(2).unwrap();
+    let cells: Vec<&str> = second_row.split(',').collect();
+    let edited_row = [&cells[..2], &["NaN"], &cells[3..]].concat().join(",");
+    std::fs::write(&metrics_path, metrics.replacen(second_row, &edited_row, 1)).unwrap();
+    assert!(resume_error(&dir).contains("not the ones the checkpoint recorded"), "{}", resume_error(&dir));
+    std::fs::copy(twin.join("metrics.csv"), &metrics_path).unwrap();
+    assert!(resume_error(&dir).contains("not the ones the checkpoint recorded"), "{}", resume_error(&dir));
+    std::fs::write(&metrics_path, &metrics).unwrap();
     // The twin's checkpoint (same scenario and seed, another folder's run) is another run's.
     std::fs::copy(twin.join("checkpoint/manifest.json"), checkpoint.join("manifest.json")).unwrap();
     assert!(resume_error(&dir).contains("the checkpoint is another run's"));
@@ -725,7 +739,7 @@ fn a_checkpoint_is_refused_unless_every_file_is_the_runs_own() {
     // Losing only state.json is an error, not a fresh start.
     std::fs::remove_file(checkpoint.join("state.json")).unwrap();
     assert!(resume_error(&dir).contains("state.json"), "{}", resume_error(&dir));
-    let (result, _) = match Trainer::resume_or_restart(&dir, |_| unreachable!("a run with a checkpoint is never rebuilt")) {
+    let (result, _) = match Trainer::resume_or_restart(&dir, None, |_| unreachable!("a run with a checkpoint is never rebuilt")) {
         Err(e) => (e.to_string(), ()),
         Ok(_) => panic!("resumed without state.json"),
     };
@@ -756,7 +770,7 @@ fn metrics_and_checkpoints_lost_by_a_kill_are_repaired_or_refused() {
     std::fs::write(&path, &whole).unwrap();
 
     std::fs::remove_dir_all(dir.join("checkpoint")).unwrap();
-    let message = match Trainer::resume_or_restart(&dir, |_| Err("not to be rebuilt".into())) {
+    let message = match Trainer::resume_or_restart(&dir, None, |_| Err("not to be rebuilt".into())) {
         Err(e) => e.to_string(),
         Ok(_) => panic!("a run that lost its checkpoint started afresh"),
     };

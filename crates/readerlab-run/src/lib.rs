@@ -181,6 +181,12 @@ impl FolderLock {
     /// Lock `dir` (created if missing): exclusively for a writer, shared for a reader. A folder
     /// held the other way is refused at once, naming the holder's pid.
     pub fn acquire(dir: &Path, exclusive: bool) -> Result<FolderLock, RunError> {
+        if dir.exists() && !dir.is_dir() {
+            return Err(RunError::invalid(dir, "is a file, not a run folder"));
+        }
+        if !exclusive && !dir.is_dir() {
+            return Err(RunError::invalid(dir, "no such run folder"));
+        }
         if exclusive {
             std::fs::create_dir_all(dir).map_err(|e| RunError::io(dir, e))?;
         }
@@ -202,10 +208,11 @@ impl FolderLock {
             Err(std::fs::TryLockError::WouldBlock) => {
                 let mut holder = String::new();
                 let _ = file.read_to_string(&mut holder);
-                let holder = match holder.trim() {
-                    "" => "a reader".to_string(),
-                    pid => format!("pid {}", quote(pid)),
-                };
+                // The file keeps the last writer's pid; readers write none, so a pid that no
+                // longer runs means readers hold the folder now.
+                let pid = holder.trim();
+                let alive = !pid.is_empty() && pid.bytes().all(|b| b.is_ascii_digit()) && Path::new("/proc").join(pid).exists();
+                let holder = if alive { format!("pid {pid}") } else { "a reader, such as `readerlab eval`".to_string() };
                 return Err(RunError::Locked { dir: dir.to_path_buf(), holder });
             }
             Err(std::fs::TryLockError::Error(e)) => return Err(RunError::io(&path, e)),
@@ -231,6 +238,16 @@ impl RunFolder {
         Ok(RunFolder { dir: dir.to_path_buf(), _lock: FolderLock::acquire(dir, true)? })
     }
 
+    /// Take an existing run's folder for writing (nothing is created for a folder that is not
+    /// there); refused while another process has it.
+    pub fn open(dir: &Path) -> Result<RunFolder, RunError> {
+        if !dir.join(SCENARIO).is_file() {
+            let what = if dir.is_dir() { "holds no run (no scenario.toml)" } else { "no such run folder" };
+            return Err(RunError::invalid(dir, what));
+        }
+        RunFolder::lock(dir)
+    }
+
     pub fn dir(&self) -> &Path {
         &self.dir
     }
@@ -245,6 +262,15 @@ impl RunFolder {
     pub fn start(&self, scenario: &Scenario, seed: u64) -> Result<(Header, String), RunError> {
         if self.holds_run() {
             return Err(RunError::invalid(&self.dir, format!("already holds a run; use --resume {} to continue it, or another --out", self.dir.display())));
+        }
+        // A run folder is new or a run's: training into a demonstration set or any other
+        // folder with contents would leave one folder that is two things.
+        let entries = std::fs::read_dir(&self.dir).map_err(|e| RunError::io(&self.dir, e))?;
+        if let Some(entry) = entries.flatten().find(|e| !e.file_name().to_string_lossy().starts_with('.')) {
+            return Err(RunError::invalid(
+                &self.dir,
+                format!("is not empty (it holds {}) and holds no run: choose a new or empty --out", quote(&entry.file_name().to_string_lossy())),
+            ));
         }
         let header = Header { version: VERSION.to_string(), seed, run_id: Some(new_run_id(&self.dir, seed)) };
         let path = self.dir.join(SCENARIO);
@@ -352,7 +378,10 @@ impl RunFolder {
             readerlab_io::write_atomic(&partial.join(name), bytes).map_err(io(&partial.join(name)))?;
             sums.insert(name.to_string(), checksum(bytes));
         }
-        let manifest = Manifest { run_id: header.run_id.clone(), seed: header.seed, settings: settings.to_string(), files: sums };
+        let metrics_path = self.dir.join(METRICS);
+        let metrics = std::fs::read(&metrics_path).map_err(io(&metrics_path))?;
+        let manifest =
+            Manifest { run_id: header.run_id.clone(), seed: header.seed, settings: settings.to_string(), files: sums, metrics: Some(checksum(&metrics)) };
         let manifest_path = partial.join(MANIFEST);
         readerlab_io::write_atomic(&manifest_path, &serde_json::to_vec_pretty(&manifest).expect("a manifest serialises")).map_err(io(&manifest_path))?;
         let current = self.dir.join(CHECKPOINT);
@@ -384,6 +413,10 @@ pub struct Manifest {
     pub settings: String,
     /// File name → SHA-256, `state.json` included.
     pub files: BTreeMap<String, String>,
+    /// SHA-256 of `metrics.csv` as it was when the checkpoint was written (its header and the
+    /// rows the checkpoint vouches for); absent in manifests written before it was recorded.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub metrics: Option<String>,
 }
 
 /// The run's scenario (validated) and header.
@@ -521,7 +554,7 @@ impl Checkpoint {
         files.sort();
         let state_bytes =
             files.iter().find(|(n, _)| n == STATE).map(|(_, b)| b.as_slice()).ok_or_else(|| RunError::invalid(&dir.join(STATE), "is not in the manifest"))?;
-        let state = State::parse(state_bytes, &dir.join(STATE)).map_err(|m| RunError::invalid(&dir.join(STATE), m))?;
+        let state = State::parse(state_bytes).map_err(|m| RunError::invalid(&dir.join(STATE), m))?;
         if state.seed != header.seed {
             return Err(RunError::invalid(&dir.join(STATE), format!("records seed {}, but the run's scenario.toml records seed {}", state.seed, header.seed)));
         }
@@ -572,7 +605,7 @@ pub fn read_state(dir: &Path) -> Result<Option<State>, RunError> {
     }
     let path = cdir.join(STATE);
     let bytes = std::fs::read(&path).map_err(|e| RunError::invalid(&path, format!("{e}: the checkpoint lost its state")))?;
-    State::parse(&bytes, &path).map(Some).map_err(|m| RunError::invalid(&path, m))
+    State::parse(&bytes).map(Some).map_err(|m| RunError::invalid(&path, m))
 }
 
 /// Where the run in `dir` stands against a budget of `episodes`.

@@ -384,8 +384,9 @@ fn header_names() -> String {
 /// Keep the header and the first `rows` rows of the run's `metrics.csv`, the rows a checkpoint
 /// at episode `rows` vouches for: later rows (and a row cut by a kill) are recomputed by the
 /// resumed run. The kept rows must read back whole; a file written before the last columns
-/// existed gets them, empty in the rows it already had. Rewritten atomically.
-pub fn truncate_to_checkpoint(path: &Path, rows: u64) -> Result<(), MetricsError> {
+/// existed gets them, empty in the rows it already had. Rewritten atomically. With the
+/// checksum the checkpoint recorded of the file, the kept rows must be the very ones it saw.
+pub fn truncate_to_checkpoint(path: &Path, rows: u64, checksum: Option<&str>) -> Result<(), MetricsError> {
     let text = std::fs::read_to_string(path).map_err(|e| bad(path, e.to_string()))?;
     let wanted = usize::try_from(rows)
         .ok()
@@ -397,7 +398,8 @@ pub fn truncate_to_checkpoint(path: &Path, rows: u64) -> Result<(), MetricsError
         let whole = kept.iter().filter(|l| l.ends_with('\n')).count().saturating_sub(1);
         return Err(bad(path, format!("has {whole} whole rows but the checkpoint recorded {rows}: the file lost rows the checkpoint vouches for")));
     }
-    let table = MetricsTable::parse(&kept.concat(), path)?;
+    let kept_text = kept.concat();
+    let table = MetricsTable::parse(&kept_text, path)?;
     let own = header();
     let file_header = kept[0].trim_end_matches('\n');
     let missing = match own.strip_prefix(file_header) {
@@ -410,6 +412,11 @@ pub fn truncate_to_checkpoint(path: &Path, rows: u64) -> Result<(), MetricsError
         }
     };
     debug_assert_eq!(table.len(), kept.len() - 1);
+    if let Some(expected) = checksum
+        && crate::checksum(kept_text.as_bytes()) != expected
+    {
+        return Err(bad(path, format!("its header and first {rows} rows are not the ones the checkpoint recorded: the file was edited or is another run's")));
+    }
     let padding = ",".repeat(missing);
     let mut out = format!("{own}\n");
     for row in &kept[1..] {
@@ -548,18 +555,18 @@ mod tests {
         let path = dir.join("metrics.csv");
         let rows: String = (1..=3).map(|e| csv_row(&row(e, None)) + "\n").collect();
         std::fs::write(&path, format!("{}\n{rows}4,80", header())).unwrap();
-        truncate_to_checkpoint(&path, 3).unwrap();
+        truncate_to_checkpoint(&path, 3, None).unwrap();
         assert_eq!(std::fs::read_to_string(&path).unwrap(), format!("{}\n{rows}", header()));
         // A row the checkpoint vouches for that is cut cannot be recomputed: refused, file kept.
         let cut = format!("{}\n{}", header(), &rows[..rows.len() - 3]);
         std::fs::write(&path, &cut).unwrap();
-        assert!(truncate_to_checkpoint(&path, 3).unwrap_err().to_string().contains("lost rows"));
+        assert!(truncate_to_checkpoint(&path, 3, None).unwrap_err().to_string().contains("lost rows"));
         assert_eq!(std::fs::read_to_string(&path).unwrap(), cut);
         // An older file's missing last column is padded.
         let old_header = header().rsplit_once(',').unwrap().0.to_string();
         let old_row = csv_row(&row(1, None)).rsplit_once(',').unwrap().0.to_string();
         std::fs::write(&path, format!("{old_header}\n{old_row}\n")).unwrap();
-        truncate_to_checkpoint(&path, 1).unwrap();
+        truncate_to_checkpoint(&path, 1, None).unwrap();
         assert_eq!(std::fs::read_to_string(&path).unwrap(), format!("{}\n{old_row},\n", header()));
         std::fs::remove_dir_all(&dir).unwrap();
     }

@@ -21,9 +21,9 @@ pub struct State {
 }
 
 impl State {
-    /// Parse `state.json` (`path` names it in errors).
-    pub fn parse(bytes: &[u8], path: &std::path::Path) -> Result<State, String> {
-        serde_json::from_slice(bytes).map_err(|e| format!("{}: {e}", path.display()))
+    /// Parse `state.json` (the caller names the file in its error).
+    pub fn parse(bytes: &[u8]) -> Result<State, String> {
+        serde_json::from_slice(bytes).map_err(|e| e.to_string())
     }
 
     pub fn to_json(&self) -> Vec<u8> {

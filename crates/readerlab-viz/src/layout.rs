@@ -10,6 +10,8 @@ use rerun::blueprint::{
     TimeSeriesView, Vertical,
 };
 
+use readerlab_run::metrics::Metric;
+
 use crate::paths::{RUN_INFO, episodes, signals, timeline, train};
 
 /// What a recording holds.
@@ -19,6 +21,12 @@ pub enum Kind {
     Training,
     /// Whole episodes one after another: rollouts, evaluations, replays.
     Episodes,
+}
+
+/// The training curves of metrics.csv columns, by [`Metric`]; evaluated at compile time, so a
+/// column without a curve does not build.
+macro_rules! curves {
+    ($($metric:ident),*) => { &[$(const { train(Metric::$metric) }),*] };
 }
 
 fn series(name: &str, contents: &[&str]) -> ContainerLike {
@@ -51,15 +59,15 @@ pub fn scene_3d() -> ContainerLike {
 pub fn send(rec: &RecordingStream, kind: Kind, scene: ContainerLike) -> Result<(), rerun::RecordingStreamError> {
     let right: ContainerLike = match kind {
         Kind::Training => Grid::new([
-            series("return", &[train::RETURN, train::EVAL_RETURN]),
-            series("success", &[train::SUCCESS, train::EVAL_SUCCESS]),
-            series("replay priority: demonstration vs experience", &[train::PRIORITY_DEMONSTRATION, train::PRIORITY_EXPERIENCE]),
-            series("losses (episode means)", &[train::CRITIC_LOSS, train::POLICY_LOSS]),
-            series("mean |δ|", &[train::MEAN_ABS_TD]),
-            series("mean ρ̄", &[train::RHO_EXPERIENCE, train::RHO_DEMONSTRATION]),
-            series("stability: demonstration share, |μ| and saturation", &[train::DEMO_SHARE, train::MEAN_ABS_MU, train::MU_SATURATION]),
-            series("stability: Q̃ − replayed return", &[train::Q_MINUS_RETURN]),
-            series("policy learning rate (the policy hold)", &[train::POLICY_LEARNING_RATE]),
+            series("return", curves!(Return, EvalReturn)),
+            series("success", curves!(Success, EvalSuccess)),
+            series("replay priority: demonstration vs experience", curves!(DemoPriority, ExperiencePriority)),
+            series("losses (episode means)", curves!(CriticLoss, PolicyLoss)),
+            series("mean |δ|", curves!(MeanAbsTd)),
+            series("mean ρ̄", curves!(MeanRhoExperience, MeanRhoDemonstration)),
+            series("stability: demonstration share, |μ| and saturation", curves!(DemoShare, MeanAbsMu, MuSaturation)),
+            series("stability: Q̃ − replayed return", curves!(QMinusReturn)),
+            series("policy learning rate (the policy hold)", curves!(PolicyLearningRate)),
             TextDocumentView::new("run").with_origin(RUN_INFO).into(),
         ])
         .with_grid_columns(2)

@@ -1,6 +1,12 @@
 //! Every entity path and timeline readerlab writes to a recording, in one place (the README's
 //! Rerun section lists the same). Tools that read recordings (tools/check_rrd.py) rely on these
 //! names: change them here and there together.
+//!
+//! The training curves and the per-learning-step series are not listed here: they are the
+//! columns of metrics.csv, whose table ([`readerlab_run::metrics::COLUMNS`]) names each one's
+//! path, so a new metric is recorded (and checked by tools/check_rrd.py) with no edit here.
+
+use readerlab_run::metrics::{COLUMNS, Learning, Metric, Source};
 
 /// Timelines. Every row carries the ones that make sense for it.
 pub mod timeline {
@@ -19,42 +25,29 @@ pub mod timeline {
 /// The run: readerlab version, command, scenario (resolved TOML) and seed, as a text document.
 pub const RUN_INFO: &str = "/run/info";
 
-/// Training curves, one value per episode (timelines `episode`, `step`, `learning_step`,
-/// `sim_time`); the values are those of the episode's row in metrics.csv.
-pub mod train {
-    pub const RETURN: &str = "/train/return";
-    pub const DISCOUNTED_RETURN: &str = "/train/discounted_return";
-    pub const SUCCESS: &str = "/train/success";
-    pub const LENGTH: &str = "/train/length";
-    pub const EVAL_RETURN: &str = "/train/eval/return";
-    pub const EVAL_SUCCESS: &str = "/train/eval/success";
-    /// Means over the episode's learning steps.
-    pub const CRITIC_LOSS: &str = "/train/loss/critic";
-    pub const POLICY_LOSS: &str = "/train/loss/policy";
-    pub const MEAN_ABS_TD: &str = "/train/mean_abs_td";
-    pub const RHO_EXPERIENCE: &str = "/train/rho/experience";
-    pub const RHO_DEMONSTRATION: &str = "/train/rho/demonstration";
-    /// The stability signals of metrics.csv (docs/results/stability.md).
-    pub const DEMO_SHARE: &str = "/train/stability/demo_share";
-    pub const MEAN_ABS_MU: &str = "/train/stability/mean_abs_mu";
-    pub const MU_SATURATION: &str = "/train/stability/mu_saturation";
-    pub const Q_MINUS_RETURN: &str = "/train/stability/q_minus_return";
-    /// The policy's learning rate after the episode (it drops when the policy hold starts).
-    pub const POLICY_LEARNING_RATE: &str = "/train/policy_learning_rate";
-    /// Mean replay priority of demonstration and of experience episodes after the episode's
-    /// learning (the paper's priority figure: both series share the `/train/priority` view).
-    pub const PRIORITY_DEMONSTRATION: &str = "/train/priority/demonstration";
-    pub const PRIORITY_EXPERIENCE: &str = "/train/priority/experience";
+/// The training curve of `metric` (`/train/...`), one value per episode (timelines `episode`,
+/// `step`, `learning_step`, `sim_time`), that of the episode's row in metrics.csv. A column
+/// without a curve (`episode`, `env_steps`, ...) is the caller's mistake: called in a `const`
+/// block, as the layout does, it does not build.
+pub const fn train(metric: Metric) -> &'static str {
+    match COLUMNS[metric as usize].rerun {
+        Some(path) => path,
+        None => panic!("this metrics.csv column has no training curve (its `rerun` is None in readerlab_run::metrics::COLUMNS)"),
+    }
 }
 
-/// Every learning step (timelines `learning_step` and `episode`).
+/// The path every learning step logs `metric` to (timelines `learning_step` and `episode`): the
+/// learning columns with a `step_path` in [`readerlab_run::metrics::COLUMNS`] (`/learn/...`).
+pub const fn learn_step(metric: Metric) -> &'static str {
+    match COLUMNS[metric as usize].source {
+        Source::Learning(Learning { step_path: Some(path), .. }) => path,
+        _ => panic!("this metrics.csv column is not logged every learning step (no `step_path` in readerlab_run::metrics::COLUMNS)"),
+    }
+}
+
+/// Behaviour-cloning pre-training (pretraining.csv, not a metrics.csv column).
 pub mod learn {
-    pub const CRITIC_LOSS: &str = "/learn/loss/critic";
-    pub const POLICY_LOSS: &str = "/learn/loss/policy";
-    pub const MEAN_ABS_TD: &str = "/learn/mean_abs_td";
-    pub const POLICY_GRAD_NORM: &str = "/learn/grad_norm/policy";
-    pub const VALUE_GRAD_NORM: &str = "/learn/grad_norm/value";
-    /// Behaviour-cloning pre-training loss, one value per epoch (timeline `pretrain_epoch`).
+    /// The loss, one value per epoch (timeline `pretrain_epoch`).
     pub const PRETRAIN_LOSS: &str = "/learn/pretrain_loss";
     pub const PRETRAIN_EPOCH_TIMELINE: &str = "pretrain_epoch";
 }
@@ -112,4 +105,49 @@ pub mod scene {
     pub const BALLS: &str = "/scene/balls";
     pub const HAND_TIPS: &str = "/scene/hand_tips";
     pub const HAND_TRAILS: &str = "/scene/hand_trails";
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The paths recordings have always had (the README's Rerun table, tools/check_rrd.py and
+    /// viewers' saved layouts name them), now read from the metrics table.
+    #[test]
+    fn the_metric_paths_are_the_recorded_ones() {
+        let curves: Vec<&str> = COLUMNS.iter().filter_map(|c| c.rerun).collect();
+        assert_eq!(
+            curves,
+            [
+                "/train/return",
+                "/train/discounted_return",
+                "/train/success",
+                "/train/length",
+                "/train/eval/return",
+                "/train/eval/success",
+                "/train/loss/critic",
+                "/train/loss/policy",
+                "/train/mean_abs_td",
+                "/train/rho/experience",
+                "/train/rho/demonstration",
+                "/train/priority/demonstration",
+                "/train/priority/experience",
+                "/train/stability/demo_share",
+                "/train/stability/mean_abs_mu",
+                "/train/stability/mu_saturation",
+                "/train/stability/q_minus_return",
+                "/train/policy_learning_rate",
+            ]
+        );
+        let steps: Vec<&str> = readerlab_run::metrics::step_paths().map(|(p, _)| p).collect();
+        assert_eq!(steps, ["/learn/loss/critic", "/learn/loss/policy", "/learn/mean_abs_td", "/learn/grad_norm/policy", "/learn/grad_norm/value"]);
+        assert_eq!(train(Metric::DemoPriority), "/train/priority/demonstration");
+        assert_eq!(learn_step(Metric::ValueGradNorm), "/learn/grad_norm/value");
+    }
+
+    #[test]
+    #[should_panic(expected = "has no training curve")]
+    fn a_column_without_a_curve_has_no_path() {
+        let _ = train(Metric::Episode);
+    }
 }

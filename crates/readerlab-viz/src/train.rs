@@ -3,6 +3,7 @@
 
 use readerlab_learn::shared::StepStats;
 use readerlab_learn::train::{EpisodeRow, Observer};
+use readerlab_run::metrics::{COLUMNS, Metric, step_paths};
 use readerlab_tasks::{Task, TaskConfig, Trajectory};
 use rerun::Scalars;
 
@@ -32,42 +33,35 @@ pub struct TrainingRecorder {
     problems: Vec<String>,
 }
 
-#[derive(Default)]
+/// The learning steps' values of every metrics.csv column with a per-step path
+/// ([`step_paths`]), in that order.
 struct LearningColumns {
     steps: Vec<i64>,
     episodes: Vec<i64>,
-    critic_loss: Vec<f64>,
-    policy_loss: Vec<f64>,
-    mean_abs_td: Vec<f64>,
-    policy_grad_norm: Vec<f64>,
-    value_grad_norm: Vec<f64>,
+    values: Vec<Vec<f64>>,
 }
 
 impl LearningColumns {
+    fn new() -> Self {
+        LearningColumns { steps: Vec::new(), episodes: Vec::new(), values: step_paths().map(|_| Vec::new()).collect() }
+    }
+
     fn push(&mut self, step: u64, episode: u32, stats: &StepStats) {
         self.steps.push(step as i64);
         self.episodes.push(i64::from(episode));
-        self.critic_loss.push(stats.critic_loss);
-        self.policy_loss.push(stats.policy_loss);
-        self.mean_abs_td.push(stats.mean_abs_td);
-        self.policy_grad_norm.push(stats.policy_grad_norm);
-        self.value_grad_norm.push(stats.value_grad_norm);
+        for ((_, get), values) in step_paths().zip(&mut self.values) {
+            values.push(get(stats));
+        }
     }
 
     fn send(&mut self, rec: &rerun::RecordingStream) -> Result<(), rerun::RecordingStreamError> {
         if self.steps.is_empty() {
             return Ok(());
         }
-        let taken = std::mem::take(self);
+        let taken = std::mem::replace(self, LearningColumns::new());
         let indexes =
             [rerun::TimeColumn::new_sequence(timeline::LEARNING_STEP, taken.steps), rerun::TimeColumn::new_sequence(timeline::EPISODE, taken.episodes)];
-        for (path, values) in [
-            (learn::CRITIC_LOSS, taken.critic_loss),
-            (learn::POLICY_LOSS, taken.policy_loss),
-            (learn::MEAN_ABS_TD, taken.mean_abs_td),
-            (learn::POLICY_GRAD_NORM, taken.policy_grad_norm),
-            (learn::VALUE_GRAD_NORM, taken.value_grad_norm),
-        ] {
+        for ((path, _), values) in step_paths().zip(taken.values) {
             rec.send_columns(path, indexes.clone(), Scalars::new(values).columns_of_unit_batches()?)?;
         }
         Ok(())
@@ -84,11 +78,19 @@ impl TrainingRecorder {
             .and_then(|()| scene.log_static(rec, task.as_ref()))
             .map_err(|e| VizError::Stream(e.to_string()))?;
         let priority = rerun::SeriesLines::new();
-        rec.log_static(train::PRIORITY_DEMONSTRATION, &priority.clone().with_names(["demonstration"]).with_colors([rerun::Color::from_rgb(220, 120, 20)]))
-            .and_then(|()| rec.log_static(train::PRIORITY_EXPERIENCE, &priority.with_names(["experience"]).with_colors([rerun::Color::from_rgb(40, 110, 220)])))
-            .map_err(|e| VizError::Stream(e.to_string()))?;
+        rec.log_static(
+            const { train(Metric::DemoPriority) },
+            &priority.clone().with_names(["demonstration"]).with_colors([rerun::Color::from_rgb(220, 120, 20)]),
+        )
+        .and_then(|()| {
+            rec.log_static(
+                const { train(Metric::ExperiencePriority) },
+                &priority.with_names(["experience"]).with_colors([rerun::Color::from_rgb(40, 110, 220)]),
+            )
+        })
+        .map_err(|e| VizError::Stream(e.to_string()))?;
         let clock = Clock { control_period: task.spec().control_period };
-        Ok(TrainingRecorder { recording, scene, task, clock, every, current: None, pending: LearningColumns::default(), problems: Vec::new() })
+        Ok(TrainingRecorder { recording, scene, task, clock, every, current: None, pending: LearningColumns::new(), problems: Vec::new() })
     }
 
     /// Flush and close the recording; problems met on the way (a recorded episode that did not
@@ -117,46 +119,15 @@ impl TrainingRecorder {
         rec.set_time_sequence(timeline::EPISODE, i64::from(row.episode));
         rec.set_time_sequence(timeline::LEARNING_STEP, row.learning_steps as i64);
         self.clock.set(rec, last_frame);
-        let scalar = |path: &str, v: f64| rec.log(path, &Scalars::single(v));
-        scalar(train::RETURN, row.episode_return)?;
-        scalar(train::DISCOUNTED_RETURN, row.discounted_return)?;
-        scalar(train::SUCCESS, if row.success { 1.0 } else { 0.0 })?;
-        scalar(train::LENGTH, row.length as f64)?;
-        if let Some(v) = row.eval_return {
-            scalar(train::EVAL_RETURN, v)?;
-        }
-        if let Some(v) = row.eval_success {
-            scalar(train::EVAL_SUCCESS, v)?;
-        }
-        if let Some(l) = &row.learning {
-            scalar(train::CRITIC_LOSS, l.critic_loss)?;
-            scalar(train::POLICY_LOSS, l.policy_loss)?;
-            scalar(train::MEAN_ABS_TD, l.mean_abs_td)?;
-            // A batch without experience (or demonstration) steps has no mean ρ̄: no point.
-            if l.mean_rho_experience.is_finite() {
-                scalar(train::RHO_EXPERIENCE, l.mean_rho_experience)?;
-            }
-            if l.mean_rho_demonstration.is_finite() {
-                scalar(train::RHO_DEMONSTRATION, l.mean_rho_demonstration)?;
-            }
-            for (path, value) in [
-                (train::DEMO_SHARE, l.demo_share),
-                (train::MEAN_ABS_MU, l.mean_abs_mu),
-                (train::MU_SATURATION, l.mu_saturation),
-                (train::Q_MINUS_RETURN, l.q_minus_return),
-            ] {
-                if value.is_finite() {
-                    scalar(path, value)?;
-                }
+        // Every column with a curve, as the row writes it to metrics.csv; an empty cell (no
+        // evaluation, no learning yet, a batch without a mean) or a non-finite one is no point.
+        for column in COLUMNS {
+            if let (Some(path), Some(v)) = (column.rerun, column.cell(row).number())
+                && v.is_finite()
+            {
+                rec.log(path, &Scalars::single(v))?;
             }
         }
-        if let Some(v) = row.demo_priority {
-            scalar(train::PRIORITY_DEMONSTRATION, v)?;
-        }
-        if let Some(v) = row.experience_priority {
-            scalar(train::PRIORITY_EXPERIENCE, v)?;
-        }
-        scalar(train::POLICY_LEARNING_RATE, row.policy_learning_rate)?;
         Ok(())
     }
 }

@@ -43,7 +43,7 @@ pub struct Args {
     #[arg(long, value_name = "DIR")]
     out: Option<PathBuf>,
     /// Continue the run in this folder from its last checkpoint.
-    #[arg(long, value_name = "RUN_DIR", conflicts_with_all = ["scenario", "out", "demos", "preset", "overrides"])]
+    #[arg(long, value_name = "RUN_DIR", conflicts_with_all = ["scenario", "out", "demos", "preset", "overrides", "seed"])]
     resume: Option<PathBuf>,
     /// With --resume: raise the run's episode budget to N first, so that a finished run trains on
     /// (bit for bit the run trained to N from the start).
@@ -72,14 +72,8 @@ pub fn run(args: Args) -> CommandResult {
     if args.episodes.is_some() && args.resume.is_none() {
         return Err(Failure::input("--episodes raises the budget of a run being resumed: add --resume RUN_DIR (a new run takes --set train.episodes=N)"));
     }
-    if let (Some(dir), Some(episodes)) = (&args.resume, args.episodes) {
-        let old = readerlab_learn::train::extend_budget(dir, episodes).map_err(train_failure)?;
-        if old != episodes {
-            crate::note!("{}: budget raised from {old} to {episodes} episodes", dir.display());
-        }
-    }
     let mut trainer = match &args.resume {
-        Some(dir) => resume(dir)?,
+        Some(dir) => resume(dir, args.episodes)?,
         None => create(&args)?,
     };
     let mut recorder = match recording {
@@ -141,12 +135,16 @@ pub(crate) fn train_failure(e: readerlab_learn::train::TrainError) -> Failure {
     if e.is_input() { Failure::input(e) } else { Failure::internal(e) }
 }
 
-/// Resume the run in `dir`; a run stopped before its first checkpoint has nothing to lose and
-/// starts afresh from its recorded scenario and seed.
-fn resume(dir: &std::path::Path) -> Result<Trainer, Failure> {
+/// Resume the run in `dir` (its budget raised to `episodes` first, once the run is known to be
+/// whole); a run stopped before its first checkpoint has nothing to lose and starts afresh from
+/// its recorded scenario and seed.
+fn resume(dir: &std::path::Path, episodes: Option<u32>) -> Result<Trainer, Failure> {
     let build = |scenario: &readerlab_scenario::Scenario| readerlab_demos::task_and_demonstrations(&scenario.task, &scenario.demos).map_err(|e| e.to_string());
-    let (trainer, afresh) = Trainer::resume_or_restart(dir, build).map_err(train_failure)?;
-    if afresh {
+    let (trainer, resumed) = Trainer::resume_or_restart(dir, episodes, build).map_err(train_failure)?;
+    if resumed.budget_was != trainer.scenario.train.episodes {
+        crate::note!("{}: budget raised from {} to {} episodes", dir.display(), resumed.budget_was, trainer.scenario.train.episodes);
+    }
+    if resumed.afresh {
         crate::note!("note: {} stopped before its first checkpoint; starting it afresh (scenario.toml, seed {})", dir.display(), trainer.seed);
     }
     Ok(trainer)
