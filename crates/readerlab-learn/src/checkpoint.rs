@@ -38,11 +38,6 @@ impl Checkpoint {
         &self.0.state
     }
 
-    /// The checksum of `metrics.csv` the checkpoint recorded, if it did.
-    pub fn metrics_checksum(&self) -> Option<&str> {
-        self.0.manifest.as_ref().and_then(|m| m.metrics.as_deref())
-    }
-
     /// The replay's bytes.
     pub fn replay(&self) -> Result<&[u8], String> {
         self.0.file(REPLAY_FILE)

@@ -297,8 +297,7 @@ impl Trainer {
         let state = checkpoint.state().clone();
         check_resumed_state(&state, &spec, &scenario).map_err(|e| resume_error(format!("checkpoint/state.json: {e}")))?;
         check_resumed_replay(&replay, &spec, &scenario, &state).map_err(|e| resume_error(format!("checkpoint/replay.bin: {e}")))?;
-        readerlab_run::metrics::truncate_to_checkpoint(&dir.join(readerlab_run::METRICS), state.rows, checkpoint.metrics_checksum())
-            .map_err(|e| resume_error(e.to_string()))?;
+        readerlab_run::metrics::truncate_to_checkpoint(&dir.join(readerlab_run::METRICS), state.rows).map_err(|e| resume_error(e.to_string()))?;
         // Every check passed: only now may the budget change.
         if let Some(episodes) = raise {
             folder.extend_budget(episodes)?;

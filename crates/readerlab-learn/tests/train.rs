@@ -531,6 +531,11 @@ fn a_run_started_before_the_stability_columns_and_the_hold_resumes_with_them() {
     // Columns that are not a prefix of this readerlab's are refused, naming the file.
     let foreign: String = std::iter::once("episode,something_else\n".to_string()).chain((1..=12).map(|e| format!("{e},0\n"))).collect();
     std::fs::write(&path, foreign).unwrap();
+    // The manifest the resumed run wrote catches them by its checksum of the rows; without one,
+    // the columns themselves are checked.
+    let Err(vouched) = Trainer::resume(&dir) else { panic!("foreign rows were accepted") };
+    assert!(vouched.to_string().contains("not the ones the checkpoint recorded"), "{vouched}");
+    make_legacy(&dir);
     match Trainer::resume(&dir) {
         Err(e) => assert!(e.to_string().contains("something_else") && e.to_string().contains("metrics.csv"), "{e}"),
         Ok(_) => panic!("foreign columns were accepted"),

@@ -558,6 +558,9 @@ impl Checkpoint {
         if state.seed != header.seed {
             return Err(RunError::invalid(&dir.join(STATE), format!("records seed {}, but the run's scenario.toml records seed {}", state.seed, header.seed)));
         }
+        if let Some(expected) = manifest.as_ref().and_then(|m| m.metrics.as_deref()) {
+            check_vouched_rows(&run.join(METRICS), state.rows, expected)?;
+        }
         Ok(Checkpoint { state, dir, manifest, files })
     }
 
@@ -569,6 +572,32 @@ impl Checkpoint {
             .map(|(_, bytes)| bytes.as_slice())
             .ok_or_else(|| format!("{} has no {name} (was it written by another algorithm or version?)", self.dir.display()))
     }
+}
+
+/// The header and first `rows` rows of `metrics.csv` must be the ones a checkpoint saw when it
+/// recorded `expected` (rows after them, and a row cut by a kill, are the resume's to redo).
+fn check_vouched_rows(path: &Path, rows: u64, expected: &str) -> Result<(), RunError> {
+    let text = std::fs::read(path).map_err(|e| RunError::invalid(path, format!("{e} (the checkpoint vouches for its rows)")))?;
+    let wanted = usize::try_from(rows).unwrap_or(usize::MAX).saturating_add(1);
+    let mut end = 0;
+    for _ in 0..wanted {
+        match text[end..].iter().position(|&b| b == b'\n') {
+            Some(at) => end += at + 1,
+            None => {
+                return Err(RunError::invalid(
+                    path,
+                    format!("has fewer than the {rows} whole rows the checkpoint recorded: the file lost rows the checkpoint vouches for"),
+                ));
+            }
+        }
+    }
+    if checksum(&text[..end]) != expected {
+        return Err(RunError::invalid(
+            path,
+            format!("its header and first {rows} rows are not the ones the checkpoint recorded: the file was edited or is another run's"),
+        ));
+    }
+    Ok(())
 }
 
 /// Where a run stands.

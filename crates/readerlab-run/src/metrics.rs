@@ -384,9 +384,9 @@ fn header_names() -> String {
 /// Keep the header and the first `rows` rows of the run's `metrics.csv`, the rows a checkpoint
 /// at episode `rows` vouches for: later rows (and a row cut by a kill) are recomputed by the
 /// resumed run. The kept rows must read back whole; a file written before the last columns
-/// existed gets them, empty in the rows it already had. Rewritten atomically. With the
-/// checksum the checkpoint recorded of the file, the kept rows must be the very ones it saw.
-pub fn truncate_to_checkpoint(path: &Path, rows: u64, checksum: Option<&str>) -> Result<(), MetricsError> {
+/// existed gets them, empty in the rows it already had. Rewritten atomically. (That they are the
+/// very rows the checkpoint saw is the checkpoint's check, [`crate::Checkpoint::read`].)
+pub fn truncate_to_checkpoint(path: &Path, rows: u64) -> Result<(), MetricsError> {
     let text = std::fs::read_to_string(path).map_err(|e| bad(path, e.to_string()))?;
     let wanted = usize::try_from(rows)
         .ok()
@@ -398,8 +398,7 @@ pub fn truncate_to_checkpoint(path: &Path, rows: u64, checksum: Option<&str>) ->
         let whole = kept.iter().filter(|l| l.ends_with('\n')).count().saturating_sub(1);
         return Err(bad(path, format!("has {whole} whole rows but the checkpoint recorded {rows}: the file lost rows the checkpoint vouches for")));
     }
-    let kept_text = kept.concat();
-    let table = MetricsTable::parse(&kept_text, path)?;
+    let table = MetricsTable::parse(&kept.concat(), path)?;
     let own = header();
     let file_header = kept[0].trim_end_matches('\n');
     let missing = match own.strip_prefix(file_header) {
@@ -412,11 +411,6 @@ pub fn truncate_to_checkpoint(path: &Path, rows: u64, checksum: Option<&str>) ->
         }
     };
     debug_assert_eq!(table.len(), kept.len() - 1);
-    if let Some(expected) = checksum
-        && crate::checksum(kept_text.as_bytes()) != expected
-    {
-        return Err(bad(path, format!("its header and first {rows} rows are not the ones the checkpoint recorded: the file was edited or is another run's")));
-    }
     let padding = ",".repeat(missing);
     let mut out = format!("{own}\n");
     for row in &kept[1..] {
@@ -514,6 +508,83 @@ mod tests {
         assert_eq!(episode_means(&[]), None);
     }
 
+    /// The per-episode means as the training loop computed them before this table existed,
+    /// field by field: the record's rows were written with it, so the table must agree bit for bit.
+    fn means_the_slow_way(steps: &[StepStats]) -> StepStats {
+        let mut sum = StepStats::default();
+        for s in steps {
+            sum.critic_loss += s.critic_loss;
+            sum.policy_loss += s.policy_loss;
+            sum.mean_abs_td += s.mean_abs_td;
+            sum.mean_rho_experience += if s.mean_rho_experience.is_finite() { s.mean_rho_experience } else { 0.0 };
+            sum.mean_rho_demonstration += if s.mean_rho_demonstration.is_finite() { s.mean_rho_demonstration } else { 0.0 };
+            sum.policy_grad_norm += s.policy_grad_norm;
+            sum.value_grad_norm += s.value_grad_norm;
+            sum.demonstrations += s.demonstrations;
+            sum.demo_share += s.demo_share;
+            sum.mean_abs_mu += s.mean_abs_mu;
+            sum.mu_saturation += s.mu_saturation;
+            sum.q_minus_return += s.q_minus_return;
+        }
+        let n = steps.len() as f64;
+        StepStats {
+            critic_loss: sum.critic_loss / n,
+            policy_loss: sum.policy_loss / n,
+            mean_abs_td: sum.mean_abs_td / n,
+            mean_rho_experience: sum.mean_rho_experience / n,
+            mean_rho_demonstration: sum.mean_rho_demonstration / n,
+            policy_grad_norm: sum.policy_grad_norm / n,
+            value_grad_norm: sum.value_grad_norm / n,
+            demonstrations: sum.demonstrations,
+            demo_share: sum.demo_share / n,
+            mean_abs_mu: sum.mean_abs_mu / n,
+            mu_saturation: sum.mu_saturation / n,
+            q_minus_return: sum.q_minus_return / n,
+        }
+    }
+
+    #[test]
+    fn episode_means_are_the_slow_definitions_bit_for_bit() {
+        // A deterministic spread of values: signs, magnitudes, zeros of both signs, NaN.
+        let mut x = 0x9e37_79b9_7f4a_7c15u64;
+        let mut next = || {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            match x % 11 {
+                0 => f64::NAN,
+                1 => -0.0,
+                2 => 0.0,
+                _ => (x >> 11) as f64 / (1u64 << 53) as f64 * 10f64.powi((x % 9) as i32 - 4) * if x & 1 == 0 { 1.0 } else { -1.0 },
+            }
+        };
+        for len in [1usize, 2, 3, 7, 160] {
+            let steps: Vec<StepStats> = (0..len)
+                .map(|i| StepStats {
+                    critic_loss: next(),
+                    policy_loss: next(),
+                    mean_abs_td: next(),
+                    mean_rho_experience: next(),
+                    mean_rho_demonstration: next(),
+                    policy_grad_norm: next(),
+                    value_grad_norm: next(),
+                    demonstrations: i % 3,
+                    demo_share: next(),
+                    mean_abs_mu: next(),
+                    mu_saturation: next(),
+                    q_minus_return: next(),
+                })
+                .collect();
+            let (table, slow) = (episode_means(&steps).unwrap(), means_the_slow_way(&steps));
+            let row = |learning| EpisodeRow { learning: Some(learning), ..row(1, None) };
+            assert_eq!(csv_row(&row(table)), csv_row(&row(slow)), "{len} steps");
+            for l in learning_columns() {
+                assert_eq!((l.get)(&table).to_bits(), (l.get)(&slow).to_bits(), "{len} steps");
+            }
+            assert_eq!(table.demonstrations, slow.demonstrations);
+        }
+    }
+
     #[test]
     fn rows_read_back_as_written() {
         let rows: Vec<EpisodeRow> = (1..=6).map(|e| row(e, (e > 2).then(|| StepStats { critic_loss: 0.125 * f64::from(e), ..StepStats::default() }))).collect();
@@ -555,18 +626,18 @@ mod tests {
         let path = dir.join("metrics.csv");
         let rows: String = (1..=3).map(|e| csv_row(&row(e, None)) + "\n").collect();
         std::fs::write(&path, format!("{}\n{rows}4,80", header())).unwrap();
-        truncate_to_checkpoint(&path, 3, None).unwrap();
+        truncate_to_checkpoint(&path, 3).unwrap();
         assert_eq!(std::fs::read_to_string(&path).unwrap(), format!("{}\n{rows}", header()));
         // A row the checkpoint vouches for that is cut cannot be recomputed: refused, file kept.
         let cut = format!("{}\n{}", header(), &rows[..rows.len() - 3]);
         std::fs::write(&path, &cut).unwrap();
-        assert!(truncate_to_checkpoint(&path, 3, None).unwrap_err().to_string().contains("lost rows"));
+        assert!(truncate_to_checkpoint(&path, 3).unwrap_err().to_string().contains("lost rows"));
         assert_eq!(std::fs::read_to_string(&path).unwrap(), cut);
         // An older file's missing last column is padded.
         let old_header = header().rsplit_once(',').unwrap().0.to_string();
         let old_row = csv_row(&row(1, None)).rsplit_once(',').unwrap().0.to_string();
         std::fs::write(&path, format!("{old_header}\n{old_row}\n")).unwrap();
-        truncate_to_checkpoint(&path, 1, None).unwrap();
+        truncate_to_checkpoint(&path, 1).unwrap();
         assert_eq!(std::fs::read_to_string(&path).unwrap(), format!("{}\n{old_row},\n", header()));
         std::fs::remove_dir_all(&dir).unwrap();
     }
