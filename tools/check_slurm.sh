@@ -41,7 +41,8 @@ while IFS= read -r metrics; do
   diff <(without_wall_time "$metrics") <(without_wall_time "$work/slurm/$run/metrics.csv") > /dev/null \
     || { echo "check_slurm: $run: metrics differ between Slurm and local runs" >&2; exit 1; }
   for f in "$work/local/$run"/checkpoint/*; do
-    [ "$(basename "$f")" = state.json ] && continue
+    # state.json records wall time; the manifest, the run's id and the checksums of both.
+    case "$(basename "$f")" in state.json|manifest.json) continue ;; esac
     cmp -s "$f" "$work/slurm/$run/checkpoint/$(basename "$f")" \
       || { echo "check_slurm: $run: checkpoint/$(basename "$f") differs between Slurm and local runs" >&2; exit 1; }
   done
