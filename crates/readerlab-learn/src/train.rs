@@ -298,6 +298,12 @@ impl Trainer {
         check_resumed_state(&state, &spec, &scenario).map_err(|e| resume_error(format!("checkpoint/state.json: {e}")))?;
         check_resumed_replay(&replay, &spec, &scenario, &state).map_err(|e| resume_error(format!("checkpoint/replay.bin: {e}")))?;
         readerlab_run::metrics::truncate_to_checkpoint(&dir.join(readerlab_run::METRICS), state.rows).map_err(|e| resume_error(e.to_string()))?;
+        if raise.is_none() && scenario.train.episodes < state.episode {
+            return Err(resume_error(format!(
+                "scenario.toml: train.episodes is {}, below the {} episodes the checkpoint has trained (a budget is raised with --episodes, never lowered)",
+                scenario.train.episodes, state.episode
+            )));
+        }
         // Every check passed: only now may the budget change.
         if let Some(episodes) = raise {
             folder.extend_budget(episodes)?;

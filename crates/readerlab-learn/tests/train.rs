@@ -739,6 +739,9 @@ fn a_checkpoint_is_refused_unless_every_file_is_the_runs_own() {
     assert!(resume_error(&dir).contains("settings differ"), "{}", resume_error(&dir));
     std::fs::write(&scenario_path, scenario_text.replace("seed 3;", "seed 4;")).unwrap();
     assert!(resume_error(&dir).contains("seed"), "{}", resume_error(&dir));
+    // A budget lowered by hand below the checkpoint's episodes is not a finished run.
+    std::fs::write(&scenario_path, scenario_text.replace("episodes = 12", "episodes = 8")).unwrap();
+    assert!(resume_error(&dir).contains("below the 10 episodes"), "{}", resume_error(&dir));
     std::fs::write(&scenario_path, &scenario_text).unwrap();
     assert_eq!(readerlab_learn::train::extend_budget(&dir, 14).unwrap(), 12);
     // Losing only state.json is an error, not a fresh start.
