@@ -451,20 +451,26 @@ fn a_closed_standard_output_ends_commands_quietly() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+/// A 400-episode tiny run training into `dir`, once it has written three rows, and its arguments.
+fn long_run(dir: &std::path::Path) -> (std::process::Child, Vec<String>) {
+    let mut args = vec!["train", "scenarios/po_mountain_car.toml", "--demos", "1", "--out", dir.to_str().unwrap(), "--quiet", "--set", "train.episodes=400"];
+    args.extend_from_slice(TINY);
+    let args: Vec<String> = args.into_iter().map(String::from).collect();
+    let child = Command::new(env!("CARGO_BIN_EXE_readerlab")).args(&args).current_dir(root()).stdout(Stdio::null()).stderr(Stdio::piped()).spawn().unwrap();
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(60);
+    while std::fs::read_to_string(dir.join("metrics.csv")).map(|m| m.lines().count()).unwrap_or(0) < 4 {
+        assert!(std::time::Instant::now() < deadline, "the run did not start");
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    (child, args)
+}
+
 #[test]
 fn ctrl_c_writes_a_checkpoint_and_exits_cleanly() {
     let dir = std::env::temp_dir().join(format!("readerlab-cli-interrupt-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
-    let out = dir.to_str().unwrap();
-    let mut args = vec!["train", "scenarios/po_mountain_car.toml", "--demos", "1", "--out", out, "--quiet", "--set", "train.episodes=400"];
-    args.extend_from_slice(TINY);
-    let child = Command::new(env!("CARGO_BIN_EXE_readerlab")).args(&args).current_dir(root()).stdout(Stdio::null()).stderr(Stdio::piped()).spawn().unwrap();
+    let (child, _) = long_run(&dir);
     let metrics = dir.join("metrics.csv");
-    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(60);
-    while std::fs::read_to_string(&metrics).map(|m| m.lines().count()).unwrap_or(0) < 4 {
-        assert!(std::time::Instant::now() < deadline, "the run did not start");
-        std::thread::sleep(std::time::Duration::from_millis(20));
-    }
     let status = Command::new("kill").args(["-INT", &child.id().to_string()]).status().unwrap();
     assert!(status.success());
     let output = child.wait_with_output().unwrap();
@@ -487,17 +493,11 @@ fn a_run_folder_has_one_writer_at_a_time() {
     let dir = std::env::temp_dir().join(format!("readerlab-cli-lock-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     let out = dir.to_str().unwrap();
-    let mut args = vec!["train", "scenarios/po_mountain_car.toml", "--demos", "1", "--out", out, "--quiet", "--set", "train.episodes=400"];
-    args.extend_from_slice(TINY);
-    let child = Command::new(env!("CARGO_BIN_EXE_readerlab")).args(&args).current_dir(root()).stdout(Stdio::null()).stderr(Stdio::piped()).spawn().unwrap();
+    let (child, args) = long_run(&dir);
     let metrics = dir.join("metrics.csv");
-    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(60);
-    while std::fs::read_to_string(&metrics).map(|m| m.lines().count()).unwrap_or(0) < 4 {
-        assert!(std::time::Instant::now() < deadline, "the run did not start");
-        std::thread::sleep(std::time::Duration::from_millis(20));
-    }
     let holder = format!("pid {}", child.id());
-    for attempt in [args.clone(), vec!["train", "--resume", out, "--quiet"], vec!["eval", out, "--episodes", "1"]] {
+    let again: Vec<&str> = args.iter().map(String::as_str).collect();
+    for attempt in [again, vec!["train", "--resume", out, "--quiet"], vec!["eval", out, "--episodes", "1"]] {
         let output = readerlab(&attempt, "");
         assert_input_error(&output, &["in use by another readerlab process", &holder]);
     }
