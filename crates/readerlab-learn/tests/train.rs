@@ -786,3 +786,27 @@ fn metrics_and_checkpoints_lost_by_a_kill_are_repaired_or_refused() {
     assert_eq!(std::fs::read_to_string(&path).unwrap(), whole, "nothing is cleared");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// The replay's keys at the extremes the scenario accepts train without error (the bounds that
+/// keep `priority_exponent = 1e6` from zeroing every priority, `tests/replay_bounds.rs`).
+#[test]
+fn the_extreme_accepted_priority_settings_train() {
+    let base =
+        ["task.time_limit=30", "learner.advantage_samples=2", "learner.learning_steps=4", "train.episodes=6", "train.eval_every=0", "train.checkpoint_every=6"];
+    for (name, extremes) in [
+        ("sharpest", &["learner.priority_exponent=1.0", "learner.is_exponent=1.0", "learner.priority_epsilon=1e-12", "learner.reward_scale=1000.0"][..]),
+        ("uniform", &["learner.priority_exponent=0.0", "learner.is_exponent=0.0", "learner.priority_epsilon=1000.0"]),
+        ("sharp-uncorrected", &["learner.priority_exponent=1.0", "learner.is_exponent=0.0", "learner.priority_epsilon=1e-12", "learner.reward_scale=1e-6"]),
+        ("rdpgfd", &["learner.algorithm=rdpgfd", "learner.priority_exponent=1.0", "learner.is_exponent=1.0", "learner.priority_epsilon=1e-12"]),
+    ] {
+        let scenario = tiny_scenario_with(&[&base[..], extremes].concat());
+        let demos = demos(&scenario);
+        let dir = fresh_dir(&format!("extreme-{name}"));
+        let mut trainer = Trainer::create(scenario, 5, &dir, &demos).unwrap();
+        trainer.run(&mut readerlab_learn::train::Silent, &Arc::new(AtomicBool::new(false))).unwrap_or_else(|e| panic!("{name}: {e}"));
+        assert_eq!(trainer.episode, 6, "{name}");
+        assert_eq!(trainer.learning_steps, 4 * 4, "{name}");
+        drop(trainer);
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+}
